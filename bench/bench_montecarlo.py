@@ -50,7 +50,7 @@ OUTPUTS_SHOWN = (
 
 
 def curve_difference(sd_a: np.ndarray, sd_b: np.ndarray) -> np.ndarray:
-    """``max_t |a − b| / max_t b`` per row (the reading of CASE-STUDY.md)."""
+    """``max_t |a − b| / max_t b`` per row (the reading of docs/paper.md §1)."""
     return np.max(np.abs(sd_a - sd_b), axis=-1) / np.max(sd_b, axis=-1)
 
 

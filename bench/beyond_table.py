@@ -189,7 +189,7 @@ def page(results: dict, checks: dict, samples: int, seed: int) -> str:
               "approximation whose error depends on the barrier level and the bandwidth of the response "
               "(`tbsym.solve.extremes`); the check level, where the probabilities are large, is where it "
               "shows.", ""]
-    lines += ["", "Readings: as the Sect. 6.1 case (MODEL.md); the wheel forces are the contact reactions of the "
+    lines += ["", "Readings: as the Sect. 6.1 case (docs/model.md); the wheel forces are the contact reactions of the "
               "derivation split over the two contact points (README, 'Wheel–rail forces'); the limits "
               "0.8 and 0.6 are configurable defaults whose sources `tbsym.solve.assessment` names.", ""]
     return "\n".join(lines)

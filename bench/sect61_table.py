@@ -9,7 +9,7 @@ vertical cross-PSD, earthquake and high track irregularities together) it
    samples give the smaller ensembles (the same samples an N-sample run draws), writing each to
    ``OUT/mc_N`` as soon as it is complete;
 3. compares every MC result with PEM as ``tbsym compare OUT/mc_N OUT/pem`` does (combined source,
-   curve difference ``max_t |SD_MC − SD_PEM| / max_t SD_PEM``, the reading of CASE-STUDY.md) and
+   curve difference ``max_t |SD_MC − SD_PEM| / max_t SD_PEM``, the reading of docs/paper.md §1) and
    writes the table, next to the paper's numbers, to ``docs/sect61.md`` — after each ensemble, so a
    run stopped early leaves the rows it finished.
 
@@ -49,7 +49,7 @@ LABELS = {
     "bridge_midpoint.lateral_displacement": "bridge midpoint lateral displacement",
     "bridge_midpoint.vertical_displacement": "bridge midpoint vertical displacement",
 }
-PAPER = {  # CASE-STUDY.md, Sect. 6.1: MC 50 and 500 samples against PEM
+PAPER = {  # docs/paper.md §3 (the paper's Sect. 6.1): MC 50 and 500 samples against PEM
     "locomotive.lateral_acceleration": (0.288, 0.107),
     "locomotive.vertical_acceleration": (0.317, 0.069),
     "bridge_midpoint.lateral_displacement": (0.393, 0.099),
@@ -85,7 +85,7 @@ def write_table(path: Path, rows: dict, command: str, info: dict) -> None:
         "default case `tbsym/data/cases/sect61.toml`: China-Star train at 180 km/h, wave passage at",
         "ve = 1000 m/s, no lateral–vertical cross-PSD, earthquake and high track irregularities together",
         "(the combined SD). Entry: the maximum relative difference of the SD curves,",
-        f"`{CURVE_READING}` with a = Monte Carlo, b = PEM (the reading of CASE-STUDY.md; `tbsym compare`",
+        f"`{CURVE_READING}` with a = Monte Carlo, b = PEM (the reading of docs/paper.md §1; `tbsym compare`",
         "prints it as *curve diff*).",
         "",
         "| response SD | " + " | ".join(_headers(counts)) + " |",

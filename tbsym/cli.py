@@ -19,6 +19,7 @@ COMMANDS = {
     "derive": "derive",
     "vehicle-modes": "vehicle_modes",
     "modes": "modes",
+    "case": "case",
     "run": "run",
     "history": "history",
     "mc": "mc",

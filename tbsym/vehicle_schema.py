@@ -1,13 +1,24 @@
-"""Names shared by the derivation and the solver: vehicle parameters and coordinates.
+"""Names shared by the derivation and the solver: the vehicle layout, its parameters and coordinates.
 
 Pure data, no SymPy and no NumPy, so both ``tbsym.derive`` and ``tbsym.solve``
 import it. The order of ``PARAMETERS`` is the order of the parameter vector ``p``
-that every generated vehicle function takes.
+that every generated vehicle function takes. Every count of the layout (bodies, wheelsets,
+coordinates, wheels) is defined here and nowhere else.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
+
+#: Name of the vehicle layout: the paper's 27-coordinate vehicle (car body, two bogies, four
+#: wheelsets). Every generated function of the layout is named ``{MODEL}_{what}`` (acados'
+#: convention), so a second layout's functions can sit beside these in ``tbsym/generated``.
+MODEL = "vehicle27"
+
+
+def generated_name(what: str, model: str = MODEL) -> str:
+    """Name of the generated function ``what`` of a layout, e.g. ``vehicle27_free_mck``."""
+    return f"{model}_{what}"
 
 
 class Parameter(NamedTuple):
@@ -60,12 +71,22 @@ MATRIX_PARAMETERS = tuple(p for p in PARAMETERS if p.in_matrices)
 BODIES = ("c", "t1", "t2")
 BODY_COORDINATES = ("Y", "theta", "psi", "Z", "phi")
 FREE_COORDINATES = tuple(f"{c}_{b}" for b in BODIES for c in BODY_COORDINATES)
+N_BODIES = len(BODIES)  # 3
+N_BODY_COORDINATES = len(BODY_COORDINATES)  # 5
 
 # Prescribed wheelset coordinates w (12): wheelsets front to rear
 # (j, l) = (1, 1), (1, 2), (2, 1), (2, 2); each: lateral Y, roll theta, vertical Z.
 WHEELSETS = ("w11", "w12", "w21", "w22")
 WHEELSET_COORDINATES = ("Y", "theta", "Z")
 CONTACT_COORDINATES = tuple(f"{c}_{w}" for w in WHEELSETS for c in WHEELSET_COORDINATES)
+N_WHEELSETS = len(WHEELSETS)  # 4
+N_WHEELSET_COORDINATES = len(WHEELSET_COORDINATES)  # 3
+
+# The deck point under each wheelset (Eq. 11): lateral Yb, torsion thetab, vertical Zb; the
+# contact map T takes them to the wheelset's (Y, theta, Z), so the deck-point vector d of a vehicle
+# is wheelset-major like w. The track irregularities (ry, rtheta, rz) are in wheelset coordinates.
+DECK_POINT_COORDINATES = ("Yb", "thetab", "Zb")
+N_DECK_POINT_COORDINATES = len(DECK_POINT_COORDINATES)  # 3
 
 N_FREE = len(FREE_COORDINATES)  # 15
 N_CONTACT = len(CONTACT_COORDINATES)  # 12
@@ -74,9 +95,10 @@ N_CONTACT = len(CONTACT_COORDINATES)  # 12
 # wheelset; per wheel the lateral force Q and the vertical force P, both N.
 WHEELS = tuple(f"{w}{side}" for w in WHEELSETS for side in ("L", "R"))
 WHEEL_FORCES = ("lateral_force", "vertical_force")
-N_WHEEL_FORCES = len(WHEELS) * len(WHEEL_FORCES)  # 16
+N_WHEELS = len(WHEELS)  # 8
+N_WHEEL_FORCES = N_WHEELS * len(WHEEL_FORCES)  # 16
 
 
-def wheelset_offsets(s: float, d: float) -> tuple[float, float, float, float]:
-    """Forward offsets (m) of the four wheelsets from the car-body centre, front first."""
+def wheelset_offsets(s: float, d: float) -> tuple[float, ...]:
+    """Forward offsets (m) of the wheelsets (WHEELSETS order) from the car-body centre, front first."""
     return (s + d, s - d, -s + d, -s - d)

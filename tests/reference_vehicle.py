@@ -2,7 +2,7 @@
 
 Written entry by entry from the Appendix of Zhang et al., Engineering Structures 33 (2011)
 3546-3558 (blocks ``K_tjB``, ``P_r1``, ``P_r2``, ``M_BB``, ``K_BB``) and the geometry of
-``/work/shared/spec/MODEL.md`` section 2. It deliberately does not differentiate any energy, so it
+``docs/model.md`` §2. It deliberately does not differentiate any energy, so it
 is an independent route to the same matrices as ``tbsym.derive``.
 
 Conventions

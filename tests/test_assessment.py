@@ -460,11 +460,11 @@ def test_run_writes_and_prints_the_assessment(fake_run, tmp_path, capsys):
     assert "vehicle1.w11L.lateral_force: P(|y| > 30000 N)" in printed
     stored = json.loads((out / ASSESSMENT_FILE).read_text())
     assert set(stored["vehicles"]["1"]["wheels"]) == {"w11L", "w11R"}
-    assert main(["run", str(case_file), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(case_file), "--out", str(out), "--quiet", "--overwrite"]) == 0
     assert "P(Q/P" not in capsys.readouterr().out
     # switched off: the earlier assessment.json does not outlive the new results
     case_file.write_text('[train]\nvehicles = ["locomotive", "coach"]\n[assessment]\nenabled = false\n')
-    assert main(["run", str(case_file), "--out", str(out)]) == 0
+    assert main(["run", str(case_file), "--out", str(out), "--overwrite"]) == 0
     assert "P(Q/P" not in capsys.readouterr().out
     assert not (out / ASSESSMENT_FILE).exists() and (out / "results.nc").exists()
 

@@ -83,7 +83,7 @@ def test_rayleigh_damping_on_the_modes(paper):
         paper.modal_damping, spec.rayleigh_alpha + spec.rayleigh_beta * paper.omega**2, rtol=1e-9
     )
     np.testing.assert_allclose(paper.damping_ratio, paper.modal_damping / (2 * paper.omega), rtol=1e-12)
-    # the β reading gives about 1 % in the first modes (MODEL.md §4), not the literal 90 %
+    # the β reading gives about 1 % in the first modes (docs/model.md §4), not the literal 90 %
     assert 0.005 < paper.damping_ratio[0] < 0.02
 
 

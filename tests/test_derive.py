@@ -14,7 +14,7 @@ import sympy as sp
 from tbsym.derive import regenerate
 from tbsym.derive.codegen import MissingArgumentError, build_function
 from tbsym.derive.vehicle import EXTRA_INPUTS, derive_vehicle, generated_expressions, point_displacement
-from tbsym.vehicle_schema import CONTACT_COORDINATES, FREE_COORDINATES, MATRIX_PARAMETERS
+from tbsym.vehicle_schema import CONTACT_COORDINATES, FREE_COORDINATES, MATRIX_PARAMETERS, generated_name
 
 
 @pytest.fixture(scope="module")
@@ -102,8 +102,8 @@ def test_deck_coupling_is_contact_map_applied(derivation):
     D = derivation
     blocks = generated_expressions(D)
     T = D.contact_map_block
-    assert (blocks["vehicle_deck_coupling"]["Kdd"] - T.T * D.Kww * T).expand() == sp.zeros(12, 12)
-    assert blocks["vehicle_irregularity_loads"]["Pr1_v"] == -D.Kvw
+    assert (blocks[generated_name("deck_coupling")]["Kdd"] - T.T * D.Kww * T).expand() == sp.zeros(12, 12)
+    assert blocks[generated_name("irregularity_loads")]["Pr1_v"] == -D.Kvw
     h4, e = D.parameters["axle_height"], D.parameters["track_offset"]
     assert D.contact_map == sp.Matrix([[1, h4, 0], [0, 1, 0], [0, e, 1]])
 
@@ -154,10 +154,11 @@ def test_derive_check_reports_stale_file(tmp_path, monkeypatch, capsys):
 
     target = tmp_path / "generated"
     regenerate.generate(target)
-    (target / "vehicle_free_mck.casadi").write_bytes(b"tampered")
+    tampered = f"{generated_name('free_mck')}.casadi"
+    (target / tampered).write_bytes(b"tampered")
     monkeypatch.setattr(regenerate, "GENERATED_DIR", target)
     assert main(["derive", "--check"]) == 1
-    assert "vehicle_free_mck.casadi" in capsys.readouterr().out
+    assert tampered in capsys.readouterr().out
 
 
 def test_solve_layer_never_imports_sympy():

@@ -73,7 +73,7 @@ def test_modulation_limits():
 def test_modulation_bad_input(kwargs, field):
     with pytest.raises(InputError, match=rf"^{field} = "):
         Modulation(**kwargs)
-    with pytest.raises(InputError, match=rf"^eq: modulation: {field} = "):
+    with pytest.raises(InputError, match=rf"^eq\.modulation\.{field} = "):
         GroundMotion.from_dict({"modulation": kwargs}, "eq")
 
 
@@ -153,26 +153,29 @@ def test_from_dict_defaults_and_overrides():
 @pytest.mark.parametrize(
     "table, pattern",
     [
-        ({"S0h": 0.0}, r"S0 = 0.0: expected a number in \(0, inf\)"),
-        ({"S0h": -3.0}, "S0 = -3.0"),
-        ({"zeta_gh": 1.5}, "zeta_g = 1.5"),
-        ({"zeta_gh": 0}, "zeta_g = 0"),
+        ({"S0h": 0.0}, r"S0h = 0.0: expected a finite number > 0$"),
+        ({"S0h": -3.0}, "S0h = -3.0"),
+        ({"zeta_gh": 1.5}, r"zeta_gh = 1.5: expected a number in \(0, 1\]"),
+        ({"zeta_gh": 0}, "zeta_gh = 0"),
         ({"filter_ratio": 1.0}, r"filter_ratio = 1.0: expected a number in \[0, 1\)"),
-        ({"lateral": {"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5, "omega_f": 10.0}}, "lateral: omega_f = 10.0"),
+        ({"lateral": {"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5, "omega_f": 10.0}},
+         r"lateral\.omega_f = 10.0: expected a number in \[0, 10\)"),
         ({"band": [80, 1]}, r"band = \[80, 1\]: expected \[low, high\]"),
         ({"band": [5, 5]}, "band = "),
-        ({"apparent_velocity": 0}, r"apparent_velocity = 0: expected a number in \(0, inf\]"),
+        ({"apparent_velocity": 0}, "apparent_velocity = 0: expected a number > 0 or inf$"),
         ({"apparent_velocity": -600.0}, "apparent_velocity = -600.0"),
         ({"coherence": 1.2}, "coherence = 1.2"),
-        ({"velocity": 3}, "unknown key.*'velocity'"),
-        ({"lateral": {"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5}, "S0h": 1e-3}, "either 'lateral' or S0h"),
+        ({"velocity": 3}, "velocity: unknown key; allowed coherence, "),
+        ({"lateral": {"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5}, "S0h": 1e-3},
+         r"lateral and earthquake\.S0h: give either 'lateral' or S0h"),
         ({"modulation": 3}, "modulation = 3"),
         ({"target_pga": -1.0}, "target_pga = -1.0"),
-        ({"peak_factor": 3.0}, "needs target_pga"),
+        ({"peak_factor": 3.0}, "peak_factor = 3.0: needs target_pga"),
+        ({"target_pga": 1.5, "modulation": "none"}, "target_pga = 1.5: the modulation has no finite strong phase"),
     ],
 )
 def test_from_dict_bad_input_is_one_line_naming_the_field(table, pattern):
-    with pytest.raises(InputError, match=r"^earthquake: .*" + pattern) as error:
+    with pytest.raises(InputError, match=r"^earthquake\." + pattern) as error:
         GroundMotion.from_dict(table)
     assert "\n" not in str(error.value)
 
@@ -271,7 +274,7 @@ def test_foundation_k_is_foundation_1_shifted_by_its_lag(travelling):
 
 
 def test_moving_positions_read_the_same_function():
-    """Ground under a moving wheelset: lag max(x(t), 0)/ve per instant (MODEL.md §3 reading)."""
+    """Ground under a moving wheelset: lag max(x(t), 0)/ve per instant (docs/model.md §3 reading)."""
     gm = GroundMotion.paper(apparent_velocity=1000.0)
     t = np.arange(0.0, 12.0, 0.05)
     fixed = gm.sample(t, FOUNDATIONS[[0, 5]], 3, seed=4)
@@ -417,9 +420,9 @@ def test_irregularity_lines_carry_the_band_variance():
     [
         (lambda: TrackIrregularity("chinese"), r"^kind = 'chinese': expected one of"),
         (lambda: TrackIrregularity(band=(2.0, 1.0)), r"^band = \(2.0, 1.0\)"),
-        (lambda: TrackIrregularity.from_dict({"kind": "german_high", "speed": 3}), "unknown key.*'speed'"),
-        (lambda: TrackIrregularity.from_dict({"kind": "nope"}), r"^irregularity: kind = 'nope'"),
-        (lambda: TrackIrregularity().psd_time([1.0], 0.0), r"^V = 0.0: expected a number in \(0, inf\)"),
+        (lambda: TrackIrregularity.from_dict({"kind": "german_high", "speed": 3}), r"^irregularity\.speed: unknown key; allowed kind, band$"),
+        (lambda: TrackIrregularity.from_dict({"kind": "nope"}), r"^irregularity\.kind = 'nope': expected one of german_high, german_low$"),
+        (lambda: TrackIrregularity().psd_time([1.0], 0.0), r"^V = 0.0: expected a finite number > 0$"),
         (lambda: TrackIrregularity().time_band(-50.0), "V = -50.0"),
         (lambda: TrackIrregularity().sample(0, 1), "n_samples = 0"),
         (lambda: TrackIrregularity().sample(2, -3), "seed = -3"),

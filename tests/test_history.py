@@ -273,15 +273,19 @@ def test_history_command_writes_csv_netcdf_and_png_atomically(tmp_path, record_f
     assert list(dataset["unit"].values) == ["m/s^2", "m", "m", "m/s^2"]
     assert dataset.attrs["ground_motion"] == str(record_file) and dataset.attrs["baseline"] == "constant"
     assert (out / "history.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # a second run into the same directory replaces the files and keeps anything else there
-    (out / "notes.txt").write_text("mine")
+    # a second run into the same directory needs --overwrite and replaces the result as a whole
     shorter = case_file(tmp_path, "dt = 0.01").read_text().replace("duration = 0.5", "duration = 0.25")
     (tmp_path / "shorter.toml").write_text(shorter)
-    assert main(["history", str(tmp_path / "shorter.toml"), "--ground-motion", str(record_file),
-                 "--out", str(out), "--quiet"]) == 0
-    assert (out / "notes.txt").read_text() == "mine"
+    again = ["history", str(tmp_path / "shorter.toml"), "--ground-motion", str(record_file), "--out", str(out),
+             "--quiet"]
+    assert main(again) == 2 and "give --overwrite" in capsys.readouterr().err
+    assert main([*again, "--overwrite"]) == 0
     assert np.genfromtxt(out / "history.csv", delimiter=",", names=True).size == 26
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    # a directory with the user's own files in it is never written into
+    (out / "notes.txt").write_text("mine")
+    assert main([*again, "--overwrite"]) == 2 and "not a tbsym result" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine"
 
 
 BAD_RECORDS = {
@@ -349,8 +353,13 @@ def test_a_non_positive_step_is_an_input_error(tmp_path, capsys, record_file):
 
 
 def test_a_blow_up_names_the_time_and_the_quantity_and_writes_nothing(tmp_path, capsys, record_file):
-    # β ≈ 0 is only conditionally stable; with Δt = 0.2 s the stiff modes blow up at once
-    unstable = case_file(tmp_path, "dt = 0.2\nnewmark_beta = 1e-9").read_text().replace("duration = 0.5", "duration = 80.0")
+    # β ≈ 0 is only conditionally stable: Δt = 0.2 s is refused before the run (issue 15) ...
+    with pytest.raises(InputError, match=r"analysis\.dt = 0\.2 s is too large for newmark_gamma = 0\.5"):
+        run_history(case_from_dict(tomllib.loads(case_file(tmp_path, "dt = 0.2\nnewmark_beta = 1e-9").read_text()),
+                                   "unstable.toml"), ground_motion=record_file)
+    # ... while γ < ½, asked for, grows every mode until the run stops
+    unstable = case_file(tmp_path, "dt = 0.2\nnewmark_gamma = 0.05\nallow_negative_numerical_damping = true")
+    unstable = unstable.read_text().replace("duration = 0.5", "duration = 80.0")
     path = tmp_path / "unstable.toml"
     path.write_text(unstable)
     t = np.arange(0.0, 0.2 * 5, 0.2)
@@ -363,5 +372,6 @@ def test_a_blow_up_names_the_time_and_the_quantity_and_writes_nothing(tmp_path, 
     with pytest.warns(UserWarning, match="coarse"):
         assert main(["history", str(path), "--ground-motion", str(record), "--out", str(out), "--quiet"]) == 2
     errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("tbsym history: error:")]
-    assert len(errors) == 1 and "state became non-finite at t = " in errors[0] and "nothing written" in errors[0]
+    assert len(errors) == 1 and "nothing written" in errors[0]
+    assert "state grew past the displacement bound at t = " in errors[0] or "state became non-finite at t = " in errors[0]
     assert not out.exists()

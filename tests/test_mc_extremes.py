@@ -311,6 +311,7 @@ def test_comparison_is_a_pure_function_that_refuses_mismatched_reports(side_by_s
 # ---------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_tbsym_mc_writes_and_prints_the_empirical_assessment(tmp_path, capsys):
     case_file = tmp_path / "tiny.toml"
     case_file.write_text(
@@ -338,5 +339,6 @@ def test_tbsym_mc_writes_and_prints_the_empirical_assessment(tmp_path, capsys):
     again = assess(data, load_case(str(case_file)).assessment, points={})
     assert stored["vehicles"] == json.loads(json.dumps(again["vehicles"]))
     assert stored["thresholds"] == json.loads(json.dumps(again["thresholds"]))
-    assert main(["mc", str(case_file), "--samples", "8", "--seed", "3", "--out", str(out), "--quiet"]) == 0
+    assert main(["mc", str(case_file), "--samples", "8", "--seed", "3", "--out", str(out), "--quiet",
+                 "--overwrite"]) == 0
     assert "P(Q/P" not in capsys.readouterr().out

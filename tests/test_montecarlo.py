@@ -169,9 +169,9 @@ def test_lagged_ground_samples_interpolate_within_the_cubic_error_bound(plan):
     dt, omega_max = t[1] - t[0], plan.case.earthquake.band[1]
     for index, q in enumerate(("displacement", "velocity", "acceleration")):
         values = np.array([ground.ground_motion(time, lags)[index] for time in t])  # (nt, points, 2, 64)
-        assert not values[..., 4:].any()  # padding
+        assert not values[..., :3].any() and not values[..., 7:].any()  # padding around column 3…6
         reference = exact[q].transpose(3, 1, 2, 0)  # (nt, points, 2, samples)
-        error = values[..., :4] - reference
+        error = values[..., 3:7] - reference
         rms = np.sqrt(np.mean(reference**2))
         # a harmonic of frequency ω interpolated at fractional offset u errs by at most
         # |(u+1)u(u−1)(u−2)|/24·(ωΔt)⁴ ≤ 0.0234·(ωΔt)⁴ of its amplitude
@@ -186,15 +186,15 @@ def test_chunk_columns_do_not_depend_on_the_run_width_or_on_their_neighbours(pla
     for t in (0.0, 0.013, 0.8, 1.995):
         for a, b in zip(narrow.input_sets[0].ground_motion(t, lags), wide.input_sets[0].ground_motion(t, lags)):
             assert a.shape == (2, 3, 2, 64) and b.shape == (2, 3, 2, 128)
-            np.testing.assert_array_equal(a[..., :4], b[..., 3:7])
+            np.testing.assert_array_equal(a[..., 3:7], b[..., 3:7])
     x = plan.model.train.wheelset_x(0.7)
     narrow_track, wide_track = narrow.input_sets[1], wide.input_sets[1]
     generic = IrregularityProfiles(narrow_track.profiles, plan.case.speed).irregularity(0.7, x)
     for a, b, c in zip(narrow_track.irregularity(0.7, x), wide_track.irregularity(0.7, x), generic):
-        assert a.shape == (2, 12, 64) and not a[..., 4:].any()
-        np.testing.assert_array_equal(a[..., :4], b[..., 3:7])
-        np.testing.assert_array_equal(a[..., :4], c)  # the values of the generic input set
-    irr = slice(64, 68)
+        assert a.shape == (2, 12, 64) and not a[..., :3].any() and not a[..., 7:].any()
+        np.testing.assert_array_equal(a[..., 3:7], b[..., 3:7])
+        np.testing.assert_array_equal(a[..., 3:7], c)  # the values of the generic input set
+    irr = slice(64 + 3, 64 + 7)
     np.testing.assert_array_equal(narrow.u0[:, irr], wide.u0[:, 128 + 3 : 128 + 7])
     np.testing.assert_array_equal(narrow.v0[:, irr], wide.v0[:, 128 + 3 : 128 + 7])
 

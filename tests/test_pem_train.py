@@ -43,6 +43,7 @@ def both():
     return run_pem_case(small_case())
 
 
+@pytest.mark.slow
 def test_superposition_of_sources(both):
     """SD² with both sources = SD²(earthquake only) + SD²(irregularity only)."""
     eq = run_pem_case(small_case(excitation__sources=["earthquake"]))
@@ -68,6 +69,7 @@ def test_mean_is_the_gravity_response(both):
     np.testing.assert_allclose(both.mean, reference, rtol=0, atol=1e-9 * np.abs(reference).max())
 
 
+@pytest.mark.slow
 def test_infinite_velocity_is_uniform_input():
     uniform = run_pem_case(small_case(excitation__sources=["earthquake"],
                                       excitation__earthquake={"apparent_velocity": "inf"}))
@@ -134,9 +136,10 @@ def test_steady_start_gives_stationary_vehicle_response(both):
     assert sd[0] == pytest.approx(math.sqrt(variance), rel=2e-3)
 
 
+@pytest.mark.slow
 def test_start_from_rest_differs():
     """Start-from-rest (the option) begins at zero and overshoots (the start-up transient of
-    MODEL.md §8); the default steady start does not."""
+    docs/model.md §8); the default steady start does not."""
     rest = run_pem_case(small_case(excitation__sources=["irregularity"], analysis__steady_start=False))
     steady = run_pem_case(small_case(excitation__sources=["irregularity"]))
     out = rest.outputs.index("locomotive.lateral_acceleration")
@@ -145,6 +148,7 @@ def test_start_from_rest_differs():
     assert np.max(np.abs(ratio - 1.0)) > 0.1
 
 
+@pytest.mark.slow
 def test_default_grid_is_converged_to_one_percent():
     """Reduced case (one vehicle, six modes): the max SD over time of every output at the default
     grid against a grid with about twice the node density."""
@@ -174,6 +178,7 @@ def test_time_step_follows_highest_frequency():
         time_axis(build_model(coarse), omega_max)
 
 
+@pytest.mark.slow
 def test_run_command_end_to_end(tmp_path, capsys):
     case_file = tmp_path / "small.toml"
     case_file.write_text(

@@ -284,7 +284,7 @@ def test_a_differing_deck_entry_carries_the_stationary_bridge_alone_estimate(wav
     assert stationary["low"] <= direct <= stationary["high"]
     assert f"{direct * 100:+.1f} %" in lateral.note
     # the paper's −11.3 % is out of every reading's reach; a β outside them reaches it
-    assert stationary["readings_reaching"] == [] and "No MODEL.md reading brings the estimate" in lateral.note
+    assert stationary["readings_reaching"] == [] and "No docs/model.md reading brings the estimate" in lateral.note
     assert stationary["beta_reaching"] > 2.0 * 0.1583e-2 and "outside the readings" in lateral.note
     # the vertical entry is 15 pp off by construction, but the estimate sits within 10 pp of the paper
     vertical = rows["bridge_midpoint.vertical_acceleration, ve = 1800 m/s vs ∞"]

@@ -156,7 +156,7 @@ def test_monte_carlo_result_keeps_samples_seed_and_band_and_has_no_psd(tmp_path,
     directory = tmp_path / "run"
     write_results(pem_response, directory)  # an earlier PEM result in the same directory
     monte_carlo = synthetic_monte_carlo(pem_response)
-    write_results(monte_carlo, directory)
+    write_results(monte_carlo, directory, overwrite=True)
     assert sorted(path.name for path in directory.iterdir()) == ["results.nc", "sd.png", "summary.json"]
 
     dataset = read_results(directory)
@@ -201,7 +201,7 @@ def test_failure_midway_leaves_an_existing_result_untouched(tmp_path, monkeypatc
 
     monkeypatch.setattr(figures, "plot_psd", _fail)
     with pytest.raises(RuntimeError):
-        write_results(synthetic_pem(seed=11), directory)
+        write_results(synthetic_pem(seed=11), directory, overwrite=True)
     assert {path.name: path.read_bytes() for path in directory.iterdir()} == before
     assert [path.name for path in tmp_path.iterdir()] == ["run"]
 

@@ -112,6 +112,7 @@ def band_statistics(pem_sd, mc_sd, n_samples, level=LEVEL):
     (earthquake_case, INCOHERENT, 3, "bridge_midpoint."),
     (crossing_case, CROSSING, 5, "locomotive."),
 ], ids=["paper-bridge-soft-piers", "train-crossing-soft-abutment"])
+@pytest.mark.slow
 def test_pem_lies_in_the_monte_carlo_band_for_an_incoherent_case_with_soft_soil(build, table, seed, checked):
     case = build(**table)
     pem = run_pem_case(case)
@@ -166,16 +167,16 @@ def test_foundation_inputs_are_the_spatial_samples_read_at_their_lags(case, plan
     dt, omega_max = t[1] - t[0], spatial.band[1]
     for index, q in enumerate(("displacement", "velocity", "acceleration")):
         values = np.array([ground.foundation_motion(time)[index] for time in t])  # (nt, N, 2, 64)
-        assert not values[..., 4:].any()
+        assert not values[..., :3].any() and not values[..., 7:].any()  # sample i in column i mod 64
         reference = exact[q].transpose(3, 1, 2, 0)
         rms = np.sqrt(np.mean(reference**2))
-        error = np.sqrt(np.mean((values[..., :4] - reference) ** 2))
+        error = np.sqrt(np.mean((values[..., 3:7] - reference) ** 2))
         assert 0.0 < error <= 0.0234 * (omega_max * dt) ** 4 * rms  # the bound of a cubic at ωΔt
         free = np.array([ground.ground_motion(time, np.array([[spatial.lags()[-1], past]]))[index] for time in t])
         assert free.shape == (t.size, 1, 2, 2, 64)
         np.testing.assert_array_equal(free[:, 0, 0], values[:, -1])  # at t_N: the last foundation itself
         last = beyond[q][:, -1].transpose(2, 1, 0) * spatial.modulation(t - past)[:, None, None]
-        assert np.sqrt(np.mean((free[:, 0, 1, :, :4] - last) ** 2)) <= 0.0234 * (omega_max * dt) ** 4 * rms
+        assert np.sqrt(np.mean((free[:, 0, 1, :, 3:7] - last) ** 2)) <= 0.0234 * (omega_max * dt) ** 4 * rms
 
 
 def test_chunk_columns_and_runs_do_not_depend_on_the_chunking(case, plan):
@@ -183,7 +184,7 @@ def test_chunk_columns_and_runs_do_not_depend_on_the_chunking(case, plan):
     wide = chunk_inputs(plan, seed=5, first=0, count=7, width=128)
     for time in (0.0, 0.013, 0.8, 1.995):
         for a, b in zip(narrow.input_sets[0].foundation_motion(time), wide.input_sets[0].foundation_motion(time)):
-            np.testing.assert_array_equal(a[..., :4], b[..., 3:7])
+            np.testing.assert_array_equal(a[..., 3:7], b[..., 3:7])
     whole = run_mc_case(case, 10, seed=7, plan=plan)
     chunked = run_mc_case(case, 10, seed=7, chunk_size=4, plan=plan)
     assert chunked.attrs["n_chunks"] == 3

@@ -16,6 +16,7 @@ def earthquake_case(**table):
     return small_case(**EARTHQUAKE_ONLY, excitation__earthquake={"apparent_velocity": 500.0, **table})
 
 
+@pytest.mark.slow
 def test_full_coherence_reproduces_wave_passage():
     """The 2N × 2N decomposition of a fully coherent input equals the 2 × 2 wave-passage path."""
     plain = run_pem_case(earthquake_case())

@@ -146,11 +146,11 @@ def test_clough_penzien_bad_input_names_the_field(kwargs, field):
 def test_clough_penzien_from_dict():
     cp = CloughPenzien.from_dict({"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5, "omega_f": 1.0})
     assert (cp.zeta_f, cp.omega_f) == (0.5, 1.0)
-    with pytest.raises(InputError, match="lateral: unknown key.*'zeta'"):
+    with pytest.raises(InputError, match=r"^lateral\.zeta: unknown key; allowed S0, omega_g"):
         CloughPenzien.from_dict({"S0": 1e-3, "omega_g": 10.0, "zeta": 0.5}, "lateral")
-    with pytest.raises(InputError, match="missing key 'zeta_g'"):
+    with pytest.raises(InputError, match=r"^zeta_g: missing key"):
         CloughPenzien.from_dict({"S0": 1e-3, "omega_g": 10.0})
-    with pytest.raises(InputError, match=r"^lateral: omega_f = 12.0: expected a number in \[0, 10\)"):
+    with pytest.raises(InputError, match=r"^lateral\.omega_f = 12.0: expected a number in \[0, 10\)"):
         CloughPenzien.from_dict({"S0": 1e-3, "omega_g": 10.0, "zeta_g": 0.5, "omega_f": 12.0}, "lateral")
 
 
@@ -213,7 +213,7 @@ def test_track_spectrum_registry():
 
 def test_check_number_and_band_messages():
     assert check_number("ve", "inf", "earthquake", minimum=0, include_minimum=False, allow_infinite=True) == math.inf
-    with pytest.raises(InputError, match=r"^earthquake: ve = 0.0: expected a number in \(0, inf\]$"):
+    with pytest.raises(InputError, match=r"^earthquake: ve = 0.0: expected a number > 0 or inf$"):
         check_number("ve", 0.0, "earthquake", minimum=0, include_minimum=False, allow_infinite=True)
     with pytest.raises(InputError, match=r"coherence = 1.5: expected a number in \[-1, 1\]"):
         check_number("coherence", 1.5, minimum=-1, maximum=1)
@@ -225,5 +225,13 @@ def test_check_number_and_band_messages():
     for bad in ([80, 1], [5, 5], [1], [-1, 2], [1, math.inf], "1,80"):
         with pytest.raises(InputError, match=r"^band = .*: expected \[low, high\] with 0 <= low < high"):
             check_band(bad)
-    with pytest.raises(InputError, match="unknown key"):
+    with pytest.raises(InputError, match=r"^case\.b: unknown key; allowed a$"):
         check_keys({"a": 1, "b": 2}, ("a",), "case")
+    with pytest.raises(InputError, match=r"^case\.b, case\.c: unknown keys; allowed a$"):
+        check_keys({"a": 1, "b": 2, "c": 3}, ("a",), "case")
+    with pytest.raises(InputError, match=r"^case = 3: expected a table$"):
+        check_keys(3, ("a",), "case")
+    with pytest.raises(InputError, match=r"^S0 = 0: expected a finite number > 0$"):
+        check_number("S0", 0, minimum=0, include_minimum=False)
+    with pytest.raises(InputError, match=r"^c = -1: expected a finite number >= 0$"):
+        check_number("c", -1, minimum=0)

@@ -259,6 +259,7 @@ def _case_results(run):
     return [read_results(directory) for directory in run.directories]
 
 
+@pytest.mark.slow
 def test_a_two_case_sweep_on_a_local_cluster_gives_the_serial_numbers(tmp_path):
     sweep = reduced_sweep({VELOCITY: [600, "inf"]})
     run_sweep(sweep, tmp_path / "serial", serial=True, figures=False)
@@ -286,6 +287,7 @@ def test_a_two_case_sweep_on_a_local_cluster_gives_the_serial_numbers(tmp_path):
     assert abs(float(bridge.sel(apparent_velocity=600.0) / bridge.sel(apparent_velocity=math.inf)) - 1.0) > 0.05
 
 
+@pytest.mark.slow
 def test_fig13_sweep_obeys_superposition_and_draws_max_sd_against_speed(tmp_path):
     # Three speeds × the three excitation cases of Fig. 13, 1 s each, on a LocalCluster.
     base = {**REDUCED_BASE, "analysis": {"dt": 0.02, "duration": 1.0, "precision": "double"}}
@@ -312,6 +314,7 @@ def test_fig13_sweep_obeys_superposition_and_draws_max_sd_against_speed(tmp_path
     assert (tmp_path / "figures" / "max_sd_vs_speed_kmh_by_sources.png").read_bytes().startswith(PNG_SIGNATURE)
 
 
+@pytest.mark.slow
 def test_cases_with_different_time_axes_keep_their_own_padded_with_nan(tmp_path):
     sweep = reduced_sweep({"train.speed_kmh": [150.0, 216.0], "analysis.duration": [1.0, 1.6]}, mode="list")
     run = run_sweep(sweep, tmp_path, serial=True)
@@ -360,6 +363,7 @@ def _hanging_sweep_script(sweep_path: Path, out: Path, marker: Path, hang_label:
     """)
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_keeps_its_finished_cases_and_the_rerun_computes_only_the_rest(tmp_path, monkeypatch):
     sweep_path = tmp_path / "s.toml"
     sweep_path.write_text(sweep_file_text(f'"{VELOCITY}" = [600, 1200, 1800]'))
@@ -406,6 +410,7 @@ def test_a_killed_sweep_keeps_its_finished_cases_and_the_rerun_computes_only_the
         "sweep.nc", "sd_by_apparent_velocity.png", "psd_by_apparent_velocity.png", "max_sd_vs_apparent_velocity.png"}
 
 
+@pytest.mark.slow
 def test_a_failed_case_on_an_existing_cluster_loses_nothing_and_the_fixed_sweep_reuses_the_rest(tmp_path):
     from distributed import LocalCluster
 
@@ -429,6 +434,7 @@ def test_a_failed_case_on_an_existing_cluster_loses_nothing_and_the_fixed_sweep_
     assert read_sweep(tmp_path)["case_dir"].values.tolist() == [case.name for case in repaired.cases]
 
 
+@pytest.mark.slow
 def test_cli_runs_lists_and_skips(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(sweep_file_text(f'"{VELOCITY}" = [600, 1800]'))
@@ -444,6 +450,7 @@ def test_cli_runs_lists_and_skips(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(out), "--workers", "0"]) == 2
 
 
+@pytest.mark.slow
 def test_a_case_with_both_sources_is_the_merge_of_its_one_source_cases_and_equals_its_own_run(tmp_path):
     # No analysis.dt: each case would take its own step; the one-source cases take the step of
     # the case with both sources (irregularities reach 30 rad/s at 216 km/h, the earthquake 25),

@@ -8,18 +8,40 @@ HELP = ("deterministic time histories under a recorded ground acceleration and/o
 def add_arguments(parser) -> None:
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
     parser.add_argument("--ground-motion", metavar="FILE", default=None,
-                        help="CSV with columns time (s), lateral, vertical (m/s²): the left abutment's "
-                             "acceleration, applied to every foundation with the case's wave-passage lag")
+                        help="the left abutment's ground acceleration, applied to every foundation with the "
+                             "case's wave-passage lag: a CSV with columns time (s), lateral, vertical (in "
+                             "--units), or a PEER NGA .AT2 record (in g, NPTS and DT from its header) of the "
+                             "lateral component; the format is told by the extension, else by the content")
+    parser.add_argument("--vertical", metavar="FILE", default=None,
+                        help="PEER .AT2 record of the vertical component, beside an AT2 --ground-motion or "
+                             "alone (no lateral motion); same DT as the lateral record, the shorter one is "
+                             "zero after its end")
+    parser.add_argument("--units", metavar="UNIT", default=None,
+                        help="units of a CSV record's accelerations: m/s2 (default), g (standard gravity "
+                             "9.80665 m/s²) or gal (cm/s²); AT2 records are in g")
+    parser.add_argument("--scale", metavar="FACTOR", default=None,
+                        help="factor > 0 applied to the record after --units (default 1). A record whose "
+                             "peak then exceeds 5 g (49.03 m/s²) is refused, naming the line: the largest "
+                             "ground accelerations ever recorded are about 4 g, so a larger peak is a unit "
+                             "mix-up (gal read as m/s² is 100× too large) or a corrupt value")
     parser.add_argument("--irregularity", metavar="FILE", default=None,
                         help="CSV with columns x (m), ry (m), rtheta (rad), rz (m) covering the wheelsets' route")
     parser.add_argument("--baseline", choices=("constant", "none"), default="constant",
                         help="record baseline: subtract the constant acceleration that zeroes the final "
                              "velocity (default), or none")
-    parser.add_argument("--out", required=True, metavar="DIR", help="result directory (created; written atomically)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="result directory: a new or empty one (checked before computing; written in one step)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
+                             "other files is never written into)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
 
 def run(args) -> int:
+    from tbsym.solve.files import check_output_directory
+
+    check_output_directory(args.out, args.overwrite, what="history", field="--out")  # fails now, not after computing
+
     import sys
     import warnings
 
@@ -31,8 +53,9 @@ def run(args) -> int:
     from tbsym.solve.history import run_history, write_history
     from tbsym.solve.progress import step_progress
 
-    if args.ground_motion is None and args.irregularity is None:
+    if args.ground_motion is None and args.vertical is None and args.irregularity is None:
         raise InputError("give --ground-motion FILE, --irregularity FILE or both")
+    record = _ground_record(args)
     case = load_case(args.case)
     formatwarning = warnings.formatwarning
     try:
@@ -40,13 +63,13 @@ def run(args) -> int:
             warnings.simplefilter("always")
             warnings.formatwarning = lambda message, *rest: f"tbsym history: warning: {message}\n"
             with step_progress("history", enabled=not args.quiet) as progress:
-                result = run_history(case, args.ground_motion, args.irregularity, baseline=args.baseline,
+                result = run_history(case, record, args.irregularity, baseline=args.baseline,
                                      progress=progress)
     except NonFiniteStateError as error:
         raise InputError(f"{error}; nothing written") from None
     finally:
         warnings.formatwarning = formatwarning
-    directory = write_history(result, args.out)
+    directory = write_history(result, args.out, overwrite=args.overwrite)
     if not args.quiet:
         print(f"{case.name}: {result.time.size - 1} steps of {result.attrs['dt_s']:g} s", file=sys.stderr)
         width = max(len(name) for name in result.outputs)
@@ -56,3 +79,22 @@ def run(args) -> int:
             print(f"{name:<{width}}  {abs(values[k]):>12.5g}  {unit:<7} {result.time[k]:>8.3f}")
     print(f"wrote {directory}")
     return 0
+
+
+def _ground_record(args):
+    """The GroundRecord of --ground-motion/--vertical with --units and --scale, or None."""
+    from tbsym.errors import InputError, positive_finite
+    from tbsym.solve.records import canonical_units, read_ground_motion
+
+    if args.ground_motion is None and args.vertical is None:
+        if args.units is not None or args.scale is not None:
+            raise InputError("--units and --scale apply to a ground-motion record; give --ground-motion FILE")
+        return None
+    scale = 1.0 if args.scale is None else positive_finite("--scale", args.scale)
+    units = args.units
+    if units is not None:
+        try:
+            units = canonical_units(units)
+        except InputError:
+            raise InputError(f"--units {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)") from None
+    return read_ground_motion(args.ground_motion, vertical=args.vertical, units=units, scale=scale)

@@ -8,7 +8,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
     parser.add_argument("--samples", type=int, required=True, metavar="N", help="number of samples per source (>= 2)")
     parser.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (integer >= 0)")
-    parser.add_argument("--out", required=True, metavar="DIR", help="result directory (created; written atomically)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="result directory: a new or empty one (checked before computing; written in one step)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
+                             "other files is never written into)")
     parser.add_argument(
         "--chunk-size",
         type=int,
@@ -20,6 +24,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from tbsym.solve.files import check_output_directory
+
+    check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
+
     import sys
     import warnings
 
@@ -39,7 +47,7 @@ def run(args) -> int:
                 response = run_mc_case(case, args.samples, args.seed, args.chunk_size, progress)
     finally:
         warnings.formatwarning = previous_format
-    directory, report = write_assessed_results(response, case, args.out)
+    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
     if not args.quiet:
         attrs = response.attrs
         earthquake = f" ({attrs['earthquake_input']} earthquake)" if "earthquake_input" in attrs else ""

@@ -11,9 +11,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from tbsym.commands.sweep import figure_warnings_printed
     from tbsym.solve.report import report_json, write_report
 
-    report, path = write_report(args.directory, args.out)
+    with figure_warnings_printed("report"):
+        report, path = write_report(args.directory, args.out)
     if args.json:
         print(report_json(report))
     counts = report.counts()

@@ -6,11 +6,19 @@ HELP = ("PEM analysis of a case (default: the paper's Sect. 6.1 case); writes re
 
 def add_arguments(parser) -> None:
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
-    parser.add_argument("--out", required=True, metavar="DIR", help="result directory (created; written atomically)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="result directory: a new or empty one (checked before computing; written in one step)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
+                             "other files is never written into)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary table, no assessment lines")
 
 
 def run(args) -> int:
+    from tbsym.solve.files import check_output_directory
+
+    check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
+
     import sys
     import warnings
 
@@ -26,7 +34,7 @@ def run(args) -> int:
         warnings.showwarning = lambda message, *rest: print(f"tbsym run: warning: {message}", file=sys.stderr)
         with step_progress("PEM", enabled=not args.quiet) as progress:
             response = run_pem_case(case, progress=progress)
-    directory, report = write_assessed_results(response, case, args.out)
+    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
     if not args.quiet:
         print(f"{case.name}: {response.attrs['n_columns']} pseudo-excitation columns, "
               f"{response.attrs['n_steps']} steps, {response.wall_time_s:.1f} s", file=sys.stderr)

@@ -1,6 +1,8 @@
 """``tbsym sweep SWEEP --out DIR [--scheduler ADDRESS] [--workers N]``: a parameter study, one
 PEM run per case on Dask distributed (serially without Dask), finished cases skipped."""
 
+from contextlib import contextmanager
+
 HELP = "run a parameter sweep (a base case along axes of case fields) on Dask; writes DIR/sweep.nc and figures"
 
 
@@ -70,8 +72,9 @@ def run(args) -> int:
             print(f"[{n_done}/{n_total}] {outcome.label}: {state} ({outcome.wall_time_s:.1f} s)", file=sys.stderr)
 
     try:
-        result = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, serial=args.serial,
-                           on_case=on_case, on_start=on_start)
+        with figure_warnings_printed("sweep"):
+            result = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, serial=args.serial,
+                               on_case=on_case, on_start=on_start)
     except SweepFailed as failure:
         for outcome in failure.failures:
             print(f"tbsym sweep: {outcome.label}: {outcome.error}", file=sys.stderr)
@@ -88,6 +91,29 @@ def run(args) -> int:
     for path in result.files:
         print(f"wrote {path}")
     return 0
+
+
+@contextmanager
+def figure_warnings_printed(command: str):
+    """Print every SweepFigureWarning raised in the block as ``tbsym COMMAND: warning: …`` on
+    stderr; other warnings go where they went."""
+    import sys
+    import warnings
+
+    from tbsym.solve.sweep_figures import SweepFigureWarning
+
+    with warnings.catch_warnings():  # restores showwarning and the filters
+        warnings.simplefilter("always", SweepFigureWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, *rest, **kwargs):
+            if issubclass(category, SweepFigureWarning):
+                print(f"tbsym {command}: warning: {message}", file=sys.stderr)
+            else:
+                shown(message, category, *rest, **kwargs)
+
+        warnings.showwarning = show
+        yield
 
 
 def _print_table(result) -> None:

@@ -19,7 +19,7 @@ import sympy as sp
 
 from tbsym.derive.codegen import build_function
 from tbsym.derive.vehicle import EXTRA_INPUTS, derive_vehicle, generated_expressions
-from tbsym.vehicle_schema import MATRIX_PARAMETERS
+from tbsym.vehicle_schema import MATRIX_PARAMETERS, MODEL
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 GENERATED_DIR = PACKAGE_DIR / "generated"
@@ -77,6 +77,7 @@ def generate(directory: Path) -> list[Path]:
         }
     manifest = {
         "banner": BANNER,
+        "model": MODEL,
         "sources_sha256": sources_hash(),
         "sympy": sp.__version__,
         "casadi": casadi.__version__,

@@ -2,7 +2,7 @@
 
 The derivation produces symbolic matrices in the form ``M·ẍ + C·ẋ + K·x = F`` and does no
 numerics. Every spring and damper elongation is the difference of two attachment-point
-displacements given by :func:`point_displacement` (MODEL.md §1); none is typed in by hand.
+displacements given by :func:`point_displacement` (docs/model.md §1); none is typed in by hand.
 
 The wheel–rail constraints of Eq. (11) make the 12 wheelset coordinates prescribed inputs ``w``,
 which splits the 27 equations into
@@ -33,6 +33,7 @@ from functools import cache
 import sympy as sp
 
 from tbsym.vehicle_schema import (
+    BODIES,
     BODY_COORDINATES,
     CONTACT_COORDINATES,
     FREE_COORDINATES,
@@ -41,6 +42,7 @@ from tbsym.vehicle_schema import (
     WHEELS,
     WHEELSET_COORDINATES,
     WHEELSETS,
+    generated_name,
 )
 
 t = sp.Symbol("t", real=True)
@@ -52,7 +54,7 @@ def parameter_symbols() -> dict[str, sp.Symbol]:
 
 
 def point_displacement(body: dict[str, sp.Expr], xp=0, yp=0, h=0) -> tuple[sp.Expr, sp.Expr]:
-    """Lateral and vertical displacement (m) of a body point (MODEL.md §1).
+    """Lateral and vertical displacement (m) of a body point (docs/model.md §1).
 
     ``xp`` forward offset, ``yp`` lateral offset, ``h`` height above the body's reference point
     (all m). Coordinates absent from ``body`` (a wheelset has no yaw or pitch) count as zero.
@@ -122,7 +124,7 @@ class VehicleDerivation:
 
 
 def suspension(p: dict[str, sp.Symbol]) -> list[Spring]:
-    """All springs of the vehicle, per side, at the attachment points of MODEL.md §2."""
+    """All springs of the vehicle, per side, at the attachment points of docs/model.md §2."""
     springs: list[Spring] = []
     bogie_x = {"t1": p["bogie_half_distance"], "t2": -p["bogie_half_distance"]}
     wheel_x = {"1": p["wheelset_half_distance"], "2": -p["wheelset_half_distance"]}
@@ -171,7 +173,7 @@ def derive_vehicle() -> VehicleDerivation:
     g = p["gravity"]
 
     bodies: dict[str, dict[str, sp.Function]] = {}
-    for body in ("c", "t1", "t2"):
+    for body in BODIES:
         bodies[body] = {c: sp.Function(f"{c}_{body}", real=True)(t) for c in BODY_COORDINATES}
     for wheelset in WHEELSETS:
         bodies[wheelset] = {c: sp.Function(f"{c}_{wheelset}", real=True)(t) for c in WHEELSET_COORDINATES}
@@ -202,7 +204,7 @@ def derive_vehicle() -> VehicleDerivation:
         potential += spring.stiffness * elongation**2 / 2
         dissipation += spring.damping * sp.diff(elongation, t) ** 2 / 2
 
-    order = [bodies[b][c] for b in ("c", "t1", "t2") for c in BODY_COORDINATES]
+    order = [bodies[b][c] for b in BODIES for c in BODY_COORDINATES]
     order += [bodies[w][c] for w in WHEELSETS for c in WHEELSET_COORDINATES]
     assert [str(x.func) for x in order] == list(FREE_COORDINATES + CONTACT_COORDINATES)
 
@@ -253,29 +255,31 @@ def derive_vehicle() -> VehicleDerivation:
 def generated_expressions(derivation: VehicleDerivation) -> dict[str, dict[str, sp.Matrix]]:
     """The matrices each generated function returns, by function name, outputs in order.
 
-    Deck-point matrices use ``d`` = (Yb, θb, Zb) under wheelsets 11, 12, 21, 22 and ``w = T·d + r``.
+    Names are ``{MODEL}_{what}`` (:func:`tbsym.vehicle_schema.generated_name`). Deck-point
+    matrices use ``d`` = (Yb, θb, Zb) under the wheelsets (WHEELSETS order) and ``w = T·d + r``.
     """
     D = derivation
     T = D.contact_map_block
-    return {
-        "vehicle_free_mck": {"Mvv": D.Mvv, "Cvv": D.Cvv, "Kvv": D.Kvv},
-        "vehicle_contact_blocks": {
+    functions = {
+        "free_mck": {"Mvv": D.Mvv, "Cvv": D.Cvv, "Kvv": D.Kvv},
+        "contact_blocks": {
             "Kvw": D.Kvw, "Cvw": D.Cvw, "Mww": D.Mww, "Cww": D.Cww, "Kww": D.Kww,
         },
-        "vehicle_gravity_loads": {"fg_v": D.fg_v, "fg_w": D.fg_w},
+        "gravity_loads": {"fg_v": D.fg_v, "fg_w": D.fg_w},
         "wheel_rail_contact_map": {"T": D.contact_map},
-        "vehicle_deck_coupling": {
+        "deck_coupling": {
             "Kvd": D.Kvw * T, "Cvd": D.Cvw * T,
             "Mdd": T.T * D.Mww * T, "Cdd": T.T * D.Cww * T, "Kdd": T.T * D.Kww * T,
             "fg_d": T.T * D.fg_w,
         },
-        "vehicle_irregularity_loads": {
+        "irregularity_loads": {
             "Pr1_v": -D.Kvw, "Pr2_v": -D.Cvw,
             "Pr1_d": -T.T * D.Kww, "Pr2_d": -T.T * D.Cww, "Pr3_d": -T.T * D.Mww,
         },
         "wheel_rail_force_maps": D.wheel_force_maps,
     }
+    return {generated_name(what): outputs for what, outputs in functions.items()}
 
 
 #: Inputs a generated function takes besides ``p``: schema keys of kinematics-only parameters.
-EXTRA_INPUTS: dict[str, tuple[str, ...]] = {"wheel_rail_force_maps": ("wheelset_half_gauge",)}
+EXTRA_INPUTS: dict[str, tuple[str, ...]] = {generated_name("wheel_rail_force_maps"): ("wheelset_half_gauge",)}

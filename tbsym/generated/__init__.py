@@ -24,7 +24,8 @@ def manifest() -> dict:
 
 @cache
 def load(name: str) -> casadi.Function:
-    """The generated CasADi Function ``name`` (e.g. ``"vehicle_free_mck"``)."""
+    """The generated CasADi Function ``name`` (e.g. ``"vehicle27_free_mck"``, see
+    :func:`tbsym.vehicle_schema.generated_name`)."""
     entry = manifest()["functions"].get(name)
     if entry is None:
         raise KeyError(f"no generated function {name!r}; have {sorted(manifest()['functions'])}")

@@ -5,7 +5,7 @@ PEM (Sect. 4): every frequency node of every source gives pseudo-excitation colu
 one column per component per ω, Eqs. 32–33). All columns of a run are integrated together; per
 output and source the time-dependent PSD is ``S(ω_k, t) = Σ |ỹ|²`` over the columns of node k
 (Eqs. 31, 39) and ``σ²(t) = 2·Σ_k w_k·S(ω_k, t)`` with the grid's quadrature weights (Eq. 42,
-two-sided PSD). Irregularity columns start in their steady state on rigid ground (MODEL.md §8)
+two-sided PSD). Irregularity columns start in their steady state on rigid ground (docs/model.md §8)
 unless ``steady_start`` is False; earthquake columns start from rest (g_e(0) = 0).
 """
 
@@ -19,6 +19,7 @@ from tbsym.solve.coupled import TrainBridgeSystem
 from tbsym.solve.engine import discrete_frequency, harmonic_steady_state, newmark
 from tbsym.solve.frequency import FrequencyGrid
 from tbsym.solve.inputs import NoInput, PseudoEarthquake, PseudoIrregularity
+from tbsym.solve.pem import psd_steps_for
 from tbsym.solve.pseudo import PseudoProblem
 from tbsym.solve.response import Output, TrainBridgeProblem
 
@@ -137,7 +138,8 @@ def pem(
     problem = PseudoProblem(system, eq.inputs if eq else None, irr.inputs if irr else None, ve=ve, gravity=True)
     ordered = [s for s in (eq, irr) if s is not None]
     slices = [problem.eq_columns, problem.irr_columns][: len(ordered)] if eq else [problem.irr_columns]
-    keep_steps = np.unique(np.abs(t_grid[:, None] - np.asarray(psd_times)[None, :]).argmin(axis=0))
+    # the nearest steps, a time outside the run refused as in pem_modulated
+    keep_steps = np.unique(psd_steps_for(t_grid, psd_times)) if np.size(psd_times) else np.zeros(0, dtype=int)
     run = PemRun(time=t_grid, psd_time=t_grid[keep_steps], sources=ordered, n_columns=problem.n_columns - 1,
                  mean=np.zeros((len(outputs), t_grid.size)))
     gravity = problem.gravity_column

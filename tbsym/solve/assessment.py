@@ -113,8 +113,8 @@ Default limits and where they come from
   our choice, not a value of GB 5599-85.
 
 Output: :func:`assess` returns a JSON-ready dict (``method`` "pem" or "monte_carlo"),
-:func:`write_assessment` writes it atomically to ``DIR/assessment.json``, :func:`assessment_lines`
-gives the lines `tbsym run` and `tbsym mc` print.
+:func:`write_assessed_results` writes it as ``DIR/assessment.json`` with the result, in one step,
+:func:`assessment_lines` gives the lines `tbsym run` and `tbsym mc` print.
 
 Units: forces N, times s, ω rad/s, accelerations m/s², PSDs unit² per rad/s (two-sided),
 probabilities and ratios dimensionless.
@@ -757,32 +757,45 @@ def _json_safe(value):
     return value
 
 
-def write_assessed_results(response, case, directory) -> tuple[Path, dict | None]:
-    """Write ``response`` (a :class:`~tbsym.solve.results.RandomResponse` of ``case``) with
-    :func:`~tbsym.solve.results.write_results` and its assessment beside it. The assessment is
-    made before anything is written, so that its failure leaves ``directory`` as it was; with the
-    assessment disabled a stale ``assessment.json`` is removed. Returns (directory, report)."""
-    from tbsym.solve.results import to_dataset, write_results
+def write_assessed_results(response, case, directory, *, overwrite: bool = False) -> tuple[Path, dict | None]:
+    """Write ``response`` (a :class:`~tbsym.solve.results.RandomResponse` of ``case``) as the
+    result files of :func:`~tbsym.solve.results.write_result_files` and, unless the assessment
+    is disabled, ``assessment.json`` beside them: all staged together and published in one step
+    (:func:`~tbsym.solve.files.staged_directory`), so that ``directory`` holds either its previous
+    content or the complete new result. ``directory`` must be new or empty or, with
+    ``overwrite``, an earlier tbsym result, which is replaced as a whole. The assessment is made
+    before anything is written. Returns (directory, report); InputError naming ``directory`` when
+    it is refused or cannot be written."""
+    from tbsym.solve.files import staged_directory
+    from tbsym.solve.results import to_dataset, write_result_files
 
-    report = assess(to_dataset(response), case.assessment, case.points) if case.assessment.enabled else None
-    directory = write_results(response, directory)
-    write_assessment(report, directory)
-    return directory, report
+    dataset = to_dataset(response)
+    report = assess(dataset, case.assessment, case.points) if case.assessment.enabled else None
+    with staged_directory(directory, "results", overwrite=bool(overwrite), field="--out") as staging:
+        write_result_files(response, staging, dataset=dataset)
+        if report is not None:
+            _dump_assessment(report, staging / ASSESSMENT_FILE)
+    return Path(directory), report
+
+
+def _dump_assessment(report: dict, path: Path) -> None:
+    with open(path, "w", encoding="utf-8") as handle:
+        json.dump(_json_safe(report), handle, indent=1, ensure_ascii=False)
+        handle.write("\n")
 
 
 def write_assessment(report: dict | None, directory) -> Path:
-    """Write ``report`` to ``DIR/assessment.json`` atomically (the previous file stays until the
-    new one is complete); ``None`` removes a stale one. Returns the file's path; InputError
-    naming it when it cannot be written (a stale file is then removed too)."""
+    """Write ``report`` to ``DIR/assessment.json`` of an existing result atomically (the previous
+    file stays until the new one is complete); ``None`` removes a stale one. Returns the file's
+    path; InputError naming it when it cannot be written (a stale file is then removed too).
+    The commands write the assessment with the result instead (:func:`write_assessed_results`)."""
     path = Path(directory) / ASSESSMENT_FILE
     if report is None:
         path.unlink(missing_ok=True)
         return path
     try:
         with staged_file(path) as temporary:
-            with open(temporary, "w", encoding="utf-8") as handle:
-                json.dump(_json_safe(report), handle, indent=1, ensure_ascii=False)
-                handle.write("\n")
+            _dump_assessment(report, temporary)
     except OSError as error:
         with suppress(OSError):
             path.unlink(missing_ok=True)

@@ -12,7 +12,7 @@ z-down global frame too, since it is right-handed as well.
 
 Bending follows Euler–Bernoulli (no shear deformation, no rotary inertia of bending); axial and
 torsional fields are linear; the torsional mass per length is ρ·J with J the torsion constant
-(MODEL.md §4, *checked*), distributed consistently (1/3, 1/6).
+(docs/model.md §4, *checked*), distributed consistently (1/3, 1/6).
 """
 
 from __future__ import annotations

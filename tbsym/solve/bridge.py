@@ -1,6 +1,6 @@
 """The bridge: a continuous deck on piers as 3D frame elements, its modes and its supports.
 
-Sect. 2.2 and Sect. 6 of the paper, MODEL.md §3–4. The deck runs along global x at z = 0 from
+Sect. 2.2 and Sect. 6 of the paper, docs/model.md §3–4. The deck runs along global x at z = 0 from
 x = 0 to x = L; a pier hangs from the deck node over every interior span joint down (+z, the
 frame's z points down) to a fixed base at z = pier_height, rigidly joined to the deck node.
 
@@ -152,7 +152,7 @@ class Section(_SectionChecks):
 
     @classmethod
     def paper(cls) -> "Section":
-        """The deck of Sect. 6 (MODEL.md §4)."""
+        """The deck of Sect. 6 (docs/model.md §4)."""
         return cls(12.83, 134.0, 19.2, 51.9, 2.5e10, 2500.0, 0.2)
 
 
@@ -162,7 +162,7 @@ class PierSection(_SectionChecks):
     vertical member bends laterally and longitudinally, not vertically.
 
     ``I_lateral`` (m⁴) governs the pier's lateral (y) sway — the paper's Ipz = 28.7;
-    ``I_longitudinal`` (m⁴) its longitudinal (x) sway — the paper's Ipy = 2.4 (MODEL.md §4, *checked*).
+    ``I_longitudinal`` (m⁴) its longitudinal (x) sway — the paper's Ipy = 2.4 (docs/model.md §4, *checked*).
     """
 
     area: float  # m²
@@ -175,13 +175,13 @@ class PierSection(_SectionChecks):
 
     @classmethod
     def paper(cls) -> "PierSection":
-        """The piers of Sect. 6 (MODEL.md §4)."""
+        """The piers of Sect. 6 (docs/model.md §4)."""
         return cls(6.2, 28.7, 2.4, 10.17, 2.5e10, 2500.0, 0.2)
 
 
 @dataclass(frozen=True)
 class BridgeSpec:
-    """A continuous deck on equal piers; the defaults are the paper's bridge (MODEL.md §4).
+    """A continuous deck on equal piers; the defaults are the paper's bridge (docs/model.md §4).
 
     In a case file this is the ``[bridge]`` table with the same keys, the sections as the
     sub-tables ``[bridge.deck]`` (keys of :class:`Section`) and ``[bridge.pier]`` (keys of
@@ -198,7 +198,7 @@ class BridgeSpec:
     n_modes: int = 60  # modes kept in the modal reduction (Eq. 4)
     # Rayleigh damping C = α·M + β·K. α in 1/s, as printed.
     rayleigh_alpha: float = 0.0108
-    # β in s. *Reading* (MODEL.md §4): the paper prints 0.1583, which taken literally gives about
+    # β in s. *Reading* (docs/model.md §4): the paper prints 0.1583, which taken literally gives about
     # 90 % damping in the first mode and no resonance peaks, yet its Fig. 10 shows peaks at the 1st,
     # 3rd and 5th lateral modes; 0.1583e-2 gives about 1 % in the first modes.
     rayleigh_beta: float = 0.1583e-2
@@ -280,7 +280,7 @@ class BridgeSpec:
     # -- construction ----------------------------------------------------------------------
     @classmethod
     def paper(cls) -> "BridgeSpec":
-        """The seven-span bridge of Sect. 6 with MODEL.md §4's readings."""
+        """The seven-span bridge of Sect. 6 with docs/model.md §4's readings."""
         return cls()
 
     @classmethod
@@ -299,7 +299,15 @@ class BridgeSpec:
         if "spans" in values and not isinstance(values["spans"], (list, tuple)):
             raise InputError(f"{where}.spans = {values['spans']!r}: expected a list of span lengths (m)")
         with _named(cls.__name__, where):
-            return cls(**values)
+            spec = cls(**values)
+        if spec.rayleigh_alpha == 0.0 and spec.rayleigh_beta == 0.0:
+            # every mode undamped: resonances of infinite height, no frequency grid resolves them
+            raise InputError(
+                f"{where}.rayleigh_alpha = {d.get('rayleigh_alpha', 0.0)!r}, "
+                f"{where}.rayleigh_beta = {d.get('rayleigh_beta', 0.0)!r}: "
+                "expected a damped bridge, α ≥ 0 (1/s) and β ≥ 0 (s) not both 0 (C = α·M + β·K)"
+            )
+        return spec
 
 
 # --------------------------------------------------------------------------------------------
@@ -501,7 +509,7 @@ class BridgeModel:
     # -- support motion -----------------------------------------------------------------------
     def _support_response(self) -> None:
         # Quasi-static field of the free DOFs per unit support displacement, from the full FE
-        # model (MODEL.md §8: a projection on the modes would miss much of it).
+        # model (docs/model.md §8: a projection on the modes would miss much of it).
         self.static_influence = -self._Kbb_factor.solve(self.Kbs.toarray())
         # Eq. (17): modal load per unit support acceleration. The damping term −Φᵀ(Cbb·R + Cbs)·ẋs
         # is neglected as in the paper; with Rayleigh damping and R = −Kbb⁻¹Kbs its β-part vanishes
@@ -564,7 +572,7 @@ class BridgeModel:
     def deck_support_values(self, x) -> np.ndarray:
         """Quasi-static deck (Yb m, θb rad, Zb m) at x (m) per unit support displacement (m or
         rad): (nx, 3, n_support), interpolating [static_influence; I] so the prescribed support
-        DOFs at the deck ends enter the end elements (MODEL.md §3)."""
+        DOFs at the deck ends enter the end elements (docs/model.md §3)."""
         return self._interpolate(self._support_full, x)
 
     def deck_dof_interpolation(self, x) -> sp.csr_matrix:

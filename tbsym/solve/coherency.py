@@ -1,7 +1,7 @@
 """Spatially varying ground motion: loss of coherence, wave passage and a different site per foundation.
 
 Beyond the paper (issue 9). The N foundations at ``x_f`` (m) each have a lateral (y) and a
-vertical (z, down) free-field acceleration. Their two-sided cross-PSD matrix (MODEL.md §7) is
+vertical (z, down) free-field acceleration. Their two-sided cross-PSD matrix (docs/model.md §7) is
 
     S_{fc,gd}(ω) = γ_fg(|x_f − x_g|, ω) · ρ_cd · sqrt(S_fc(ω)·S_gd(ω)) · e^{−iω(t_f − t_g)},
 
@@ -28,7 +28,7 @@ kernels of the distance). A user coherency that is not raises InputError naming 
 and the smallest eigenvalue (:func:`check_positive_semidefinite`).
 
 Uniform modulation travels with the wave: foundation f accelerates ``g_e(t − t_f)·x_f(t − t_f)``
-(MODEL.md §5), the x_f jointly stationary with the lagged matrix (the one above without the
+(docs/model.md §5), the x_f jointly stationary with the lagged matrix (the one above without the
 phase). With γ ≡ 1 and one site for all foundations this is exactly
 :class:`tbsym.solve.excitation.GroundMotion`.
 
@@ -67,7 +67,7 @@ from tbsym.solve.excitation import (
     Unmodulated,
     sample_generator,
 )
-from tbsym.solve.spectra import CloughPenzien, cell_integrals, check_keys, check_number
+from tbsym.solve.spectra import CloughPenzien, Problems, cell_integrals, check_keys, check_number, key_path
 
 __all__ = [
     "SPATIAL_EARTHQUAKE_STREAM",
@@ -98,10 +98,6 @@ _BYTES_PER_BLOCK = 16 * 2**20
 _LATERAL_PARAMETER_KEYS = ("S0h", "omega_gh", "zeta_gh", "filter_ratio")
 _VERTICAL_RATIO_KEYS = ("vertical_intensity_ratio", "vertical_frequency_ratio")
 _SCALING_KEYS = ("target_pga", "peak_factor")
-
-
-def _prefix(where: str) -> str:
-    return f"{where}: " if where else ""
 
 
 # ---------------------------------------------------------------------------------------
@@ -155,16 +151,16 @@ class HarichandranVanmarcke:
     b: float = 2.78
 
     name = "harichandran_vanmarcke"
+    limits = {
+        "A": dict(minimum=0.0, maximum=1.0),
+        "alpha": dict(minimum=0.0, maximum=1.0, include_minimum=False),
+        "k": dict(minimum=0.0, include_minimum=False),
+        "omega0": dict(minimum=0.0, include_minimum=False),
+        "b": dict(minimum=0.0, include_minimum=False),
+    }
 
     def __post_init__(self):
-        checks = {
-            "A": dict(minimum=0.0, maximum=1.0),
-            "alpha": dict(minimum=0.0, maximum=1.0, include_minimum=False),
-            "k": dict(minimum=0.0, include_minimum=False),
-            "omega0": dict(minimum=0.0, include_minimum=False),
-            "b": dict(minimum=0.0, include_minimum=False),
-        }
-        for field, limits in checks.items():
+        for field, limits in self.limits.items():
             object.__setattr__(self, field, check_number(field, getattr(self, field), **limits))
 
     def correlation_distance(self, omega) -> np.ndarray:
@@ -198,9 +194,10 @@ class LucoWong:
     alpha: float
 
     name = "luco_wong"
+    limits = {"alpha": dict(minimum=0.0, maximum=1e-2)}
 
     def __post_init__(self):
-        object.__setattr__(self, "alpha", check_number("alpha", self.alpha, minimum=0.0, maximum=1e-2))
+        object.__setattr__(self, "alpha", check_number("alpha", self.alpha, **self.limits["alpha"]))
 
     def __call__(self, distance, omega) -> np.ndarray:
         """γ(d, ω), shape ``(nω, *distance.shape)`` (distance in m, ω in rad/s)."""
@@ -214,8 +211,8 @@ class LucoWong:
 #: Coherency models by case-file name, with their parameter keys.
 COHERENCY_MODELS = {
     WavePassage.name: (WavePassage, ()),
-    HarichandranVanmarcke.name: (HarichandranVanmarcke, ("A", "alpha", "k", "omega0", "b")),
-    LucoWong.name: (LucoWong, ("alpha",)),
+    HarichandranVanmarcke.name: (HarichandranVanmarcke, tuple(HarichandranVanmarcke.limits)),
+    LucoWong.name: (LucoWong, tuple(LucoWong.limits)),
 }
 
 
@@ -224,24 +221,28 @@ def coherency_from_dict(value, where: str = "coherency"):
 
     Models: "wave_passage" (no parameters), "harichandran_vanmarcke" (A, alpha, k in m, omega0
     in rad/s, b; defaults: Event 20 of the 1986 paper), "luco_wong" (alpha in s/m, required).
+    Errors name the key by its path, ``where.alpha``, or ``where`` itself for a bare name.
     """
     names = ", ".join(COHERENCY_MODELS)
     if isinstance(value, str):
+        if value not in COHERENCY_MODELS:
+            raise InputError(f"{where} = {value!r}: expected a model name, one of {names}, or a table with key 'model'")
         value = {"model": value}
     if not isinstance(value, Mapping) or "model" not in value:
-        raise InputError(f"{_prefix(where)}{value!r}: expected a model name ({names}) or a table with key 'model'")
+        raise InputError(f"{where} = {value!r}: expected a model name ({names}) or a table with key 'model'")
     model = value["model"]
-    if model not in COHERENCY_MODELS:
-        raise InputError(f"{_prefix(where)}model = {model!r}: expected one of {names}")
+    if not isinstance(model, str) or model not in COHERENCY_MODELS:
+        raise InputError(f"{key_path(where, 'model')} = {model!r}: expected one of {names}")
     cls, keys = COHERENCY_MODELS[model]
     check_keys(value, ("model",) + keys, where)
-    parameters = {k: value[k] for k in keys if k in value}
-    if cls is LucoWong and "alpha" not in parameters:
-        raise InputError(f"{_prefix(where)}missing key 'alpha' (s/m, typically 2e-4 … 2e-3) for model 'luco_wong'")
-    try:
-        return cls(**parameters)
-    except InputError as error:
-        raise InputError(f"{_prefix(where)}{error}") from None
+    if cls is LucoWong and "alpha" not in value:
+        raise InputError(f"{key_path(where, 'alpha')}: missing key, the incoherence parameter (s/m, typically "
+                         "2e-4 … 2e-3) of model 'luco_wong'")
+    problems = Problems()
+    parameters = {k: problems.check(check_number, key_path(where, k), value[k], **cls.limits[k])
+                  for k in keys if k in value}
+    problems.raise_if_any()
+    return cls(**parameters)
 
 
 # ---------------------------------------------------------------------------------------
@@ -585,12 +586,14 @@ class SpatialGroundMotion:
           the same factor, so a soft site keeps its amplification.
         """
         if not isinstance(d, Mapping):
-            raise InputError(f"{_prefix(where)}expected a table of parameters, got {d!r}")
+            raise InputError(f"{where} = {d!r}: expected a table")
+        problems = Problems()
         base_table = {k: v for k, v in d.items() if k not in SPATIAL_KEYS}
-        base = GroundMotion.from_dict(base_table, where)
-        coherency = coherency_from_dict(d.get("coherency", WavePassage.name), f"{where}.coherency")
+        base = problems.check(GroundMotion.from_dict, base_table, where)
+        coherency = problems.check(coherency_from_dict, d.get("coherency", WavePassage.name), f"{where}.coherency")
         x = np.asarray(foundation_x, dtype=float)
-        sites = _sites_from_list(d.get("sites", []), base_table, base, x.size, f"{where}.sites")
+        sites = problems.check(_sites_from_list, d.get("sites", []), base_table, base, x.size, f"{where}.sites")
+        problems.raise_if_any()
         return cls(base, x, coherency, sites)
 
     def to_dict(self) -> dict:
@@ -605,8 +608,12 @@ class SpatialGroundMotion:
         }
 
 
-def _sites_from_list(tables, base_table: Mapping, base: GroundMotion, n_foundations: int, where: str) -> list:
-    """Per-foundation :class:`Site` or None from the ``sites`` list of a case file."""
+def _sites_from_list(tables, base_table: Mapping, base: GroundMotion | None, n_foundations: int,
+                     where: str) -> list:
+    """Per-foundation :class:`Site` or None from the ``sites`` list of a case file.
+
+    Each site's own keys are checked under its path ``where[i].key`` (0-based i); ``base`` None
+    (the earthquake table itself is bad) checks them without building the sites."""
     if isinstance(tables, Mapping) or not isinstance(tables, (list, tuple)):
         raise InputError(f"{where} = {tables!r}: expected a list of tables {{foundations = [...], <spectral keys>}}")
     sites: list = [None] * n_foundations
@@ -614,11 +621,12 @@ def _sites_from_list(tables, base_table: Mapping, base: GroundMotion, n_foundati
         return sites
     spectral = _LATERAL_PARAMETER_KEYS + _VERTICAL_RATIO_KEYS + ("lateral", "vertical")
     inherited = {k: v for k, v in base_table.items() if k in spectral + ("band",)}
-    unscaled = GroundMotion.from_dict(inherited, where)
-    scale = base.lateral.S0 / unscaled.lateral.S0  # target_pga factor of the base, 1 without
+    problems = Problems()
+    owner: dict[int, int] = {}
     for i, table in enumerate(tables):
         here = f"{where}[{i}]"
-        check_keys(table, ("foundations",) + spectral, here)
+        if problems.check(check_keys, table, ("foundations",) + spectral, here) is None:
+            continue
         indices = table.get("foundations")
         if isinstance(indices, (int, np.integer)) and not isinstance(indices, bool):
             indices = [indices]
@@ -628,9 +636,24 @@ def _sites_from_list(tables, base_table: Mapping, base: GroundMotion, n_foundati
             or any(isinstance(k, bool) or not isinstance(k, (int, np.integer)) for k in indices)
         )
         if bad or any(not 0 <= k < n_foundations for k in indices):
-            raise InputError(
-                f"{here}: foundations = {indices!r}: expected a non-empty list of indices in 0 … {n_foundations - 1}"
-            )
+            shown = "missing" if "foundations" not in table else f"= {table['foundations']!r}"
+            problems.add(f"{here}.foundations {shown}: expected a non-empty list of foundation indices "
+                         f"0 … {n_foundations - 1} (0 = the left end)")
+        else:
+            for k in indices:
+                if k in owner:
+                    problems.add(f"{here}.foundations = {table['foundations']!r}: foundation {k} already has a site "
+                                 f"({where}[{owner[k]}])")
+                owner.setdefault(k, i)
+        # the site's own keys, under its own path (those it inherits were checked with the base)
+        problems.check(GroundMotion.from_dict, {k: v for k, v in table.items() if k != "foundations"}, here)
+    problems.raise_if_any()
+    if base is None:
+        return sites
+    unscaled = GroundMotion.from_dict(inherited, where)
+    scale = base.lateral.S0 / unscaled.lateral.S0  # target_pga factor of the base, 1 without
+    for i, table in enumerate(tables):
+        here = f"{where}[{i}]"
         merged = dict(inherited)
         if any(k in table for k in _LATERAL_PARAMETER_KEYS):
             merged.pop("lateral", None)
@@ -645,8 +668,7 @@ def _sites_from_list(tables, base_table: Mapping, base: GroundMotion, n_foundati
         merged.update({k: v for k, v in table.items() if k != "foundations"})
         motion = GroundMotion.from_dict(merged, here)
         site = Site(motion.lateral.scaled(scale), motion.vertical.scaled(scale))
-        for k in indices:
-            if sites[k] is not None:
-                raise InputError(f"{here}: foundation {k} already has a site")
+        indices = table["foundations"]
+        for k in [indices] if isinstance(indices, (int, np.integer)) else indices:
             sites[k] = site
     return sites

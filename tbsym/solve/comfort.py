@@ -1,4 +1,4 @@
-"""Ride comfort of the car bodies from their acceleration PSDs (two-sided in ω, MODEL.md §7).
+"""Ride comfort of the car bodies from their acceleration PSDs (two-sided in ω, docs/model.md §7).
 
 ISO 2631-1:1997 frequency-weighted RMS (the primary measure)
 ------------------------------------------------------------

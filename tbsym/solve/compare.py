@@ -3,10 +3,10 @@
 Two readings of "the difference between two SD curves", both reported for every output:
 
 - curve difference ``max_t |a(t) − b(t)| / max_t b(t)``: the largest deviation over the record
-  relative to the reference's peak (the reading of CASE-STUDY.md, used for Sect. 6.1's PEM against
+  relative to the reference's peak (the reading of docs/paper.md §1, used for Sect. 6.1's PEM against
   Monte Carlo);
 - maxima difference ``max_t a / max_t b − 1``: signed, the relative change of the peak SD (the
-  reading CASE-STUDY.md found to match the paper's Sect. 6.2 wave-passage table).
+  reading of docs/paper.md §4, found to match the paper's Sect. 6.2 wave-passage table).
 
 Both are fractions (0.107 = 10.7 %). The two results must share their time axis; their frequency
 grids may differ (a grid-convergence check compares exactly that).

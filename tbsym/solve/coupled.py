@@ -25,9 +25,19 @@ import numpy as np
 from tbsym.solve.bridge import BridgeModel
 from tbsym.solve.coupling import CouplingEvaluator
 from tbsym.solve.train import Train
-from tbsym.vehicle_schema import N_CONTACT, N_FREE, N_WHEEL_FORCES
+from tbsym.vehicle_schema import (
+    DECK_POINT_COORDINATES,
+    N_CONTACT,
+    N_DECK_POINT_COORDINATES,
+    N_FREE,
+    N_WHEEL_FORCES,
+    N_WHEELSET_COORDINATES,
+    N_WHEELSETS,
+)
 
 GROUND_MODELS = ("moving", "rigid")
+# deck-point components a wheelset off the bridge takes from the ground's lateral and vertical motion
+YB, ZB = DECK_POINT_COORDINATES.index("Yb"), DECK_POINT_COORDINATES.index("Zb")
 
 
 @dataclass
@@ -56,7 +66,7 @@ class TrainBridgeSystem:
     """Coupled train–bridge matrices and loads at any time.
 
     ``ground`` = "moving" (default): wheelsets off the bridge ride on ground that moves with the
-    free-field earthquake at their own position, lag max(x, 0)/ve (MODEL.md §3, continuous with the
+    free-field earthquake at their own position, lag max(x, 0)/ve (docs/model.md §3, continuous with the
     abutments); "rigid": the paper's rigid ground off the bridge.
     """
 
@@ -88,7 +98,8 @@ class TrainBridgeSystem:
         # Wheelset-space input loads on the vehicle rows: −Kvw, −Cvw per vehicle (Nv, 15, 12).
         self.Kvw = np.array([m.Kvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
         self.Cvw = np.array([m.Cvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
-        self.T = np.array([m.T for m in matrices]).reshape(self.n_vehicles, 3, 3)
+        self.T = np.array([m.T for m in matrices]).reshape(
+            self.n_vehicles, N_WHEELSET_COORDINATES, N_DECK_POINT_COORDINATES)
         # Wheel forces f = f0 − Fstate·[q; q̇] − Fwheelset·[w; ẇ; ẅ] per vehicle (16 rows each).
         shape16 = (self.n_vehicles, N_WHEEL_FORCES)
         self.wheel_q = np.array([m.Fq for m in matrices]).reshape(*shape16, N_FREE)
@@ -112,8 +123,9 @@ class TrainBridgeSystem:
         x = self.train.wheelset_x(t)  # (Nv, 4)
         L = self.bridge.length
         on = (x >= 0.0) & (x <= L)
-        G = np.zeros((nv, 4, 3, self.n_modes))
-        S = np.zeros((nv, 4, 3, self.n_foundations, 2))
+        points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
+        G = np.zeros((*points, self.n_modes))
+        S = np.zeros((*points, self.n_foundations, 2))
         if on.any():
             xs = x[on]
             G[on] = self.bridge.deck_modal_values(xs)
@@ -184,22 +196,23 @@ class TrainBridgeSystem:
         (m/m, rad/m; Eq. 11 ``w = T·d``), and the lags (P,) s of the virtual points past the
         bridge (see :meth:`ground_load_rows`)."""
         nv, n_found = self.n_vehicles, self.n_foundations
-        S = contact.S.reshape(nv, 4, 3, n_found, 2)
+        points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
+        S = contact.S.reshape(*points, n_found, 2)
         lags = np.zeros(0)
-        extra = np.zeros((nv, 4, 3, 0))
+        extra = np.zeros((*points, 0))
         if self.ground == "moving" and nv:
             S = S.copy()
             before = contact.x < 0.0
-            S[before, 0, 0, 0] = 1.0  # Yb ← uy of the left abutment (lag 0)
-            S[before, 2, 0, 1] = 1.0  # Zb ← uz
+            S[before, YB, 0, 0] = 1.0  # Yb ← uy of the left abutment (lag 0)
+            S[before, ZB, 0, 1] = 1.0  # Zb ← uz
             beyond = np.argwhere(contact.x > self.bridge.length)
             lags = contact.ground_lag[beyond[:, 0], beyond[:, 1]]
-            extra = np.zeros((nv, 4, 3, len(beyond), 2))
+            extra = np.zeros((*points, len(beyond), 2))
             for p, (i, l) in enumerate(beyond):
-                extra[i, l, 0, p, 0] = 1.0
-                extra[i, l, 2, p, 1] = 1.0
-            extra = extra.reshape(nv, 4, 3, -1)
-        deck = np.concatenate([S.reshape(nv, 4, 3, 2 * n_found), extra], axis=-1)
+                extra[i, l, YB, p, 0] = 1.0
+                extra[i, l, ZB, p, 1] = 1.0
+            extra = extra.reshape(*points, -1)
+        deck = np.concatenate([S.reshape(*points, 2 * n_found), extra], axis=-1)
         W = np.einsum("vab,vlbg->vlag", self.T, deck).reshape(nv, N_CONTACT, deck.shape[-1])
         return W, lags
 
@@ -219,7 +232,8 @@ class TrainBridgeSystem:
         rows[1][:, own] = -weights @ self.wheel_qd[vehicle]
         rows_w = -weights @ self.wheel_w[vehicle]  # (k, 36)
         T = self.T[vehicle]
-        TG = np.einsum("ab,lbn->lan", T, contact.G[vehicle].reshape(4, 3, -1)).reshape(N_CONTACT, -1)
+        G = contact.G[vehicle].reshape(N_WHEELSETS, N_DECK_POINT_COORDINATES, -1)
+        TG = np.einsum("ab,lbn->lan", T, G).reshape(N_CONTACT, -1)
         for block in range(3):
             rows[block][:, self.bridge_slice] = rows_w[:, block * N_CONTACT:(block + 1) * N_CONTACT] @ TG
         return rows[0], rows[1], rows[2], rows_w

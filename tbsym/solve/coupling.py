@@ -1,7 +1,7 @@
 """Vehicle–bridge coupling through the wheel–rail contact, as CasADi Functions.
 
-The generated deck-point matrices of one vehicle (``vehicle_deck_coupling``,
-``vehicle_irregularity_loads``; Eq. 11 already applied) are extended here by the modal contact
+The generated deck-point matrices of one vehicle (``{MODEL}_deck_coupling``,
+``{MODEL}_irregularity_loads``, MODEL the layout of ``tbsym.vehicle_schema``; Eq. 11 already applied) are extended here by the modal contact
 projection ``G`` (12 × n: the deck's (Yb, θb, Zb) under the four wheelsets per unit modal
 coordinate, the Appendix's ``R'ᵀ``) and mapped over the vehicles of a train. No matrix entry is
 typed by hand: this module only composes the generated functions with ``G``.
@@ -23,7 +23,7 @@ from functools import cache
 import casadi
 
 from tbsym import generated
-from tbsym.vehicle_schema import MATRIX_PARAMETERS, N_CONTACT
+from tbsym.vehicle_schema import MATRIX_PARAMETERS, N_CONTACT, generated_name
 
 PROJECTED_OUTPUTS = ("Kvb", "Cvb", "Mbb", "Cbb", "Kbb", "Pb", "fgb")
 SUMMED_OUTPUTS = ("Mbb", "Cbb", "Kbb", "fgb")
@@ -34,8 +34,8 @@ def vehicle_bridge_coupling(n_modes: int) -> casadi.Function:
     """``vehicle_bridge_coupling(p, G) -> (Kvb, Cvb, Mbb, Cbb, Kbb, Pb, fgb)`` for one vehicle."""
     p = casadi.MX.sym("p", len(MATRIX_PARAMETERS))
     G = casadi.MX.sym("G", N_CONTACT, n_modes)
-    deck = generated.load("vehicle_deck_coupling")(p=p)
-    loads = generated.load("vehicle_irregularity_loads")(p=p)
+    deck = generated.load(generated_name("deck_coupling"))(p=p)
+    loads = generated.load(generated_name("irregularity_loads"))(p=p)
     Gt = G.T
     # dense outputs: they are read through a zero-copy buffer into numpy (see CouplingEvaluator)
     outputs = [casadi.densify(block) for block in (

@@ -15,6 +15,12 @@ With the predictors ``ũ = u_n + Δt·v_n + (½ − β)Δt²·a_n`` and
 
 and ``u_{n+1} = ũ + βΔt²·a_{n+1}``, ``v_{n+1} = ṽ + γΔt·a_{n+1}``.
 
+Stability: unconditional for 2β ≥ γ ≥ ½; for γ ≥ ½, β < γ/2 only while Δt·ω_max ≤
+:func:`newmark_stability_limit` = 1/√(γ/2 − β); never for γ < ½. The engine integrates what
+it is given; callers check Δt against the limit beforehand (tbsym.solve.runner), and a run that
+still blows up stops with :class:`NonFiniteStateError` (non-finite state, or ũ past the
+displacement bound of :func:`bounded_displacements`).
+
 How the work per step is kept to one factorisation and one matrix product
 --------------------------------------------------------------------------
 * Loads are taken in factored form ``F = B·P`` (:class:`FactoredLoad`): a real
@@ -71,6 +77,9 @@ rates; any consistent set works.
 
 from __future__ import annotations
 
+import math
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable, NamedTuple, Protocol, runtime_checkable
 
@@ -87,13 +96,22 @@ __all__ = [
     "NewmarkResult",
     "NonFiniteStateError",
     "newmark",
+    "newmark_stability_limit",
+    "newmark_spectral_radius",
+    "bounded_displacements",
     "harmonic_steady_state",
     "validate_time_grid",
 ]
 
 
-class NonFiniteStateError(RuntimeError):
-    """The integrated state became NaN or infinite; ``time`` (s) and ``dof`` locate it."""
+class NonFiniteStateError(InputError):
+    """The integrated state became NaN or infinite, or grew past the displacement bound of the
+    run (:func:`bounded_displacements`); ``time`` (s) and ``dof`` (state index, −1 for a load)
+    locate it.
+
+    An :class:`InputError`: a blow-up follows from what the user chose (Δt, the Newmark
+    parameters, an input), and the CLI reports it like any bad input, on one line with exit 2.
+    """
 
     def __init__(self, message: str, time: float, dof: int):
         super().__init__(message)
@@ -269,6 +287,111 @@ def validate_time_grid(t_grid) -> tuple[np.ndarray, float]:
     return t, float(dt)
 
 
+def newmark_stability_limit(gamma: float, beta: float) -> float:
+    """Ω_crit (rad): the largest ω·Δt at which Newmark's method is stable on an undamped mode of
+    circular frequency ω; ``inf`` when it is stable at every step.
+
+    One undamped mode advances by an amplification matrix whose eigenvalues are the roots of
+    λ² − 2A₁λ + A₂ with, for Ω = ωΔt (Hughes, *The Finite Element Method*, 1987/2000, §9.1)::
+
+        2A₁ = 2 − (γ + ½)Ω²/(1 + βΩ²),    A₂ = 1 − (γ − ½)Ω²/(1 + βΩ²).
+
+    As 1 − 2A₁ + A₂ = Ω²/(1 + βΩ²) ≥ 0 always, both roots lie in the closed unit disc iff
+    A₂ ≤ 1, i.e. γ ≥ ½, and 1 + 2A₁ + A₂ ≥ 0 (no root below −1), i.e. (γ − 2β)Ω² ≤ 2. Hence the
+    standard result:
+
+    * 2β ≥ γ ≥ ½: unconditionally stable, ``inf`` (e.g. the default γ = ½, β = ¼);
+    * γ ≥ ½, β < γ/2: stable for Ω ≤ Ω_crit = 1/√(γ/2 − β) (2 for γ = ½, β → 0; √6 for the
+      Fox–Goodwin β = 1/12). Viscous damping raises the limit when γ > ½ and leaves it for γ = ½,
+      so this undamped limit is safe for damped systems;
+    * γ < ½: A₂ > 1 at every Ω > 0 — negative numerical damping, every mode grows (by
+      √A₂ per step while the roots are complex, :func:`newmark_spectral_radius`). The value
+      returned is then the same 1/√(γ/2 − β) (or ``inf``) beyond which a root also leaves
+      through −1 and the growth turns violent; it is not a stability limit.
+
+    β ≥ (γ + ½)²/4 in addition keeps the roots complex at every Ω (the high-frequency
+    dissipation of γ > ½ works at every step); stability does not need it. A test checks this
+    function against the spectral radius of :func:`newmark` itself on one mode.
+    """
+    gamma, beta = float(gamma), float(beta)
+    if not (math.isfinite(gamma) and math.isfinite(beta) and gamma > 0.0 and beta >= 0.0):
+        raise InputError(f"Newmark gamma = {gamma!r}, beta = {beta!r}: expected finite numbers, gamma > 0, beta >= 0")
+    excess = gamma / 2.0 - beta
+    return math.inf if excess <= 0.0 else 1.0 / math.sqrt(excess)
+
+
+def newmark_spectral_radius(omega_dt, gamma: float, beta: float, damping_ratio: float = 0.0) -> np.ndarray:
+    """Spectral radius of Newmark's amplification matrix (growth factor per step of the worst
+    solution, –) for one mode ``ü + 2ζω·u̇ + ω²u = 0`` at Ω = ``omega_dt`` = ωΔt (rad).
+
+    Built from the acceleration form of :func:`newmark` on the state (u, Δt·u̇); a value above 1
+    means the step grows that mode. Vectorised over ``omega_dt``.
+    """
+    omega_dt = np.atleast_1d(np.asarray(omega_dt, dtype=float))
+    xi = float(damping_ratio)
+    radius = np.empty(omega_dt.shape)
+    for index, big_omega in np.ndenumerate(omega_dt):
+        # columns: the state after one step from u = 1 and from Δt·v = 1; Δt²·a from equilibrium
+        state = np.eye(2)
+        a = -(big_omega**2) * state[0] - 2.0 * xi * big_omega * state[1]
+        u_pred = state[0] + state[1] + (0.5 - beta) * a
+        v_pred = state[1] + (1.0 - gamma) * a
+        a_next = -(big_omega**2 * u_pred + 2.0 * xi * big_omega * v_pred) / (
+            1.0 + 2.0 * xi * big_omega * gamma + beta * big_omega**2)
+        amplification = np.array([u_pred + beta * a_next, v_pred + gamma * a_next])
+        radius[index] = np.max(np.abs(np.linalg.eigvals(amplification)))
+    return radius
+
+
+# Displacement bound of the runs inside bounded_displacements (see there).
+_DISPLACEMENT_BOUND: ContextVar = ContextVar("tbsym_newmark_displacement_bound", default=None)
+# Steps between two checks of the bound: one pass over ũ every so many steps costs well under
+# 1 % of a step, and an instability grows by orders of magnitude within that many steps anyway.
+BOUND_CHECK_INTERVAL = 16
+
+
+@contextmanager
+def bounded_displacements(bound):
+    """Within the block, :func:`newmark` runs not given ``displacement_bound`` use ``bound``
+    (a number or an (n_dof,) array, the state's units) and stop with
+    :class:`NonFiniteStateError` when a displacement exceeds it.
+
+    A context rather than an argument so that a driver (a case runner) can bound the runs that
+    intermediate layers start on its behalf; a context variable, so each thread has its own.
+    """
+    token = _DISPLACEMENT_BOUND.set(bound)
+    try:
+        yield
+    finally:
+        _DISPLACEMENT_BOUND.reset(token)
+
+
+def _checked_bound(bound, n: int) -> np.ndarray | None:
+    if bound is None:
+        return None
+    values = np.broadcast_to(np.asarray(bound, dtype=float), (n,)) if np.ndim(bound) == 0 \
+        else np.asarray(bound, dtype=float)
+    if values.shape != (n,) or not np.all(values > 0.0) or np.any(np.isnan(values)):
+        raise InputError(f"displacement_bound: expected a number > 0 or an ({n},) array of numbers > 0")
+    return values
+
+
+def _grown_past_bound(t: float, step: int, U: np.ndarray, bound: np.ndarray) -> NonFiniteStateError | None:
+    """The error for the first DOF whose predicted displacement exceeds ``bound``, or None."""
+    peak = np.max(np.abs(U), axis=1)
+    bad_rows = np.flatnonzero(peak > bound)
+    if not bad_rows.size:
+        return None
+    index = int(bad_rows[0])
+    return NonFiniteStateError(
+        f"state grew past the displacement bound at t = {t:.6g} s (step {step}): predicted displacement "
+        f"of DOF {index} reached {peak[index]:.3g} > {bound[index]:.3g} ({bad_rows.size} rows affected); "
+        "the run is unstable",
+        time=t,
+        dof=index,
+    )
+
+
 def _checked_matrices(matrices, n_dof: int | None, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     try:
         M, C, K = matrices
@@ -417,6 +540,7 @@ def newmark(
     gamma: float = 0.5,
     beta: float = 0.25,
     precision: str = "double",
+    displacement_bound=None,
 ) -> NewmarkResult:
     """Integrate all load columns of ``system`` over the uniform ``t_grid`` (s).
 
@@ -442,10 +566,15 @@ def newmark(
         columns. Factorisation and G are still formed in float64 and rounded
         once; relative rounding per step ~1e-7, ample for variances to 1e-4.
         Observers then receive float32/complex64 views.
+    displacement_bound: a number or an (n_dof,) array (> 0, the units of u; a
+        complex column counts by its real and imaginary parts): the run stops
+        when a predicted displacement ũ exceeds it, checked every
+        :data:`BOUND_CHECK_INTERVAL` steps and at the last one. None: the bound
+        of an enclosing :func:`bounded_displacements`, if any.
 
     Returns the final state and counters. Raises :class:`NonFiniteStateError`
-    naming the time and the DOF when the state becomes NaN or infinite, and
-    InputError on malformed input.
+    naming the time and the DOF when the state becomes NaN or infinite or
+    grows past the displacement bound, and InputError on malformed input.
     """
     t, dt = validate_time_grid(t_grid)
     gamma = float(gamma)
@@ -459,6 +588,9 @@ def newmark(
         raise InputError("observe_outputs given without outputs: pass outputs=OutputMatrices(...)")
     n = int(system.n_dof)
     time_invariant = bool(getattr(system, "time_invariant", False))
+    bound = _checked_bound(_DISPLACEMENT_BOUND.get() if displacement_bound is None else displacement_bound, n)
+    # the cheap test (the extreme entries of ũ against the smallest bound) precedes the per-row one
+    bound_floor = math.inf if bound is None else float(bound.min())
 
     initial_columns = next((np.shape(x)[1] if np.ndim(x) == 2 else 1 for x in (u0, v0) if x is not None), None)
     load = _as_factored(system.loads(t[0]), n, t[0], initial_columns)
@@ -631,6 +763,11 @@ def newmark(
                     t_now, step, [("load", P_rows), ("predicted displacement", U_pred),
                                   ("predicted velocity", V_pred), ("acceleration", a_view)]
                 )
+            if bound_floor < math.inf and (step % BOUND_CHECK_INTERVAL == 0 or step + 1 == t.size) \
+                    and max(U_pred.max(), -U_pred.min()) > bound_floor:
+                grown = _grown_past_bound(t_now, step, U_pred, bound)
+                if grown is not None:
+                    raise grown
 
             if observe is not None:
                 np.copyto(U_out, U_pred)

@@ -1,11 +1,11 @@
 """The two random inputs of the paper, as PSD matrices (for PEM) and as seeded samples (for Monte Carlo).
 
-Earthquake (Sect. 2.3, Eqs. 7–9, 19, 43–44; MODEL.md §5): :class:`GroundMotion`, uniformly
+Earthquake (Sect. 2.3, Eqs. 7–9, 19, 43–44; docs/model.md §5): :class:`GroundMotion`, uniformly
 modulated (:class:`Modulation`, Eq. 8) lateral and vertical Clough–Penzien accelerations
 with the lateral–vertical cross-PSD of Eq. (9) and wave passage (foundation k lags by
 ``t_k = x_k / ve``; ``ve = inf`` is uniform input).
 
-Track irregularities (Sect. 2.4, Eq. 10; MODEL.md §6): :class:`TrackIrregularity`, three
+Track irregularities (Sect. 2.4, Eq. 10; docs/model.md §6): :class:`TrackIrregularity`, three
 mutually uncorrelated profiles along the track, component order
 (alignment ry [m], cross level rθ [rad], vertical profile rz [m]).
 
@@ -52,14 +52,20 @@ from tbsym.errors import InputError
 from tbsym.solve.spectra import (
     DEFAULT_TRACK_BAND,
     TRACK_COMPONENTS,
+    TRACK_SPECTRA,
     CloughPenzien,
+    Problems,
     cell_integrals,
     check_band,
     check_keys,
     check_number,
+    key_path,
     track_spectrum,
     two_sided_band_integral,
 )
+from tbsym.solve.defaults import CASE as _CASE
+from tbsym.solve.defaults import EARTHQUAKE as _EARTHQUAKE
+from tbsym.solve.defaults import EQ9_COHERENCE
 
 EARTHQUAKE_STREAM = 1
 IRREGULARITY_STREAM = 2
@@ -285,6 +291,14 @@ class HarmonicSeries:
 # ---------------------------------------------------------------------------------------
 
 
+#: Ranges of the modulation parameters (tb also below tc): s, s, 1/s.
+MODULATION_LIMITS = {
+    "tb": dict(minimum=0.0),
+    "tc": dict(minimum=0.0, allow_infinite=True),
+    "c": dict(minimum=0.0),
+}
+
+
 @dataclass(frozen=True)
 class Modulation:
     """Uniform modulation function of Eq. (8), dimensionless, of time t (s).
@@ -293,14 +307,12 @@ class Modulation:
     ``exp(−c (t − tc))`` for t ≥ tc. Allowed: 0 ≤ tb < tc (s, tc may be inf), c ≥ 0 (1/s).
     """
 
-    tb: float = 0.8
-    tc: float = 7.0
-    c: float = 0.35
+    tb: float = _EARTHQUAKE["modulation"]["tb"]  # defaults: tbsym.solve.defaults
+    tc: float = _EARTHQUAKE["modulation"]["tc"]
+    c: float = _EARTHQUAKE["modulation"]["c"]
 
     def __post_init__(self):
-        tb = check_number("tb", self.tb, minimum=0.0)
-        tc = check_number("tc", self.tc, minimum=0.0, allow_infinite=True)
-        c = check_number("c", self.c, minimum=0.0)
+        tb, tc, c = (check_number(key, getattr(self, key), **MODULATION_LIMITS[key]) for key in MODULATION_LIMITS)
         if not tb < tc:
             raise InputError(f"tb = {self.tb!r}: expected 0 <= tb < tc = {self.tc!r}")
         object.__setattr__(self, "tb", tb)
@@ -309,12 +321,18 @@ class Modulation:
 
     @classmethod
     def from_dict(cls, d, where: str = "modulation") -> "Modulation":
-        """From a table with optional keys tb, tc (s) and c (1/s)."""
-        check_keys(d, ("tb", "tc", "c"), where)
-        try:
-            return cls(**d)
-        except InputError as error:
-            raise InputError(f"{_prefix(where)}{error}") from None
+        """From a table with optional keys tb, tc (s) and c (1/s); errors name ``where.key``."""
+        check_keys(d, tuple(MODULATION_LIMITS), where)
+        problems = Problems()
+        values = {key: problems.check(check_number, key_path(where, key), d[key], **limits)
+                  for key, limits in MODULATION_LIMITS.items() if key in d}
+        problems.raise_if_any()
+        tb, tc = values.get("tb", cls.tb), values.get("tc", cls.tc)
+        if not tb < tc:
+            name, value = ("tb", d["tb"]) if "tb" in d else ("tc", d["tc"])
+            raise InputError(f"{key_path(where, name)} = {value!r}: expected 0 <= tb < tc (tb = {tb:g} s, "
+                             f"tc = {tc:g} s)")
+        return cls(**values)
 
     def _rise_decay(self, t):
         t = np.asarray(t, dtype=float)
@@ -393,6 +411,22 @@ class GroundMotionSamples:
 
 _PAPER_KEYS = ("S0h", "omega_gh", "zeta_gh", "filter_ratio")
 _VERTICAL_RATIO_KEYS = ("vertical_intensity_ratio", "vertical_frequency_ratio")
+#: Ranges of the numeric keys of an earthquake table (GroundMotion.from_dict).
+EARTHQUAKE_LIMITS = {
+    "coherence": dict(minimum=-1.0, maximum=1.0),
+    "apparent_velocity": dict(minimum=0.0, include_minimum=False, allow_infinite=True),
+    "S0h": dict(minimum=0.0, include_minimum=False),
+    "omega_gh": dict(minimum=0.0, include_minimum=False),
+    "zeta_gh": dict(minimum=0.0, maximum=1.0, include_minimum=False),
+    "filter_ratio": dict(minimum=0.0, maximum=1.0, include_maximum=False),
+    "vertical_intensity_ratio": dict(minimum=0.0, include_minimum=False),
+    "vertical_frequency_ratio": dict(minimum=0.0, include_minimum=False),
+    "target_pga": dict(minimum=0.0, include_minimum=False),
+    "peak_factor": dict(minimum=0.0, include_minimum=False),
+}
+#: Every key of an earthquake table read by GroundMotion.from_dict.
+EARTHQUAKE_KEYS = ("coherence", "apparent_velocity", "band", "modulation", "lateral", "vertical") \
+    + _PAPER_KEYS + _VERTICAL_RATIO_KEYS + ("target_pga", "peak_factor")
 
 
 def _eq44_vertical(lateral: CloughPenzien, intensity_ratio: float, frequency_ratio: float) -> CloughPenzien:
@@ -413,17 +447,18 @@ class GroundMotion:
 
     ``lateral``, ``vertical``: :class:`CloughPenzien` spectra (two-sided, m²/s³);
     ``coherence``: the factor ρ of Eq. (9), ``S_hv = S_vh = ρ·sqrt(S_hh·S_vv)``, in [−1, 1]
-    (0.6 in the paper, 0 in Sect. 6.1; positive ρ couples +y with +z down);
+    (default 0.6, Sects. 6.2–6.3; 0 in Sect. 6.1, which is a case file's default: the case reader
+    sets it; positive ρ couples +y with +z down);
     ``modulation``: ge(t) of Eq. (8); ``apparent_velocity``: ve (m/s, > 0, inf = uniform);
     ``band``: (low, high) in rad/s, outside which the process has no power.
     """
 
     lateral: CloughPenzien
     vertical: CloughPenzien
-    coherence: float = 0.6
+    coherence: float = EQ9_COHERENCE  # defaults: tbsym.solve.defaults (a case file's is 0)
     modulation: Modulation | Unmodulated = Modulation()
-    apparent_velocity: float = 1000.0
-    band: tuple[float, float] = (1.0, 80.0)
+    apparent_velocity: float = _EARTHQUAKE["apparent_velocity"]
+    band: tuple[float, float] = _EARTHQUAKE["band"]
 
     def __post_init__(self):
         for name in ("lateral", "vertical"):
@@ -446,19 +481,20 @@ class GroundMotion:
     @classmethod
     def paper(
         cls,
-        coherence: float = 0.6,
-        apparent_velocity: float = 1000.0,
+        coherence: float = EQ9_COHERENCE,
+        apparent_velocity: float = _EARTHQUAKE["apparent_velocity"],
         *,
-        S0h: float = 3.64e-4,
-        omega_gh: float = 17.95,
-        zeta_gh: float = 0.72,
-        filter_ratio: float = 0.1,
-        vertical_intensity_ratio: float = 0.218,
-        vertical_frequency_ratio: float = 1.58,
+        S0h: float = _EARTHQUAKE["S0h"],
+        omega_gh: float = _EARTHQUAKE["omega_gh"],
+        zeta_gh: float = _EARTHQUAKE["zeta_gh"],
+        filter_ratio: float = _EARTHQUAKE["filter_ratio"],
+        vertical_intensity_ratio: float = _EARTHQUAKE["vertical_intensity_ratio"],
+        vertical_frequency_ratio: float = _EARTHQUAKE["vertical_frequency_ratio"],
         modulation: Modulation | Unmodulated | None = None,
-        band: tuple[float, float] = (1.0, 80.0),
+        band: tuple[float, float] = _EARTHQUAKE["band"],
     ) -> "GroundMotion":
-        """The paper's earthquake (Eqs. 8, 43, 44; Sect. 6).
+        """The paper's earthquake (Eqs. 8, 43, 44; Sect. 6); the values are those of
+        :data:`tbsym.solve.defaults.EARTHQUAKE`, the coherence :data:`~tbsym.solve.defaults.EQ9_COHERENCE`.
 
         S0h = 3.64e-4 m²/s³ taken as two-sided (**reading**), ωgh = 17.95 rad/s,
         ζgh = 0.72; filter ωfh = filter_ratio·ωgh with filter_ratio = 0.1 (**reading**; the
@@ -482,7 +518,8 @@ class GroundMotion:
 
     @classmethod
     def from_dict(cls, d, where: str = "earthquake") -> "GroundMotion":
-        """From a case-file table; every key optional, defaults are the paper's.
+        """From a case-file table; every key optional, defaults are those of :meth:`paper`
+        (a case file's coherence default, 0, is filled in by the case reader).
 
         Keys: ``coherence``; ``apparent_velocity`` (m/s, a number, inf or "inf");
         ``band`` ([low, high] rad/s); ``modulation`` (table tb, tc, c, or "none" for ge ≡ 1);
@@ -492,53 +529,64 @@ class GroundMotion:
         ``vertical_intensity_ratio`` and ``vertical_frequency_ratio``, or as an explicit
         table ``vertical``; ``target_pga`` (m/s²) and ``peak_factor`` to rescale both
         intensities (see :meth:`with_target_pga`).
+
+        Every bad key is named by its path, ``where.key`` (``where.modulation.tb``,
+        ``where.lateral.omega_g``), as written in the table; the InputError lists them all.
         """
-        allowed = (
-            ("coherence", "apparent_velocity", "band", "modulation", "lateral", "vertical")
-            + _PAPER_KEYS
-            + _VERTICAL_RATIO_KEYS
-            + ("target_pga", "peak_factor")
-        )
-        check_keys(d, allowed, where)
+        check_keys(d, EARTHQUAKE_KEYS, where)
+        problems = Problems()
         for table, keys in (("lateral", _PAPER_KEYS), ("vertical", _VERTICAL_RATIO_KEYS)):
             clash = [k for k in keys if k in d]
             if table in d and clash:
-                raise InputError(f"{where}: give either {table!r} or {', '.join(clash)}, not both")
+                problems.add(f"{key_path(where, table)} and {', '.join(key_path(where, k) for k in clash)}: "
+                             f"give either {table!r} or {', '.join(clash)}, not both")
+        values = {key: problems.check(check_number, key_path(where, key), d[key], **limits)
+                  for key, limits in EARTHQUAKE_LIMITS.items() if key in d}
+        if "band" in d:
+            problems.check(check_band, d["band"], key_path(where, "band"))
+        spectra = {table: problems.check(CloughPenzien.from_dict, d[table], key_path(where, table))
+                   for table in ("lateral", "vertical") if table in d}
+        modulation = d.get("modulation")
+        if modulation is None:
+            modulation = Modulation()
+        elif isinstance(modulation, str) and modulation.lower() == "none":
+            modulation = Unmodulated()
+        elif isinstance(modulation, dict):
+            modulation = problems.check(Modulation.from_dict, modulation, key_path(where, "modulation"))
+        else:
+            problems.add(f"{key_path(where, 'modulation')} = {modulation!r}: expected a table {{tb, tc, c}} "
+                         'or "none"')
+            modulation = None
         if "peak_factor" in d and "target_pga" not in d:
-            raise InputError(f"{where}: peak_factor = {d['peak_factor']!r} needs target_pga")
+            problems.add(f"{key_path(where, 'peak_factor')} = {d['peak_factor']!r}: needs target_pga "
+                         f"({key_path(where, 'target_pga')}, m/s²)")
+        strong_phase = isinstance(modulation, Modulation) and math.isfinite(modulation.tc)
+        if "target_pga" in d and "peak_factor" not in d and modulation is not None and not strong_phase:
+            problems.add(f"{key_path(where, 'target_pga')} = {d['target_pga']!r}: the modulation has no finite "
+                         f"strong phase to take the peak factor from; give {key_path(where, 'peak_factor')}")
+        problems.raise_if_any()
         try:
-            modulation = d.get("modulation")
-            if modulation is None:
-                modulation = Modulation()
-            elif isinstance(modulation, str) and modulation.lower() == "none":
-                modulation = Unmodulated()
-            elif isinstance(modulation, dict):
-                modulation = Modulation.from_dict(modulation, "modulation")
-            else:
-                raise InputError(f"modulation = {modulation!r}: expected a table {{tb, tc, c}} or \"none\"")
-            paper_args = {k: d[k] for k in _PAPER_KEYS + _VERTICAL_RATIO_KEYS if k in d}
+            paper_args = {k: values[k] for k in _PAPER_KEYS + _VERTICAL_RATIO_KEYS if k in values}
             motion = cls.paper(
-                d.get("coherence", 0.6),
-                d.get("apparent_velocity", 1000.0),
+                values.get("coherence", EQ9_COHERENCE),
+                values.get("apparent_velocity", _EARTHQUAKE["apparent_velocity"]),
                 modulation=modulation,
-                band=d.get("band", (1.0, 80.0)),
+                band=d.get("band", _EARTHQUAKE["band"]),
                 **paper_args,
             )
-            lateral = motion.lateral
-            if "lateral" in d:
-                lateral = CloughPenzien.from_dict(d["lateral"], "lateral")
-            if "vertical" in d:
-                vertical = CloughPenzien.from_dict(d["vertical"], "vertical")
+            lateral = spectra.get("lateral", motion.lateral)
+            if "vertical" in spectra:
+                vertical = spectra["vertical"]
             else:
                 vertical = _eq44_vertical(
                     lateral,
-                    d.get("vertical_intensity_ratio", 0.218),
-                    d.get("vertical_frequency_ratio", 1.58),
+                    values.get("vertical_intensity_ratio", _EARTHQUAKE["vertical_intensity_ratio"]),
+                    values.get("vertical_frequency_ratio", _EARTHQUAKE["vertical_frequency_ratio"]),
                 )
             motion = replace(motion, lateral=lateral, vertical=vertical)
-            if "target_pga" in d:
-                motion = motion.with_target_pga(d["target_pga"], d.get("peak_factor"))
-        except InputError as error:
+            if "target_pga" in values:
+                motion = motion.with_target_pga(values["target_pga"], values.get("peak_factor"))
+        except InputError as error:  # a combination the key checks above do not foresee
             raise InputError(f"{where}: {error}") from None
         return motion
 
@@ -660,7 +708,7 @@ class GroundMotion:
         ``t`` (s, 1-D), ``x_foundations`` (m, 1-D). Foundation k receives exactly foundation 1's
         record delayed by t_k, modulation included (Eq. 19): ``a_k(t) = ge(t − t_k)·x(t − t_k)``,
         every foundation reading the same function x. ``x_foundations`` may also be
-        ``(N, len(t))`` positions that move in time (ground under a moving wheelset, MODEL.md §3):
+        ``(N, len(t))`` positions that move in time (ground under a moving wheelset, docs/model.md §3):
         then ``t_k = x_k(t)/ve`` per instant, and the quantities are the same functions read at
         the moving lag (the ẋ/ve terms of their time derivatives are not included).
 
@@ -816,7 +864,7 @@ class TrackIrregularity:
     [0.01·2π, 0.4·2π]; no power outside it.
     """
 
-    kind: str = "german_high"
+    kind: str = _CASE["excitation"]["irregularity"]["kind"]
     band: tuple[float, float] = DEFAULT_TRACK_BAND
 
     def __post_init__(self):
@@ -825,12 +873,16 @@ class TrackIrregularity:
 
     @classmethod
     def from_dict(cls, d, where: str = "irregularity") -> "TrackIrregularity":
-        """From a table with optional keys ``kind`` and ``band`` ([low, high] rad/m)."""
+        """From a table with optional keys ``kind`` and ``band`` ([low, high] rad/m); errors name
+        ``where.key``."""
         check_keys(d, ("kind", "band"), where)
-        try:
-            return cls(**d)
-        except InputError as error:
-            raise InputError(f"{where}: {error}") from None
+        problems = Problems()
+        kind = d.get("kind", cls.kind)
+        if not isinstance(kind, str) or kind not in TRACK_SPECTRA:
+            problems.add(f"{key_path(where, 'kind')} = {kind!r}: expected one of {', '.join(sorted(TRACK_SPECTRA))}")
+        band = problems.check(check_band, d["band"], key_path(where, "band")) if "band" in d else cls.band
+        problems.raise_if_any()
+        return cls(kind, band)
 
     @property
     def spectrum(self):

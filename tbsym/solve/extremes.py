@@ -2,7 +2,7 @@
 
 For an output ``y(t) = μ(t) + x(t)`` with a deterministic mean μ (e.g. the gravity response) and
 a zero-mean Gaussian random part x of time-dependent two-sided PSD ``S(ω, t)`` (the PEM result,
-MODEL.md §7–8), this module gives up-crossing rates, the probability that y leaves a safe
+docs/model.md §7–8), this module gives up-crossing rates, the probability that y leaves a safe
 domain during [t_0, T] and the distribution and expected value of the maximum.
 
 Spectral moments (one-sided moments of the two-sided PSD, on a :class:`FrequencyGrid`):

@@ -1,6 +1,6 @@
 """Frequency grids and quadrature for spectral integrals, and a grid-convergence helper.
 
-Convention (MODEL.md §7): PSDs are two-sided in ω (rad/s) and even, so a
+Convention (docs/model.md §7): PSDs are two-sided in ω (rad/s) and even, so a
 variance is ``σ² = ∫_{−∞}^{∞} S dω = 2∫_0^∞ S dω``. A :class:`FrequencyGrid`
 holds nodes ``ω_k`` (rad/s) in ``[ω_lo, ω_hi]`` and weights ``w_k`` (rad/s) with
 
@@ -33,10 +33,17 @@ times ``1/(ζω)``, and the time-dependent PSD oscillates in ω like
 ``cos((ω − ω_j)t)`` under the peak's envelope: the spacing must stay below
 about ``1/t`` wherever that envelope matters. Measured on an SDOF with ζ =
 0.02 under white noise switched on from rest (the Caughey–Stumpf test): the
-defaults (n_base = 120, p = 3) give σ²(t) within ~2 %, p = 6 within 0.7 %,
+generic defaults (n_base = 120, p = 3) give σ²(t) within ~2 %, p = 6 within 0.7 %,
 p = 10 with n_base = 600 within 0.3 %; a stationary (steady-state) response
 is integrated to better than 1e-6 at the defaults (band truncation aside). Smooth modulations (an earthquake envelope)
 are much milder than a sudden start. :func:`grid_convergence` checks a case.
+
+Defaults: those of :func:`refined_grid` (:data:`GENERIC_N_BASE`, :data:`GENERIC_POINTS_PER_HALFWIDTH`)
+are generic, for a system of a few well separated resonances such as the tests' SDOF. A case
+file's ``[grid]`` has its own, coarser defaults (n_base = 30, points_per_halfwidth = 0.75:
+``tbsym.solve.defaults.CASE["grid"]``, the one home of the case defaults): with the 60 close
+modes of the paper's bridge the refinements overlap and add, and the Sect. 6.1 case converges
+with them (docs/model.md §11). The runner always passes the case's values.
 """
 
 from __future__ import annotations
@@ -54,14 +61,15 @@ __all__ = [
     "refined_grid",
     "grid_convergence",
     "GridConvergence",
-    "DEFAULT_N_BASE",
-    "DEFAULT_POINTS_PER_HALFWIDTH",
+    "GENERIC_N_BASE",
+    "GENERIC_POINTS_PER_HALFWIDTH",
 ]
 
-#: Default base node count over the band of :func:`refined_grid`.
-DEFAULT_N_BASE = 120
-#: Default node density at a resonance: nodes per half-power half-width ζω.
-DEFAULT_POINTS_PER_HALFWIDTH = 3.0
+#: Generic base node count over the band of :func:`refined_grid` (a case's: its ``grid.n_base``).
+GENERIC_N_BASE = 120
+#: Generic node density at a resonance, nodes per half-power half-width ζω (a case's: its
+#: ``grid.points_per_halfwidth``).
+GENERIC_POINTS_PER_HALFWIDTH = 3.0
 
 
 @dataclass(frozen=True)
@@ -146,8 +154,8 @@ def refined_grid(
     band,
     natural_frequencies: Sequence[float],
     damping_ratios: Sequence[float] | float,
-    n_base: int = DEFAULT_N_BASE,
-    points_per_halfwidth: float = DEFAULT_POINTS_PER_HALFWIDTH,
+    n_base: int = GENERIC_N_BASE,
+    points_per_halfwidth: float = GENERIC_POINTS_PER_HALFWIDTH,
 ) -> FrequencyGrid:
     """A grid over ``band`` (rad/s) refined around lightly damped resonances.
 

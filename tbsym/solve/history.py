@@ -4,9 +4,11 @@ irregularity profile, or both, on the coupled train–bridge engine (issue 5).
 Inputs
 ------
 * Ground motion: a CSV file with the columns ``time`` (s), ``lateral`` and ``vertical`` (ground
-  acceleration, m/s², y and z with z down), a header row, one sample per row, times from 0 in a
-  uniform step h. It is the free-field motion of the left abutment; every foundation (and every
-  wheelset on the ground, MODEL.md §3) sees it with the case's wave-passage lag x/ve.
+  acceleration, y and z with z down; m/s², g or gal), a header row, one sample per row, times
+  from 0 in a uniform step h; or PEER NGA AT2 files (in g), one per component. Read, converted to
+  m/s² and bounded by :mod:`tbsym.solve.records`. It is the free-field motion of the left
+  abutment; every foundation (and every wheelset on the ground, docs/model.md §3) sees it with the
+  case's wave-passage lag x/ve.
   Velocity and displacement come from integrating the record with the acceleration taken
   piecewise linear between samples (trapezoidal velocity, ``d += h·v + h²(2a_n + a_{n+1})/6``).
   Baseline ("constant", the default): a constant is subtracted from the acceleration so that the
@@ -39,22 +41,19 @@ import numpy as np
 
 from tbsym.errors import InputError, positive_finite
 from tbsym.solve.case import STEP_PER_RADIAN, Case
-from tbsym.solve.engine import NonFiniteStateError, newmark
+from tbsym.solve.engine import newmark
 from tbsym.solve.files import staged_directory
 from tbsym.solve.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
+from tbsym.solve.records import STEP_TOLERANCE, GroundRecord, read_columns, read_ground_motion, strictly_increasing
 from tbsym.solve.response import TrainBridgeProblem
 from tbsym.vehicle_schema import FREE_COORDINATES, N_FREE
 
-GROUND_COLUMNS = ("time", "lateral", "vertical")
 IRREGULARITY_COLUMNS = ("x", "ry", "rtheta", "rz")
-GROUND_UNITS = {"time": "s", "lateral": "m/s^2", "vertical": "m/s^2"}
 IRREGULARITY_UNITS = {"x": "m", "ry": "m", "rtheta": "rad", "rz": "m"}
 BASELINES = ("constant", "none")
 HISTORY_CSV = "history.csv"
 HISTORY_NC = "history.nc"
 HISTORY_PNG = "history.png"
-MIN_ROWS = 4  # four-point cubic interpolation / cubic spline
-STEP_TOLERANCE = 1e-6  # relative: uniform steps, whole multiples
 
 
 # --------------------------------------------------------------------------------------------
@@ -62,106 +61,11 @@ STEP_TOLERANCE = 1e-6  # relative: uniform steps, whole multiples
 # --------------------------------------------------------------------------------------------
 
 
-def read_columns(path, columns: tuple[str, ...], units: dict[str, str], what: str):
-    """Named float columns of a CSV file with a header row (names case-insensitive, other columns
-    ignored, blank lines and lines starting with ``#`` skipped): ``({name: (n,) array}, line
-    numbers of the data rows)``. Every value must be a finite number; InputError naming the file,
-    the line and the column otherwise."""
-    path = Path(path)
-    expected = ", ".join(f"{c} ({units[c]})" for c in columns)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as handle:  # a spreadsheet's BOM
-            lines = [(number, line) for number, line in enumerate(handle, start=1)
-                     if line.strip() and not line.lstrip().startswith("#")]
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such {what} file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: cannot read the {what} file: {error}") from None
-    if not lines:
-        raise InputError(f"{path}: empty {what} file; expected a header row {', '.join(columns)} and data rows")
-    rows = list(csv.reader(line for _, line in lines))
-    header = [name.strip().lower() for name in rows[0]]
-    missing = [c for c in columns if c not in header]
-    if missing:
-        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; expected a header row with {expected}")
-    duplicated = sorted({c for c in columns if header.count(c) > 1})
-    if duplicated:
-        raise InputError(f"{path}: column(s) {', '.join(duplicated)} appear more than once in the header")
-    index = {c: header.index(c) for c in columns}
-    values = np.empty((len(rows) - 1, len(columns)))
-    for r, (row, (number, _)) in enumerate(zip(rows[1:], lines[1:])):
-        if len(row) != len(header):
-            raise InputError(f"{path} line {number}: {len(row)} fields; expected {len(header)} as in the header")
-        for j, c in enumerate(columns):
-            text = row[index[c]].strip()
-            try:
-                value = float(text)
-            except ValueError:
-                raise InputError(f"{path} line {number}: {c} = {text!r} is not a number ({units[c]})") from None
-            if not math.isfinite(value):
-                raise InputError(f"{path} line {number}: {c} = {text}; expected a finite number ({units[c]})")
-            values[r, j] = value
-    if values.shape[0] < MIN_ROWS:
-        raise InputError(f"{path}: {values.shape[0]} data rows; expected at least {MIN_ROWS}")
-    return {c: values[:, j] for j, c in enumerate(columns)}, [number for number, _ in lines[1:]]
-
-
-def _strictly_increasing(path, name: str, values: np.ndarray, lines: list[int], unit: str) -> None:
-    steps = np.diff(values)
-    bad = np.flatnonzero(steps <= 0.0)
-    if bad.size:
-        k = int(bad[0]) + 1
-        raise InputError(
-            f"{path} line {lines[k]}: {name} = {values[k]:g} {unit} after {values[k - 1]:g} {unit}; "
-            f"expected strictly increasing {name}"
-        )
-
-
-@dataclass(frozen=True)
-class GroundRecord:
-    """A recorded ground acceleration of the left abutment: ``dt`` (s) the uniform step from t = 0;
-    ``acceleration`` (2, nt) lateral and vertical, m/s²; ``source`` the file it came from."""
-
-    dt: float
-    acceleration: np.ndarray
-    source: str = "<memory>"
-
-    @property
-    def duration(self) -> float:
-        """Length of the record (s)."""
-        return self.dt * (self.acceleration.shape[1] - 1)
-
-
-def read_ground_motion(path) -> GroundRecord:
-    """A :class:`GroundRecord` from a CSV file with columns time (s), lateral, vertical (m/s²).
-
-    The times must start at 0, increase strictly and be uniform; InputError naming the file and
-    line otherwise."""
-    data, lines = read_columns(path, GROUND_COLUMNS, GROUND_UNITS, "ground-motion")
-    time = data["time"]
-    _strictly_increasing(path, "time", time, lines, "s")
-    first = time[1] - time[0]
-    if abs(time[0]) > STEP_TOLERANCE * first:
-        raise InputError(
-            f"{path} line {lines[0]}: time = {time[0]:g} s; expected the record to start at 0 s "
-            "(the earthquake starts with the analysis)"
-        )
-    off = np.flatnonzero(np.abs(np.diff(time) - first) > STEP_TOLERANCE * first)
-    if off.size:
-        k = int(off[0]) + 1
-        raise InputError(
-            f"{path} line {lines[k]}: time step {time[k] - time[k - 1]:.9g} s; expected a uniform step "
-            f"({first:.9g} s as between the first two rows)"
-        )
-    h = (time[-1] - time[0]) / (time.size - 1)
-    return GroundRecord(float(h), np.vstack([data["lateral"], data["vertical"]]), str(path))
-
-
 def read_irregularity(path) -> ProfileTable:
     """A :class:`~tbsym.solve.inputs.ProfileTable` from a CSV file with columns x (m, strictly
     increasing), ry (m), rtheta (rad), rz (m)."""
     data, lines = read_columns(path, IRREGULARITY_COLUMNS, IRREGULARITY_UNITS, "irregularity")
-    _strictly_increasing(path, "x", data["x"], lines, "m")
+    strictly_increasing(path, "x", data["x"], lines, "m")
     return ProfileTable(data["x"], np.vstack([data["ry"], data["rtheta"], data["rz"]]), where=str(path))
 
 
@@ -294,7 +198,7 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
     quantity) if the integration blows up.
     """
     from tbsym import __version__
-    from tbsym.solve.runner import build_model, time_axis
+    from tbsym.solve.runner import build_model, integration_guard, time_axis
 
     if ground_motion is None and irregularity is None:
         raise InputError("history: no input; give a ground-motion file, an irregularity file or both")
@@ -305,8 +209,13 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
     profile = irregularity if isinstance(irregularity, ProfileTable) or irregularity is None \
         else read_irregularity(irregularity)
     step, omega_max = analysis_step(case, record, profile is not None, dt)
+    # the step as the user knows it, for a refusal by time_axis (the model's case carries it as dt)
+    step_source = None if (dt if dt is not None else case.dt) is not None else (
+        f"the analysis step Δt = {step:g} s (the largest multiple of the record's step {record.dt:g} s "
+        "not above 0.5/ω_max of the excitation bands)" if record is not None else
+        f"the default step Δt = {step:.4g} s (0.5/ω_max of the excitation bands)")
     model = build_model(replace(case, dt=step), assessment=False)  # outputs as named
-    t = time_axis(model, omega_max)  # warns if the step is coarse for ω_max
+    t = time_axis(model, omega_max, step_source)  # warns if the step is coarse for ω_max
     system, train = model.system, model.train
     profile_source = str(irregularity) if not isinstance(irregularity, ProfileTable) else "<memory>"
     if profile is not None:
@@ -336,13 +245,8 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
         if progress is not None:
             progress(k, t.size)
 
-    try:
+    with integration_guard(model, float(step)):  # names the DOF (dof_name) and the likely cause
         newmark(problem, t, u0, None, observe, gamma=case.newmark_gamma, beta=case.newmark_beta)
-    except NonFiniteStateError as error:
-        raise NonFiniteStateError(
-            f"{error} — {dof_name(system, error.dof)}; check analysis.dt, newmark_gamma/newmark_beta "
-            "and the input files", error.time, error.dof,
-        ) from None
     attrs = {
         "tbsym_version": __version__,
         "case_name": case.name,
@@ -419,12 +323,15 @@ def plot_history(result: HistoryResult, path) -> None:
     figure.savefig(path, format="png", dpi=110)
 
 
-def write_history(result: HistoryResult, directory) -> Path:
+def write_history(result: HistoryResult, directory, *, overwrite: bool = False) -> Path:
     """Write ``DIR/history.csv``, ``DIR/history.nc`` (netCDF3, xarray's scipy engine) and
-    ``DIR/history.png``: all into a temporary directory first, then moved into place, so an error
-    leaves ``DIR`` as it was. Returns ``DIR``; InputError naming it if it cannot be written."""
+    ``DIR/history.png``: all into a staging folder first, published in one step
+    (:func:`~tbsym.solve.files.staged_directory`), so an error or a kill leaves ``DIR`` as it was.
+    ``DIR`` must be new or empty or, with ``overwrite``, an earlier tbsym result, which is then
+    replaced as a whole. Returns ``DIR``; InputError naming it if it is refused or cannot be
+    written."""
     directory = Path(directory)
-    with staged_directory(directory, "history") as staging:
+    with staged_directory(directory, "history", overwrite=bool(overwrite), field="--out") as staging:
         plot_history(result, staging / HISTORY_PNG)
         write_csv(result, staging / HISTORY_CSV)
         to_dataset(result).to_netcdf(staging / HISTORY_NC, engine="scipy")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
 
 @dataclass
@@ -95,13 +96,13 @@ class PseudoIrregularity:
     def selector(self) -> np.ndarray:
         """(Nv, 12, k): each column's amplitude in its own component of every wheelset."""
         nv, k = self.wheelset_lag.shape[0], self.omega.size
-        selector = np.zeros((nv, 4, 3, k))
+        selector = np.zeros((nv, N_WHEELSETS, N_WHEELSET_COORDINATES, k))
         selector[:, :, self.component, np.arange(k)] = self.amplitude
-        return selector.reshape(nv, 12, k)
+        return selector.reshape(nv, N_CONTACT, k)
 
     def lag(self) -> np.ndarray:
         """(Nv, 12) lag of every wheelset coordinate (s)."""
-        return np.repeat(self.wheelset_lag, 3, axis=1)
+        return np.repeat(self.wheelset_lag, N_WHEELSET_COORDINATES, axis=1)
 
     ground_motion = None
 
@@ -180,7 +181,7 @@ class IrregularityProfiles:
         out = []
         for order in range(3):
             values = self.profiles.evaluate(x, derivative=order) * self.speed**order  # (k, 3, Nv, 4)
-            out.append(np.moveaxis(values, (0, 1), (-1, -2)).reshape(x.shape[0], 12, -1))
+            out.append(np.moveaxis(values, (0, 1), (-1, -2)).reshape(x.shape[0], N_CONTACT, -1))
         return tuple(out)
 
 

@@ -51,7 +51,7 @@ estimated from the same samples, not as the sum of the per-source estimates.
 Start of a sample
 -----------------
 Earthquake columns start from rest (g_e(0) = 0), as PEM's do. Irregularity columns start in their
-steady state on rigid ground, as PEM's (MODEL.md §8), unless the case sets ``steady_start =
+steady state on rigid ground, as PEM's (docs/model.md §8), unless the case sets ``steady_start =
 false``. A profile is a finite sum of spectral lines ``r_c(x) = Re Σ_n z_cn·e^{iΩ_n x}``
 (z = A − iB), so at t0 its load is a sum of harmonics e^{iω_n t} (ω_n = Ω_n·V), and the steady state
 of the system frozen at t0 is exactly the superposition of one harmonic steady state per line and
@@ -92,18 +92,25 @@ between steps (by a fraction ~(ωΔt)²/8 of the amplitude of a harmonic at ω).
 Reproducibility and memory
 --------------------------
 Chunks bound memory; their size follows from a memory budget (:data:`MEMORY_BUDGET_BYTES`) or is
-given. The same seed gives bit-for-bit the same numbers whatever the chunk size because
+given. The same seed gives bit-for-bit the same numbers whatever the chunk size, on any CPU,
+because a sample meets the same floating-point operations in every chunking:
 
 * every engine run has the same width, :func:`run_width` (a multiple of :data:`COLUMN_QUANTUM`
-  samples fixed by N alone): the BLAS kernels round a column's products the same way wherever the
-  column sits in a product of fixed width whose tiles are all full, but differently in products of
-  another width (measured with OpenBLAS: a column of ``G @ X`` changes in its last bits when X has
-  250 instead of 1200 columns), so a smaller chunk is padded with zero columns instead of run
-  narrower — a smaller chunk saves memory, not time;
+  samples fixed by N alone), and sample i always sits in column ``i mod width`` of its source's
+  block (:func:`chunk_ranges` cuts the chunks at multiples of the width, so none wraps). BLAS
+  kernels round a column's dot products in an order that depends on the product's shape and on
+  the column's place in it (measured with OpenBLAS's Haswell sgemm on an AMD EPYC: a column of
+  ``G @ X`` changes in its last bits when moved by any number of columns, 1 to 64, in a product
+  of the same shape) but not on the values of the other columns, so a smaller chunk is padded
+  with zero columns around its samples instead of run narrower or shifted — a smaller chunk
+  saves memory, not time;
 * inputs are evaluated element-wise (interpolation by ufuncs, profiles by sparse row products),
   never by width-dependent kernels;
 * sums of squares are accumulated sample by sample in sample order; a sample's extremes are
   exact (max/min of the element-wise ``mean + y``).
+
+Two runs that differ in N (hence in width) agree to rounding only: relative differences of
+order 1e-6 of an output's peak SD in single precision, 1e-13 in double.
 
 Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances in unit².
 """
@@ -125,7 +132,8 @@ from tbsym.solve.excitation import DEFAULT_EARTHQUAKE_LINES, DEFAULT_IRREGULARIT
 from tbsym.solve.inputs import cubic_weights
 from tbsym.solve.response import TrainBridgeProblem, constant_output_rows, fill_wheel_rows, wheel_groups
 from tbsym.solve.results import RandomResponse
-from tbsym.solve.runner import Model, build_model, frequency_grids, time_axis
+from tbsym.solve.runner import Model, build_model, frequency_grids, integration_guard, time_axis
+from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
 #: Working memory a chunk may use by default (bytes): sets the automatic chunk size.
 MEMORY_BUDGET_BYTES = 2 << 30
@@ -207,7 +215,7 @@ class LaggedGroundSamples:
 
     irregularity = None
 
-    def __init__(self, t_first: float, dt: float, stationary, modulation, width: int):
+    def __init__(self, t_first: float, dt: float, stationary, modulation, width: int, offset: int = 0):
         self.t_first = float(t_first)
         self.dt = float(dt)
         self.histories = tuple(stationary)
@@ -215,6 +223,7 @@ class LaggedGroundSamples:
         self.n_samples = self.histories[0].shape[2]
         self.n_steps = self.histories[0].shape[0]
         self.n_columns = int(width)
+        self.offset = int(offset)
 
     def ground_motion(self, t: float, lags):
         lags = np.asarray(lags, dtype=float)
@@ -235,7 +244,7 @@ def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]
     out = []
     for history in samples.histories:
         values = np.zeros((times.size, 2, samples.n_columns))
-        live = values[:, :, : samples.n_samples]
+        live = values[:, :, samples.offset : samples.offset + samples.n_samples]
         term = np.empty_like(live)
         for j, offset in enumerate(range(-1, 3)):
             np.multiply(pick(history, base + offset), weights[:, j], out=term)
@@ -259,7 +268,8 @@ class SpatialGroundSamples:
 
     irregularity = None
 
-    def __init__(self, t_first: float, dt: float, stationary, foundation_lags, modulation, width: int):
+    def __init__(self, t_first: float, dt: float, stationary, foundation_lags, modulation, width: int,
+                 offset: int = 0):
         self.t_first = float(t_first)
         self.dt = float(dt)
         self.histories = tuple(stationary)
@@ -269,6 +279,7 @@ class SpatialGroundSamples:
         self.n_samples = self.histories[0].shape[3]
         self.n_steps = self.histories[0].shape[1]
         self.n_columns = int(width)
+        self.offset = int(offset)
 
     def _read(self, t: float, series: np.ndarray, lags: np.ndarray):
         """(disp, vel, acc) at ground points reading process ``series[p]`` at lag ``lags[p]`` (s):
@@ -307,19 +318,21 @@ class SampledIrregularity:
 
     ground_motion = None
 
-    def __init__(self, profiles, speed: float, width: int):
+    def __init__(self, profiles, speed: float, width: int, offset: int = 0):
         self.profiles = profiles
         self.speed = float(speed)
         self.n_columns = int(width)
+        self.offset = int(offset)
 
     def irregularity(self, t: float, x):
         nv, count = x.shape[0], self.profiles.n_samples
         values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
         out = []
         for order, part in enumerate(values):
-            padded = np.zeros((nv, 12, self.n_columns))
-            lined = part.reshape(count, 3, nv, 4).transpose(2, 3, 1, 0).reshape(nv, 12, count)
-            np.multiply(lined, self.speed**order, out=padded[:, :, :count])
+            padded = np.zeros((nv, N_CONTACT, self.n_columns))
+            lined = part.reshape(count, N_WHEELSET_COORDINATES, nv, N_WHEELSETS).transpose(2, 3, 1, 0)
+            lined = lined.reshape(nv, N_CONTACT, count)
+            np.multiply(lined, self.speed**order, out=padded[:, :, self.offset : self.offset + count])
             out.append(padded)
         return tuple(out)
 
@@ -408,11 +421,12 @@ def irregularity_steady_gains(plan: McPlan) -> np.ndarray:
     nv, nf = system.n_vehicles, Omega.size
     phase = np.exp(1j * Omega[None, None, :] * contact.x[..., None])  # (Nv, 4, nf)
     # (vehicle, wheelset, component read, component of the line, line)
-    r = np.zeros((nv, 4, 3, 3, nf), dtype=complex)
-    for c in range(3):
+    nc = N_WHEELSET_COORDINATES  # the irregularity components (ry, rθ, rz) are wheelset coordinates
+    r = np.zeros((nv, N_WHEELSETS, nc, nc, nf), dtype=complex)
+    for c in range(nc):
         r[:, :, c, c, :] = phase
-    r = r.reshape(nv, 12, 3 * nf)
-    omega = np.tile(Omega * case.speed, 3)  # rad/s, per column
+    r = r.reshape(nv, N_CONTACT, nc * nf)
+    omega = np.tile(Omega * case.speed, nc)  # rad/s, per column
     F = system.irregularity_load(matrices, r, r * (1j * omega), r * (-(omega**2)))
     # the steady state of the Newmark recurrence itself, as PEM's columns start
     omega = discrete_frequency(omega, float(plan.time[1] - plan.time[0]), case.newmark_gamma, case.newmark_beta)
@@ -438,16 +452,32 @@ class ChunkInputs:
     count: int
 
 
+def chunk_ranges(n_samples: int, chunk: int, width: int) -> list[tuple[int, int]]:
+    """``(first, count)`` of the chunks of an N-sample run: at most ``chunk`` samples each, cut at
+    the multiples of ``width`` so that sample i can sit in column ``i mod width`` of every chunk
+    that holds it (see the module notes)."""
+    ranges, first = [], 0
+    while first < n_samples:
+        count = min(chunk, n_samples - first, width - first % width)
+        ranges.append((first, count))
+        first += count
+    return ranges
+
+
 def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) -> ChunkInputs:
-    """Samples ``first … first + count − 1`` of every source, each source padded to ``width``."""
+    """Samples ``first … first + count − 1`` of every source, each source padded to ``width``
+    with sample i in column ``i mod width`` of its source's block (the chunk must not wrap)."""
     case, t = plan.case, plan.time
     n = plan.model.system.n_dof
+    offset = first % width
+    if offset + count > width:
+        raise ValueError(f"chunk_inputs: samples {first}…{first + count - 1} wrap the run width {width}")
     input_sets, columns = [], {}
     u0 = np.zeros((n, width * len(plan.sources)))
     v0 = np.zeros_like(u0)
     for index, source in enumerate(plan.sources):
         start = index * width
-        columns[source] = slice(start, start + count)
+        columns[source] = slice(start + offset, start + offset + count)
         if source == "earthquake":
             # the unmodulated process of the same samples, from the largest lag before t0 on
             dt = float(t[1] - t[0])
@@ -459,24 +489,26 @@ def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) ->
                              for q in ("displacement", "velocity", "acceleration")]
                 del samples
                 input_sets.append(SpatialGroundSamples(times[0], dt, histories, spatial.lags(),
-                                                       spatial.modulation, width))
+                                                       spatial.modulation, width, offset))
                 continue
             stationary = replace(case.earthquake, modulation=Unmodulated())
             samples = stationary.sample(times, [0.0], count, seed, first, plan.n_earthquake_lines)
             histories = [np.ascontiguousarray(samples[q][:, 0].transpose(2, 1, 0))  # (nt, 2, count)
                          for q in ("displacement", "velocity", "acceleration")]
             del samples
-            input_sets.append(LaggedGroundSamples(times[0], dt, histories, case.earthquake.modulation, width))
+            input_sets.append(LaggedGroundSamples(times[0], dt, histories, case.earthquake.modulation, width,
+                                                  offset))
             continue
         profiles = case.irregularity.sample(count, seed, first, plan.n_irregularity_lines)
         profiles.prepare(*plan.x_range)
-        input_sets.append(SampledIrregularity(profiles, case.speed, width))
+        input_sets.append(SampledIrregularity(profiles, case.speed, width, offset))
         if plan.steady_gains is not None:
             series = profiles.series  # rows 3s + c: sample s, component c; columns: lines
             coefficients = np.zeros((plan.steady_gains.shape[1], width))
             half = coefficients.shape[0] // 2
-            coefficients[:half, :count] = series.cos_amplitude.reshape(count, -1).T
-            coefficients[half:, :count] = series.sin_amplitude.reshape(count, -1).T
+            live = slice(offset, offset + count)
+            coefficients[:half, live] = series.cos_amplitude.reshape(count, -1).T
+            coefficients[half:, live] = series.sin_amplitude.reshape(count, -1).T
             state = plan.steady_gains @ coefficients  # fixed width: see the module notes
             u0[:, start : start + width] = state[:n]
             v0[:, start : start + width] = state[n:]
@@ -652,8 +684,10 @@ def run_mc_case(case: Case, n_samples: int, seed: int, chunk_size: int | None = 
     over time of mean + response per source and combined (unit; ``sample_max``/``sample_min``).
     InputError for N < 2, a negative seed, a chunk size < 1 or too large for the free memory.
     """
-    return run_mc_checkpoints(case, [n_samples], seed, chunk_size, progress, memory_budget=memory_budget,
-                              plan=plan)[n_samples]
+    plan = plan_case(case) if plan is None else plan  # refuses a step Newmark cannot integrate
+    with integration_guard(plan.model, float(plan.time[1] - plan.time[0])):  # a blow-up: one line
+        return run_mc_checkpoints(case, [n_samples], seed, chunk_size, progress, memory_budget=memory_budget,
+                                  plan=plan)[n_samples]
 
 
 def run_mc_checkpoints(case: Case, counts, seed: int, chunk_size: int | None = None, progress=None, *,
@@ -677,12 +711,12 @@ def run_mc_checkpoints(case: Case, counts, seed: int, chunk_size: int | None = N
     chunk, width = chunk_plan(plan, n_total, chunk_size, memory_budget)
     t, outputs = plan.time, plan.model.outputs
     sums = EnsembleSums(plan.sources, len(outputs), t.size, capacity=n_total)
-    n_chunks = math.ceil(n_total / chunk)
+    ranges = chunk_ranges(n_total, chunk, width)
+    n_chunks = len(ranges)
     responses = {}
     pending = list(counts)
     mean = None  # the gravity column's response: the same in every chunk
-    for index, first in enumerate(range(0, n_total, chunk)):
-        count = min(chunk, n_total - first)
+    for index, (first, count) in enumerate(ranges):
         inputs = chunk_inputs(plan, seed, first, count, width)
         histories, chunk_mean = run_chunk(plan, inputs, progress, index * t.size, n_chunks * t.size)
         mean = chunk_mean if mean is None else mean

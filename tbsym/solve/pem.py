@@ -1,6 +1,6 @@
 """Time-dependent pseudo-excitation method (PEM): the generic, system-independent part.
 
-Theory (Zhang et al. 2011, Sect. 4; MODEL.md §7–8)
+Theory (Zhang et al. 2011, Sect. 4; docs/model.md §7–8)
 --------------------------------------------------
 A load ``f(t) = B(t)·g(t)·x(t)`` with ``x`` a zero-mean stationary vector
 process of ``m`` components, two-sided PSD matrix ``S(ω)`` (m × m, Hermitian,

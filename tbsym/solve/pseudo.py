@@ -9,7 +9,7 @@ displacement (Eqs. 29, 33).
 Earthquake columns (ω, eigenpair m): foundation f moves ``β_f·g_e(t − t_f)·e^{iωt}`` in
 acceleration, ``β_f = sqrt(λ_m)·q_m·e^{−iωt_f}``; the deck under an on-bridge wheelset moves
 quasi-statically with its influence row ``S``; a wheelset off the bridge rides the free field of
-its own position (lag max(x, 0)/ve, MODEL.md §3), or rigid ground.
+its own position (lag max(x, 0)/ve, docs/model.md §3), or rigid ground.
 
 Irregularity columns (ω, component m): wheelset q reads ``sqrt(S_m(ω))·e^{−iωt_q}·e^{iωt}``.
 
@@ -25,7 +25,7 @@ from tbsym.solve.coupled import TrainBridgeSystem, real_times
 from tbsym.solve.engine import OutputMatrices
 from tbsym.solve.inputs import PseudoEarthquake, PseudoIrregularity
 from tbsym.solve.response import DIRECTIONS, Output, constant_output_rows, fill_wheel_rows, wheel_groups
-from tbsym.vehicle_schema import N_CONTACT
+from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
 
 class PseudoProblem:
@@ -65,12 +65,13 @@ class PseudoProblem:
             # component m of every wheelset, in each of the blocks [r̂; iω·r̂; −ω²·r̂] that the
             # bridge-row matrices Pb (36 columns per vehicle) act on.
             self._irr_groups = []
-            for m in range(3):
+            for m in range(N_WHEELSET_COORDINATES):
                 columns = np.flatnonzero(irregularity.component == m)
                 if columns.size == 0:
                     continue
-                rows = np.array([block * N_CONTACT + 3 * wheel + m for block in range(3) for wheel in range(4)])
-                r = r_hat[:, 3 * np.arange(4) + m][:, :, columns]  # (Nv, 4, k_m)
+                rows = np.array([block * N_CONTACT + N_WHEELSET_COORDINATES * wheel + m
+                                 for block in range(3) for wheel in range(N_WHEELSETS)])
+                r = r_hat[:, N_WHEELSET_COORDINATES * np.arange(N_WHEELSETS) + m][:, :, columns]  # (Nv, 4, k_m)
                 wm = w[columns]
                 stack = np.concatenate([r, r * (1j * wm), r * (-(wm**2))], axis=1)  # (Nv, 12, k_m)
                 self._irr_groups.append((self.k_e + columns, rows, np.ascontiguousarray(stack.reshape(-1, columns.size))))

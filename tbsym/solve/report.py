@@ -1,5 +1,5 @@
 """``tbsym report DIR``: the toolkit's numbers beside every number and trend the paper prints in
-Sects. 6.2–6.3 (``shared/spec/CASE-STUDY.md``), as a Markdown page with the sweeps' figures.
+Sects. 6.2–6.3 (``docs/paper.md``), as a Markdown page with the sweeps' figures.
 
 ``DIR`` holds the output directories of ``tbsym sweep`` (``DIR/sweep.nc`` and/or
 ``DIR/*/sweep.nc``). Each sweep serves the studies its axes allow, recognised by its axes and not
@@ -13,7 +13,7 @@ by its name:
 - Fig. 14: the speed against the apparent velocity (``train_speed_velocity.toml``).
 
 Every number in the report is computed from the sweep results; the only numbers written here
-are the paper's printed values (the targets of CASE-STUDY.md). A sweep whose cases are not the
+are the paper's printed values (the targets of docs/paper.md). A sweep whose cases are not the
 paper's Sect. 6.2 configuration (``tbsym/data/cases/sect62.toml`` up to the swept fields — a
 reduced test case, say) is marked **placeholder** with the fields that differ: its numbers show
 the machinery, not the paper's model. Studies with no sweep are listed with the command that
@@ -21,7 +21,7 @@ computes them.
 
 A table entry of a deck acceleration that differs carries, beside the readings it depends on, the
 stationary bridge-alone estimate of :mod:`tbsym.solve.wave_passage_check` for the sweep's base case
-(bridge and earthquake; about a second), its range over the MODEL.md readings (Rayleigh β ×0.5…×2,
+(bridge and earthquake; about a second), its range over the readings of docs/model.md (Rayleigh β ×0.5…×2,
 ωf/ωg 0.1…0.2, the printed β taken literally) and whether any of them reaches the paper's value.
 
 Verdict rules (the paper's words made testable; stated in the report beside each verdict):
@@ -71,8 +71,8 @@ PASSENGER_VERTICAL = "passenger.vertical_acceleration"
 BRIDGE_LATERAL = "bridge_midpoint.lateral_acceleration"
 BRIDGE_VERTICAL = "bridge_midpoint.vertical_acceleration"
 
-# The paper's printed values (CASE-STUDY.md). Sect. 6.2 table: max_t SD(ve) / max_t SD(∞) − 1,
-# both excitations acting (the reading CASE-STUDY.md found to match), as fractions.
+# The paper's printed values (docs/paper.md §4). Sect. 6.2 table: max_t SD(ve) / max_t SD(∞) − 1,
+# both excitations acting (the reading of docs/paper.md §4, found to match), as fractions.
 PAPER_WAVE_PASSAGE = {
     (LOCOMOTIVE_LATERAL, 600.0): -0.191,
     (LOCOMOTIVE_LATERAL, 1800.0): -0.045,
@@ -102,15 +102,15 @@ QUICK_GROWTH = 1.5
 
 MATCHES, DIFFERS, HOLDS, FAILS, MISSING = "matches", "differs", "holds", "does not hold", "not computed"
 
-# MODEL.md readings an entry depends on; a differing entry lists them with the values in effect.
+# Readings (docs/model.md §20) an entry depends on; a differing entry lists them with the values in effect.
 READINGS = {
-    "ground": "train.ground: off-bridge ground, moving with the free field (MODEL.md §3 reading) or rigid as "
+    "ground": "train.ground: off-bridge ground, moving with the free field (docs/model.md §3 reading) or rigid as "
               "in the paper (entry spikes)",
-    "damping": "bridge.rayleigh_beta: 0.1583e-2 read for the printed 0.1583 (MODEL.md §4)",
-    "coherence": "excitation.earthquake.coherence: Eq. 9 read as a coherence with a square root (MODEL.md §5)",
-    "filter": "ωf/ωg of the Clough–Penzien filter: 0.1 of the printed 0.1…0.2 (MODEL.md §5)",
-    "steady_start": "analysis.steady_start: irregularity responses started in their steady state (MODEL.md §8)",
-    "sources": "excitation.sources: CASE-STUDY.md reads the table with both excitations; the locomotive's "
+    "damping": "bridge.rayleigh_beta: 0.1583e-2 read for the printed 0.1583 (docs/model.md §4)",
+    "coherence": "excitation.earthquake.coherence: Eq. 9 read as a coherence with a square root (docs/model.md §5)",
+    "filter": "ωf/ωg of the Clough–Penzien filter: 0.1 of the printed 0.1…0.2 (docs/model.md §5)",
+    "steady_start": "analysis.steady_start: irregularity responses started in their steady state (docs/model.md §8)",
+    "sources": "excitation.sources: docs/paper.md §4 reads the table with both excitations; the locomotive's "
                "vertical entries need the irregularities",
 }
 ENTRY_READINGS = {
@@ -266,8 +266,12 @@ def _short(value) -> str:
 def studies(directory: str | Path) -> dict[str, Study]:
     """One sweep per study kind: the paper's configuration preferred, then the most cases along
     the study's axes (a 10-value ve sweep serves Figs. 11–12 better than the 4-value table)."""
+    return _choose_studies(find_sweeps(directory))
+
+
+def _choose_studies(found: list[tuple[Path, "xarray.Dataset"]]) -> dict[str, Study]:
     chosen: dict[str, Study] = {}
-    for path, dataset in find_sweeps(directory):
+    for path, dataset in found:
         differences = configuration_differences(dataset)
         for kind, names in classify(dataset).items():
             study = Study(kind, path, dataset, differences=differences, **names)
@@ -335,7 +339,7 @@ def curve_difference(sd_a: np.ndarray, sd_b: np.ndarray) -> float:
 def wave_table(study: Study | None) -> Section:
     """The Sect. 6.2 table: toolkit beside paper, ±10 pp."""
     rows = []
-    rule = ("max_t SD(ve) / max_t SD(∞) − 1 of the combined SD (CASE-STUDY.md's reading); "
+    rule = ("max_t SD(ve) / max_t SD(∞) − 1 of the combined SD (the reading of docs/paper.md §4); "
             f"matches within ±{TABLE_TOLERANCE * 100:g} percentage points. Also shown: the curve reading "
             "max_t |SD(ve) − SD(∞)| / max_t SD(∞) and the earthquake-only change.")
     for (output, ve), printed in PAPER_WAVE_PASSAGE.items():
@@ -390,7 +394,7 @@ def _percent(fraction: float) -> str:
 def stationary_check(base_toml: str, output: str, velocity: float, printed: float) -> dict | None:
     """The stationary bridge-alone estimate of a deck-acceleration table entry (module
     :mod:`tbsym.solve.wave_passage_check`) under the base case's bridge and earthquake, its range
-    over the MODEL.md readings, and whether any reading reaches ``printed`` (a fraction) within
+    over the readings of docs/model.md, and whether any reading reaches ``printed`` (a fraction) within
     the table's tolerance; None for a vehicle output. Keys: estimate, low, high, literal
     (fractions), closest (label), readings_reaching (labels within tolerance of ``printed``),
     beta_reaching (s or None: the β at which the estimate equals ``printed``), zeta_reaching (–,
@@ -430,10 +434,10 @@ def stationary_check(base_toml: str, output: str, velocity: float, printed: floa
                  "the modulation, the max over time), not in the bridge or a reading")
     elif reached or literal_reaches:
         names = reached + ([f"β = {check.PRINTED_BETA:g} s"] if literal_reaches else [])
-        note += (f"The MODEL.md reading(s) {', '.join(names)} bring the estimate within "
+        note += (f"The docs/model.md reading(s) {', '.join(names)} bring the estimate within "
                  f"±{TABLE_TOLERANCE * 100:g} pp of the paper's {_percent(printed)}: re-run the sweep with them")
     else:
-        note += (f"No MODEL.md reading brings the estimate within ±{TABLE_TOLERANCE * 100:g} pp of the paper's "
+        note += (f"No docs/model.md reading brings the estimate within ±{TABLE_TOLERANCE * 100:g} pp of the paper's "
                  f"{_percent(printed)} (closest {_percent(closest)}, {label}); the lateral–vertical coherence "
                  "and the off-bridge ground do not enter a one-direction deck response of the bridge alone, so "
                  "the value is set by the bridge's modes and the wave-passage phases")
@@ -812,6 +816,7 @@ class Report:
     directory: Path
     studies: dict[str, Study]
     sections: list[Section]
+    figure_notes: list[str] = field(default_factory=list)  # figures the sweeps' axes leave out, and why
 
     def counts(self) -> dict[str, int]:
         tally: dict[str, int] = {}
@@ -829,7 +834,7 @@ class Report:
             "",
             f"Generated by tbsym {__version__} from `{self.directory}`. Every toolkit number below is computed "
             "from the sweep results in that directory; the paper's numbers are those printed in the paper "
-            "(collected in CASE-STUDY.md).",
+            "(collected in docs/paper.md).",
             "",
             "## Where the numbers come from",
             "",
@@ -872,7 +877,10 @@ class Report:
             lines.append("No sweep with figures found.")
         for caption, path in figures:
             lines += [f"**{caption}** (`{_relative(path, location)}`)", "", f"![{caption}]({_relative(path, location)})", ""]
-        lines += ["", "## Readings the numbers depend on (MODEL.md)", ""]
+        if self.figure_notes:
+            lines += ["", "Figures the sweeps' axes leave out:", ""]
+            lines += [f"- {note}" for note in self.figure_notes]
+        lines += ["", "## Readings the numbers depend on (docs/model.md §20)", ""]
         lines += [f"- **{key}** — {text}" for key, text in READINGS.items()]
         lines += ["", "A table entry that differs lists these with their values in the sweep; which of them "
                   "explains the difference is settled by re-running the sweep with the alternative reading "
@@ -919,9 +927,19 @@ def _relative(path: Path, location: Path) -> str:
 
 
 def build_report(directory: str | Path) -> Report:
-    """Find the sweeps in ``DIR`` and run every check."""
+    """Find the sweeps in ``DIR`` and run every check. A sweep whose axes leave figures out (an
+    axis of two values, say) is a :class:`~tbsym.solve.sweep_figures.SweepFigureWarning` per
+    figure, naming the sweep, as when it ran."""
+    import warnings
+
+    from tbsym.solve.sweep_figures import SweepFigureWarning, figure_notes
+
     directory = Path(directory)
-    found = studies(directory)
+    sweeps = find_sweeps(directory)
+    notes = [f"{path / SWEEP_FILE}: {note}" for path, dataset in sweeps for note in figure_notes(dataset)]
+    for note in notes:
+        warnings.warn(note, SweepFigureWarning, stacklevel=2)
+    found = _choose_studies(sweeps)
     table, trend = found.get("wave_table"), found.get("ve_trend")
     by_sources, by_ve = found.get("speed_sources"), found.get("speed_ve")
     sections = {
@@ -931,7 +949,7 @@ def build_report(directory: str | Path) -> Report:
         "speed": speed_trends(by_sources, by_ve),
     }
     sections["conclusions"] = conclusions(sections)
-    return Report(directory, found, list(sections.values()))
+    return Report(directory, found, list(sections.values()), notes)
 
 
 def write_report(directory: str | Path, out: str | Path | None = None) -> tuple[Report, Path]:

@@ -15,7 +15,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.assessment import CONTACT_KINDS, DEFAULT_DERAILMENT_LIMIT
 from tbsym.solve.coupled import Contact, CoupledMatrices, TrainBridgeSystem, real_times
-from tbsym.vehicle_schema import BODY_COORDINATES, N_CONTACT, N_FREE, N_WHEEL_FORCES, WHEELS
+from tbsym.vehicle_schema import BODIES, BODY_COORDINATES, N_BODY_COORDINATES, N_CONTACT, N_FREE, N_WHEEL_FORCES, WHEELS
 
 QUANTITIES = {"displacement": 0, "velocity": 1, "acceleration": 2}
 DIRECTIONS = {"lateral": 0, "torsional": 1, "vertical": 2}  # deck components (Yb, θb, Zb)
@@ -62,8 +62,8 @@ class Output:
 
     def state_index(self) -> int:
         coordinate = VEHICLE_DIRECTIONS[self.direction]
-        body = ("c", "t1", "t2").index(self.body)
-        return N_FREE * self.vehicle + 5 * body + BODY_COORDINATES.index(coordinate)
+        body = BODIES.index(self.body)
+        return N_FREE * self.vehicle + N_BODY_COORDINATES * body + BODY_COORDINATES.index(coordinate)
 
 
 def vehicle_number_point(point: str, n_vehicles: int) -> dict | None:
@@ -129,8 +129,8 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
     if not (0 <= vehicle < n_vehicles):
         raise InputError(f"outputs: point {point!r} vehicle = {vehicle + 1}: the train has {n_vehicles} vehicles")
     body = where.get("body", "c")
-    if body not in ("c", "t1", "t2"):
-        raise InputError(f"outputs: point {point!r} body = {body!r}; allowed c, t1, t2")
+    if body not in BODIES:
+        raise InputError(f"outputs: point {point!r} body = {body!r}; allowed {', '.join(BODIES)}")
     return Output(name, direction, QUANTITIES[quantity], vehicle=vehicle, body=body)
 
 

@@ -20,7 +20,15 @@ encoding of :func:`_netcdf_attribute`):
   index 0 … N − 1). Optional variables: a result without them (PEM, or a Monte Carlo result of an
   earlier tbsym) reads as before, and an earlier reader ignores them, so the format stays 1;
 - attributes: ``tbsym_result_format``, ``tbsym_version``, ``psd_convention``, ``method``,
-  ``combined_rule``, ``case_toml``, ``wall_time_s`` and every entry of :attr:`RandomResponse.attrs`.
+  ``combined_rule``, ``case_toml`` and every entry of :attr:`RandomResponse.attrs`.
+
+The run's wall time is kept out of ``results.nc``, in ``summary.json`` only (``wall_time_s``, s;
+:func:`read_results` puts it back among the dataset's attributes), so that ``results.nc`` depends
+on the case, the method's settings (seed, sample count) and the tbsym version alone: two
+same-seed Monte Carlo runs, or two PEM runs of one case, give byte-identical ``results.nc``
+(and ``assessment.json``; the figures too with the same matplotlib). ``summary.json`` differs
+only in ``wall_time_s``. Results of earlier versions, with ``wall_time_s`` in ``results.nc``,
+read as before.
 
 The combined source is the sum of the sources' variances and PSDs (Eq. 41: the sources are
 independent) unless the run supplies its own combined variance (a Monte Carlo ensemble driven by
@@ -310,7 +318,6 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
         method=response.method,
         combined_rule=COMBINED_BY_SUM if response.combined_variance is None else COMBINED_BY_ENSEMBLE,
         case_toml=response.case_text,
-        wall_time_s=float("nan") if response.wall_time_s is None else float(response.wall_time_s),
     )
     if response.n_samples is not None:
         attrs["n_samples"] = _netcdf_attribute(int(response.n_samples))
@@ -371,11 +378,12 @@ def _json_safe(value):
 # --------------------------------------------------------------------------------------------
 
 
-def summary(dataset: "xarray.Dataset", run_attrs: dict | None = None) -> dict:
+def summary(dataset: "xarray.Dataset", run_attrs: dict | None = None, wall_time_s: float | None = None) -> dict:
     """The content of ``summary.json``: per output the maximum over time of the combined SD
     (``max_sd``, unit), its time (``t_max``, s), the unit, and the same per source; the method,
-    the sources, the wall time (s), for Monte Carlo the sample count, seed and band, and under
-    ``"attrs"`` the run's own attributes (``run_attrs`` as given, default the dataset's)."""
+    the sources, the wall time (s; ``wall_time_s`` as given, default the dataset's attribute),
+    for Monte Carlo the sample count, seed and band, and under ``"attrs"`` the run's own
+    attributes (``run_attrs`` as given, default the dataset's)."""
     sources = [str(name) for name in dataset["source"].values]
     per_source = [name for name in sources if name != COMBINED]
     outputs = {}
@@ -392,7 +400,7 @@ def summary(dataset: "xarray.Dataset", run_attrs: dict | None = None) -> dict:
     attrs = dataset.attrs
     document: dict[str, Any] = {
         "outputs": outputs,
-        "wall_time_s": _json_safe(attrs.get("wall_time_s")),
+        "wall_time_s": _json_safe(attrs.get("wall_time_s") if wall_time_s is None else float(wall_time_s)),
         "method": attrs.get("method"),
         "sources": per_source,
         "combined": attrs.get("combined_rule"),
@@ -424,43 +432,88 @@ def write_results(
     *,
     psd_at: float | None = None,
     figure_outputs: tuple[str, ...] | None = None,
+    overwrite: bool | None = None,
 ) -> Path:
-    """Write ``DIR/results.nc``, ``DIR/summary.json``, ``DIR/sd.png`` and (PEM) ``DIR/psd.png``.
+    """Write ``DIR/results.nc``, ``DIR/summary.json``, ``DIR/sd.png`` and (PEM) ``DIR/psd.png``
+    (contents: :func:`write_result_files`).
 
-    ``psd_at`` (s): the time of the PSD figure (the nearest kept PSD time is used); default the
-    time of the maximum combined SD of the first figure output. ``figure_outputs``: the outputs in
-    the figures (default all). Everything is written into a temporary directory first and moved
-    into place at the end, ``results.nc`` last: an exception or interrupt leaves ``DIR`` as it
-    was (and does not create it). Creates ``DIR`` (and its parents) if needed. Returns ``DIR``.
-    Raises InputError naming ``DIR`` if it cannot be written.
+    Everything is written into a staging folder beside ``DIR`` first and published at the end
+    (:func:`~tbsym.solve.files.staged_directory`): an exception or interrupt leaves ``DIR`` as it
+    was (and does not create it). ``overwrite`` True or False: ``DIR`` must be new or empty or,
+    with True, an earlier tbsym result, which is then replaced as a whole, in one step; any other
+    non-empty ``DIR`` is refused. ``overwrite`` None (the default, for callers that keep their own
+    files in ``DIR``): the files are moved into ``DIR`` one by one, replacing same-named ones,
+    ``results.nc`` last, and a stale ``psd.png`` of an earlier PEM result is removed. Creates
+    ``DIR`` (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it
+    cannot be written or is refused.
     """
-    from tbsym.solve import figures
-
     directory = Path(directory)
     dataset = to_dataset(response)
+    _figure_outputs(response, figure_outputs)  # before anything is created
+    with staged_directory(directory, "results", last=RESULTS_FILE, overwrite=overwrite) as staging:
+        write_result_files(response, staging, psd_at=psd_at, figure_outputs=figure_outputs, dataset=dataset)
+    if overwrite is None and "psd" not in dataset and (directory / PSD_FIGURE).exists():
+        (directory / PSD_FIGURE).unlink()  # a stale figure of an earlier PEM run
+    return directory
+
+
+def _figure_outputs(response: RandomResponse, figure_outputs) -> tuple[str, ...]:
     outputs = tuple(response.outputs if figure_outputs is None else figure_outputs)
     missing = [name for name in outputs if name not in response.outputs]
     if missing:
         raise InputError(f"figure outputs {missing}: not outputs of this run; it has {list(response.outputs)}")
-    with staged_directory(directory, "results", last=RESULTS_FILE) as staging:
-        figures.plot_sd(dataset, outputs, staging / SD_FIGURE)
-        if "psd" in dataset:
-            if psd_at is None:
-                psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
-            figures.plot_psd(dataset, outputs, psd_at, staging / PSD_FIGURE)
-        with open(staging / SUMMARY_FILE, "w", encoding="utf-8") as handle:
-            json.dump(summary(dataset, response.attrs), handle, indent=1, ensure_ascii=False)
-            handle.write("\n")
-        dataset.to_netcdf(staging / RESULTS_FILE, engine="scipy")
-    if "psd" not in dataset and (directory / PSD_FIGURE).exists():
-        (directory / PSD_FIGURE).unlink()  # a stale figure of an earlier PEM run
-    return directory
+    return outputs
+
+
+def write_result_files(
+    response: RandomResponse,
+    folder,
+    *,
+    psd_at: float | None = None,
+    figure_outputs: tuple[str, ...] | None = None,
+    dataset: "xarray.Dataset | None" = None,
+) -> None:
+    """Write the result files straight into the existing ``folder`` (a staging folder; no
+    atomicity of its own): ``sd.png``, (PEM) ``psd.png``, ``summary.json`` and ``results.nc``.
+
+    ``psd_at`` (s): the time of the PSD figure (the nearest kept PSD time is used); default the
+    time of the maximum combined SD of the first figure output. ``figure_outputs``: the outputs in
+    the figures (default all). ``dataset``: :func:`to_dataset` of ``response`` when the caller
+    has it already.
+    """
+    from tbsym.solve import figures
+
+    folder = Path(folder)
+    dataset = to_dataset(response) if dataset is None else dataset
+    outputs = _figure_outputs(response, figure_outputs)
+    figures.plot_sd(dataset, outputs, folder / SD_FIGURE)
+    if "psd" in dataset:
+        if psd_at is None:
+            psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
+        figures.plot_psd(dataset, outputs, psd_at, folder / PSD_FIGURE)
+    with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
+        json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
+        handle.write("\n")
+    dataset.to_netcdf(folder / RESULTS_FILE, engine="scipy")
+
+
+def _wall_time(response: RandomResponse) -> float:
+    return float("nan") if response.wall_time_s is None else float(response.wall_time_s)
+
+
+def _recorded_wall_time(directory: Path) -> float:
+    """The wall time (s) in ``DIR/summary.json``; NaN when it is missing or unreadable."""
+    try:
+        value = json.loads((directory / SUMMARY_FILE).read_text(encoding="utf-8")).get("wall_time_s")
+        return float("nan") if value is None else float(value)
+    except (OSError, ValueError, TypeError, AttributeError):
+        return float("nan")
 
 
 def read_results(directory) -> "xarray.Dataset":
     """The Dataset of ``DIR/results.nc``, loaded into memory with the file closed; ``seed``
     restored to an int. InputError naming ``DIR`` when there is no result or it is not tbsym's."""
-    import xarray as xr
+    from tbsym.solve.netcdf_files import read_netcdf, require_contents
 
     directory = Path(directory)
     if not directory.is_dir():
@@ -468,19 +521,22 @@ def read_results(directory) -> "xarray.Dataset":
     path = directory / RESULTS_FILE
     if not path.is_file():
         raise InputError(f"{directory}: no {RESULTS_FILE}; expected the --out directory of `tbsym run` or `tbsym mc`")
+    expected = "the results.nc that `tbsym run` or `tbsym mc` writes"
+    dataset = read_netcdf(path, "tbsym result", expected)
+    require_contents(dataset, path, "tbsym result", expected, attributes=("tbsym_result_format",),
+                     variables=("time", "source", "output", "sd", "max_sd", "t_max", "unit", "mean"))
     try:
-        with xr.open_dataset(path, engine="scipy", decode_times=False, decode_timedelta=False) as opened:
-            dataset = opened.load()
-    except Exception as error:  # scipy reports a foreign file with TypeError, ValueError or OSError
-        raise InputError(f"{path}: not a readable netCDF3 file ({type(error).__name__}: {error})") from None
-    required = ("sd", "max_sd", "t_max", "unit", "mean")
-    if "tbsym_result_format" not in dataset.attrs or any(name not in dataset for name in required):
-        raise InputError(f"{path}: not a tbsym result (no tbsym_result_format attribute or no sd/unit variables)")
-    if int(dataset.attrs["tbsym_result_format"]) > RESULT_FORMAT:
+        result_format = int(dataset.attrs["tbsym_result_format"])
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: not a tbsym result: tbsym_result_format = "
+                         f"{dataset.attrs['tbsym_result_format']!r} is not an integer; expected {expected}") from None
+    if result_format > RESULT_FORMAT:
         raise InputError(
             f"{path}: tbsym_result_format = {dataset.attrs['tbsym_result_format']}: this tbsym reads "
             f"format ≤ {RESULT_FORMAT}; upgrade tbsym"
         )
     if "seed" in dataset.attrs:
         dataset.attrs["seed"] = int(dataset.attrs["seed"])
+    if "wall_time_s" not in dataset.attrs:  # kept out of results.nc since it differs run to run
+        dataset.attrs["wall_time_s"] = _recorded_wall_time(directory)
     return dataset

@@ -1,23 +1,46 @@
-"""From a validated :class:`~tbsym.solve.case.Case` to a result: model, grids, time axis, PEM run."""
+"""From a validated :class:`~tbsym.solve.case.Case` to a result: model, grids, time axis, PEM run.
+
+Stability of the integration (issue 15) is settled here, where the model and Δt are known:
+
+* :func:`time_axis` refuses, before anything runs, a step that Newmark's method cannot integrate:
+  ``Δt·ω_max > Ω_crit`` (:func:`~tbsym.solve.engine.newmark_stability_limit`; only for
+  γ ≥ ½, β < γ/2), and ``newmark_gamma < ½`` (every mode grows) unless the case sets
+  ``analysis.allow_negative_numerical_damping = true``. ω_max is :func:`frequency_bound`, an upper
+  bound of the coupled train–bridge system's natural frequencies at every instant.
+* :func:`integration_guard` around a run bounds every state displacement to
+  :data:`DISPLACEMENT_LIMIT` (m, rad; for a bridge mode the modal amplitude that moves some
+  bridge DOF that far) and turns a blow-up into one line naming the time, the DOF and the likely
+  cause.
+"""
 
 from __future__ import annotations
 
+import math
 import time as clock
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
+from scipy.linalg import block_diag, eigh, eigvalsh
 
 from tbsym import __version__
+from tbsym.errors import InputError
 from tbsym.solve.analysis import earthquake_source, irregularity_source, pem
 from tbsym.solve.bridge import BridgeModel, build_bridge
 from tbsym.solve.case import STEP_PER_RADIAN, Case
 from tbsym.solve.coupled import TrainBridgeSystem
+from tbsym.solve.engine import (NonFiniteStateError, bounded_displacements, newmark_spectral_radius,
+                                newmark_stability_limit)
 from tbsym.solve.frequency import FrequencyGrid, refined_grid
 from tbsym.solve.response import Output, parse_output
 from tbsym.solve.results import RandomResponse
 from tbsym.solve.train import Train
+
+# Largest displacement (m) or rotation (rad) of any DOF a run may reach: a thousand times the
+# largest legitimate motion (a vehicle carried by a strong earthquake's ground displacement, a
+# metre at most) and reached within a few steps once an instability grows; see integration_guard.
+DISPLACEMENT_LIMIT = 1.0e3
 
 
 @dataclass
@@ -62,6 +85,126 @@ def natural_modes(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(omegas), np.concatenate(zetas)
 
 
+def frequency_bound(model: Model) -> tuple[float, str]:
+    """ω_max (rad/s): an upper bound of every natural frequency of the coupled train–bridge
+    system at every instant, with a phrase saying what sets it.
+
+    The coupled matrices (tbsym.solve.coupled) are ``K(t) = K_b + Σ_i P_iᵀ·K_i·P_i`` and
+    ``M(t) = M_b + Σ_i P_iᵀ·M_i·P_i``: the bridge's modal diag(ω²) and I, plus for each vehicle
+    ``K_i = [[Kvv, Kvd], [Kdv, Kdd]]``, ``M_i = diag(Mvv, Mdd)`` in its 15 coordinates and the
+    deck points under its wheelsets, which ``P_i`` maps from the state (``G_i(t)``, zero off the
+    bridge). A Rayleigh quotient of such sums is at most the largest quotient of its terms, so
+    ω_max² ≤ max(ω_bridge², λ_max(K_i, M_i)): the vehicle's modes with its wheelsets free
+    (carrying their own mass) bound what it adds at any contact state. The bound is attained
+    when the bridge's highest kept mode dominates (the paper's 60 modes) and exceeds the
+    instantaneous value by up to ~30 % when a vehicle does (a wheelset on its primary
+    suspension against a stiffer deck) — on the safe side.
+    """
+    bridge_max = float(model.bridge.omega.max()) if model.bridge.omega.size else 0.0
+    best, what = bridge_max, f"the bridge's highest kept mode ({model.bridge.n_modes} modes)"
+    seen = set()
+    for vehicle in model.train.vehicles:
+        if vehicle.name in seen:
+            continue
+        seen.add(vehicle.name)
+        m = vehicle.matrices
+        stiffness = np.block([[m.Kvv, m.Kvd], [m.Kvd.T, m.Kdd]])
+        omega = math.sqrt(max(float(eigvalsh(stiffness, block_diag(m.Mvv, m.Mdd))[-1]), 0.0))
+        if omega > best:
+            best, what = omega, f"the {vehicle.name} with its wheelsets free; bridge {bridge_max:.4g} rad/s"
+    return best, what
+
+
+def displacement_bounds(model: Model) -> np.ndarray:
+    """Per state DOF the largest magnitude a run may reach (:data:`DISPLACEMENT_LIMIT`): m or rad
+    for the vehicle coordinates; for bridge mode j (√kg·m) the amplitude at which it alone moves
+    some bridge DOF by DISPLACEMENT_LIMIT (m or rad)."""
+    system = model.system
+    peak_shape = np.max(np.abs(model.bridge.mode_shapes), axis=0) if model.bridge.n_modes else np.zeros(0)
+    modal = DISPLACEMENT_LIMIT / np.maximum(peak_shape, 1e-300)
+    return np.concatenate([np.full(system.n_vehicle_dof, DISPLACEMENT_LIMIT), modal])
+
+
+def _growth_per_step(omega_dt: float, gamma: float, beta: float) -> float:
+    return float(newmark_spectral_radius(omega_dt, gamma, beta)[0])
+
+
+def check_integration(model: Model, dt: float, n_steps: int, step_source: str | None = None) -> None:
+    """Refuse (InputError) a step Δt (s) or Newmark parameters that cannot integrate ``model``
+    (module docstring); warn of the growth of an allowed γ < ½. ``step_source`` names Δt in
+    the message (default: ``analysis.dt`` or the default step)."""
+    case = model.case
+    gamma, beta = float(case.newmark_gamma), float(case.newmark_beta)
+    omega_max, what = frequency_bound(model)
+    omega_dt = omega_max * dt
+    if step_source is None:
+        step_source = f"analysis.dt = {dt:g} s" if case.dt is not None else \
+            f"the default step Δt = {dt:.4g} s (0.5/ω_max of the excitation bands)"
+    if gamma < 0.5:
+        growth = _growth_per_step(omega_dt, gamma, beta)
+        total = n_steps * math.log10(growth)
+        growth_text = (f"an undamped mode by up to ×{growth:.4g} per step, about 10^{total:.0f} over the "
+                       f"{n_steps} steps, at Δt·ω_max = {dt:g} s × {omega_max:.4g} rad/s = {omega_dt:.3g}")
+        if not case.allow_negative_numerical_damping:
+            raise InputError(
+                f"{case.source}: analysis.newmark_gamma = {case.newmark_gamma!r}: expected >= 0.5; γ < ½ is "
+                f"negative numerical damping, every mode grows ({growth_text}); set "
+                "analysis.allow_negative_numerical_damping = true to run it anyway"
+            )
+    limit = newmark_stability_limit(gamma, beta)
+    if omega_dt > limit:
+        kind = "is unstable" if gamma >= 0.5 else "grows violently"
+        raise InputError(
+            f"{case.source}: {step_source} is too large for newmark_gamma = {gamma:g}, newmark_beta = {beta:g}: "
+            f"Newmark's method {kind} beyond Δt·ω_max = Ω_crit = 1/√(γ/2 − β) = {limit:.4g} (Hughes §9.1), "
+            f"here Δt·ω_max = {dt:g} s × {omega_max:.4g} rad/s = {omega_dt:.3g} (ω_max: upper bound of the "
+            f"coupled train–bridge frequencies, set by {what}); expected analysis.dt <= "
+            f"{limit / omega_max:.4g} s, or newmark_beta >= newmark_gamma/2 = {gamma / 2:g} (stable at any step)"
+        )
+    if gamma < 0.5:
+        warnings.warn(
+            f"analysis.newmark_gamma = {gamma:g} < ½ (allowed by analysis.allow_negative_numerical_damping): "
+            f"every mode grows ({growth_text})", stacklevel=3,
+        )
+
+
+def instability_cause(model: Model, dt: float) -> str:
+    """The likely cause of a blow-up of ``model`` integrated with step ``dt`` (s), as a phrase."""
+    case = model.case
+    gamma, beta = float(case.newmark_gamma), float(case.newmark_beta)
+    omega_max, _ = frequency_bound(model)
+    omega_dt = omega_max * dt
+    if gamma < 0.5:
+        return (f"newmark_gamma = {gamma:g} < ½ amplifies every mode (up to ×"
+                f"{_growth_per_step(omega_dt, gamma, beta):.4g} per step at Δt·ω_max = {dt:g} s × "
+                f"{omega_max:.4g} rad/s = {omega_dt:.3g}); use newmark_gamma >= 0.5")
+    limit = newmark_stability_limit(gamma, beta)
+    if omega_dt > limit:
+        return (f"the step: Δt·ω_max = {dt:g} s × {omega_max:.4g} rad/s = {omega_dt:.3g} > {limit:.4g}, "
+                f"the stability limit of newmark_gamma = {gamma:g}, newmark_beta = {beta:g}")
+    within = "any step" if math.isinf(limit) else f"Δt·ω_max <= {limit:.4g}"
+    return (f"an input (NaN, inf or far too large: check the input files and excitation settings); the step "
+            f"is within the stability of newmark_gamma = {gamma:g}, newmark_beta = {beta:g} ({within}; here "
+            f"Δt·ω_max = {dt:g} s × {omega_max:.4g} rad/s = {omega_dt:.3g})")
+
+
+@contextmanager
+def integration_guard(model: Model, dt: float):
+    """Around the engine runs of ``model`` with step ``dt`` (s): displacements bounded by
+    :func:`displacement_bounds`, and a :class:`NonFiniteStateError` re-raised as one line naming
+    the time, the DOF (vehicle coordinate or bridge mode) and :func:`instability_cause`."""
+    from tbsym.solve.history import dof_name
+
+    with bounded_displacements(displacement_bounds(model)):
+        try:
+            yield
+        except NonFiniteStateError as error:
+            raise NonFiniteStateError(
+                f"{error} — {dof_name(model.system, error.dof)}; likely cause: {instability_cause(model, dt)}",
+                error.time, error.dof,
+            ) from None
+
+
 def source_bands(case: Case) -> dict[str, tuple[float, float]]:
     """The frequency band (rad/s) of every source of ``case``, in the case's source order."""
     bands = {
@@ -91,26 +234,55 @@ def frequency_grids(model: Model) -> dict[str, FrequencyGrid]:
     return grids
 
 
-def time_axis(model: Model, omega_max: float) -> np.ndarray:
+#: The most time steps a run may take: 280 times the paper's 3613, far beyond any crossing, and
+#: small enough that a run's per-step histories fit in memory (a larger count is a typo).
+MAX_STEPS = 1_000_000
+
+
+def time_axis(model: Model, omega_max: float, step_source: str | None = None) -> np.ndarray:
     """Uniform times (s) from 0: Δt from the case or ``STEP_PER_RADIAN/ω_max``; duration from the
-    case or until the last wheelset leaves the bridge."""
+    case or until the last wheelset leaves the bridge. ``omega_max`` (rad/s) is the top of the
+    excitation bands (accuracy). InputError if the step or the Newmark parameters cannot
+    integrate the model (:func:`check_integration`; ``step_source`` names the step there)."""
     case = model.case
     duration = case.duration if case.duration is not None else model.train.time_to_clear(model.bridge.length)
     dt = case.dt if case.dt is not None else STEP_PER_RADIAN / omega_max
+    steps = math.ceil(duration / dt - 1e-9) if math.isfinite(duration / dt) else math.inf
+    if steps > MAX_STEPS:
+        length = f"analysis.duration = {duration:g} s" if case.duration is not None else \
+            f"the time the train takes to clear the bridge, {duration:.6g} s"
+        raise InputError(
+            f"{case.source}: {length} in steps of {dt:g} s is {steps:.3g} steps: expected at most {MAX_STEPS} "
+            "(check analysis.duration, analysis.dt, train.speed and train.lead_in)"
+        )
+    n_steps = max(int(steps), 1)
+    check_integration(model, dt, n_steps, step_source)
     if omega_max * dt > STEP_PER_RADIAN * (1 + 1e-9):
         warnings.warn(
             f"analysis.dt = {dt:g} s is coarse for the highest frequency of the run, "
             f"{omega_max:.4g} rad/s (ω_max·Δt = {omega_max * dt:.3g} > {STEP_PER_RADIAN})",
             stacklevel=2,
         )
-    n_steps = max(int(np.ceil(duration / dt - 1e-9)), 1)
     return np.arange(n_steps + 1) * dt
 
 
 def psd_times(case: Case, t: np.ndarray) -> np.ndarray:
-    """The times (s) whose PSDs are kept: every ``psd_decimation``-th step plus the requested ones."""
-    kept = list(t[:: case.psd_decimation]) + list(case.psd_times)
-    return np.unique(t[np.abs(t[:, None] - np.asarray(kept)[None, :]).argmin(axis=0)])
+    """The times (s) whose PSDs are kept: every ``psd_decimation``-th step plus the requested ones
+    (each at its nearest step). InputError naming the case file when a requested time lies more
+    than half a step outside the run."""
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    requested = np.asarray(case.psd_times, dtype=float)
+    outside = requested[(requested < t[0] - 0.5 * dt) | (requested > t[-1] + 0.5 * dt)]
+    if outside.size:
+        # the end may be implicit: say where it comes from
+        end = (f"analysis.duration = {case.duration:g} s" if case.duration is not None
+               else "the last wheelset leaves the bridge; set analysis.duration for a longer run")
+        raise InputError(
+            f"{case.source}: analysis.psd_times = {list(case.psd_times)!r}: {outside[0]:g} s is outside the run; "
+            f"expected times within 0 … {t[-1]:.6g} s (the run ends at {t[-1]:.6g} s: {end})"
+        )
+    steps = np.rint((np.concatenate([t[:: case.psd_decimation], requested]) - t[0]) / dt).astype(int)
+    return t[np.unique(np.clip(steps, 0, t.size - 1))]
 
 
 def union_psd(nodes: dict[str, np.ndarray], psd: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -144,8 +316,10 @@ def run_pem_case(case: Case, progress=None) -> RandomResponse:
                                              case.truncation))
         else:
             sources.append(irregularity_source(case.irregularity, model.train, grid, case.steady_start))
-    run = pem(model.system, sources, model.outputs, t, psd_times(case, t), ve=case.earthquake.apparent_velocity,
-              progress=progress, gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision)
+    with integration_guard(model, float(t[1] - t[0])):
+        run = pem(model.system, sources, model.outputs, t, psd_times(case, t),
+                  ve=case.earthquake.apparent_velocity, progress=progress, gamma=case.newmark_gamma,
+                  beta=case.newmark_beta, precision=case.precision)
     mean = run.mean
     omega, psd = union_psd({name: grid.omega for name, grid in grids.items()}, run.psd)
     return RandomResponse(

@@ -1,13 +1,13 @@
 """Power spectral densities of the random inputs, in the project's single convention.
 
-Convention (MODEL.md §7): every PSD in tbsym is **two-sided** in angular frequency,
+Convention (docs/model.md §7): every PSD in tbsym is **two-sided** in angular frequency,
 even in its argument, so that a process with PSD ``S`` has
 
     σ² = ∫_{−∞}^{∞} S(ω) dω = 2 ∫_0^∞ S(ω) dω.
 
 Spectra published one-sided (the German track spectra) are converted on entry with
 :func:`one_sided_to_two_sided`. The Clough–Penzien intensity ``S0`` is taken as
-two-sided (a **reading** of the paper, MODEL.md §7). Estimates per hertz (for example
+two-sided (a **reading** of the paper, docs/model.md §7). Estimates per hertz (for example
 ``scipy.signal.welch``) are turned into densities per rad/s with
 :func:`per_hertz_to_per_radian`.
 
@@ -17,7 +17,7 @@ Contents:
 - :class:`CloughPenzien` (Eq. 43; Kanai–Tajimi is its special case without the filter);
 - track-irregularity spectra behind one interface (``one_sided(Ω)`` and ``psd(Ω)``, both
   ``(nΩ, 3)`` in the component order of :data:`TRACK_COMPONENTS`): the German high-speed
-  spectra of low and high irregularity (MODEL.md §6). Other spectra (FRA classes, the
+  spectra of low and high irregularity (docs/model.md §6). Other spectra (FRA classes, the
   Chinese high-speed spectrum) plug in by adding an object with the same two methods to
   :data:`TRACK_SPECTRA`.
 """
@@ -69,6 +69,52 @@ def _prefix(where: str) -> str:
     return f"{where}: " if where else ""
 
 
+def key_path(where: str, key: str) -> str:
+    """The dotted path of ``key`` in the table at ``where`` (``excitation.earthquake.omega_gh``)."""
+    return f"{where}.{key}" if where else key
+
+
+class Problems:
+    """The one-line messages of every bad key of a table, raised together as one InputError.
+
+    The error keeps them apart in ``error.problems``, so that a case file can count and list
+    them with the rest of its invalid fields.
+    """
+
+    def __init__(self):
+        self.items: list[str] = []
+
+    def add(self, message: str) -> None:
+        self.items.append(message)
+
+    def check(self, function, *args, **kwargs):
+        """``function(*args, **kwargs)``, or None with its InputError's messages kept."""
+        try:
+            return function(*args, **kwargs)
+        except InputError as error:
+            self.items.extend(getattr(error, "problems", (str(error),)))
+            return None
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            error = InputError("; ".join(self.items))
+            error.problems = tuple(self.items)
+            raise error
+
+
+def _allowed_range(minimum, maximum, include_minimum: bool, include_maximum: bool, allow_infinite: bool) -> str:
+    if minimum is not None and maximum is not None:
+        left = ("[" if include_minimum else "(") + f"{minimum:g}"
+        return f"a number in {left}, {maximum:g}" + ("]" if include_maximum else ")")
+    bounds = []
+    if minimum is not None:
+        bounds.append(f"{'>=' if include_minimum else '>'} {minimum:g}")
+    if maximum is not None:
+        bounds.append(f"{'<=' if include_maximum else '<'} {maximum:g}")
+    bound = "".join(f" {b}" for b in bounds)
+    return f"a number{bound} or inf" if allow_infinite else f"a finite number{bound}"
+
+
 def check_number(
     name: str,
     value,
@@ -82,14 +128,10 @@ def check_number(
 ) -> float:
     """Return ``value`` as a float inside the stated range, else raise :class:`InputError`.
 
-    ``allow_infinite`` admits +inf (and the strings "inf", "+inf", "infinity").
+    ``allow_infinite`` admits +inf (and the strings "inf", "+inf", "infinity"). The message
+    names ``name`` (give the key's full path), the value and the range.
     """
-    left = "(-inf" if minimum is None else ("[" if include_minimum else "(") + f"{minimum:g}"
-    if maximum is None:
-        right = "inf]" if allow_infinite else "inf)"
-    else:
-        right = f"{maximum:g}" + ("]" if include_maximum else ")")
-    allowed = f"a number in {left}, {right}"
+    allowed = _allowed_range(minimum, maximum, include_minimum, include_maximum, allow_infinite)
     message = f"{_prefix(where)}{name} = {value!r}: expected {allowed}"
     if isinstance(value, bool):
         raise InputError(message)
@@ -127,14 +169,14 @@ def check_band(band, name: str = "band", where: str = "") -> tuple[float, float]
 
 
 def check_keys(d, allowed, where: str) -> Mapping:
-    """Reject a non-table or unknown keys, naming them and the allowed ones."""
+    """Reject a non-table or unknown keys, naming them by their path and listing the allowed ones."""
     if not isinstance(d, Mapping):
-        raise InputError(f"{_prefix(where)}expected a table of parameters, got {d!r}")
-    unknown = sorted(set(d) - set(allowed))
+        raise InputError(f"{where or 'table'} = {d!r}: expected a table")
+    unknown = [key for key in d if key not in allowed]
     if unknown:
-        raise InputError(
-            f"{_prefix(where)}unknown key(s) {', '.join(map(repr, unknown))}: allowed are {', '.join(sorted(allowed))}"
-        )
+        names = ", ".join(key_path(where, str(key)) for key in unknown)
+        plural = "s" if len(unknown) > 1 else ""
+        raise InputError(f"{names}: unknown key{plural}; allowed {', '.join(allowed)}")
     return d
 
 
@@ -176,6 +218,16 @@ def two_sided_band_integral(density: Callable[[float], float], band, power: int 
 _QUANTITY_POWER = {"acceleration": 0, "velocity": -2, "displacement": -4}
 
 
+#: Ranges of the Clough–Penzien parameters (omega_f also stays below omega_g).
+CLOUGH_PENZIEN_LIMITS = {
+    "S0": dict(minimum=0.0, include_minimum=False),
+    "omega_g": dict(minimum=0.0, include_minimum=False),
+    "zeta_g": dict(minimum=0.0, maximum=1.0, include_minimum=False),
+    "omega_f": dict(minimum=0.0),
+    "zeta_f": dict(minimum=0.0, maximum=1.0, include_minimum=False),
+}
+
+
 @dataclass(frozen=True)
 class CloughPenzien:
     """Clough–Penzien ground-acceleration PSD (Eq. 43), two-sided in ω.
@@ -195,13 +247,9 @@ class CloughPenzien:
     zeta_f: float = 1.0
 
     def __post_init__(self):
-        check_number("S0", self.S0, minimum=0.0, include_minimum=False)
-        check_number("omega_g", self.omega_g, minimum=0.0, include_minimum=False)
-        check_number("zeta_g", self.zeta_g, minimum=0.0, maximum=1.0, include_minimum=False)
-        check_number("zeta_f", self.zeta_f, minimum=0.0, maximum=1.0, include_minimum=False)
-        check_number("omega_f", self.omega_f, minimum=0.0, maximum=float(self.omega_g), include_maximum=False)
-        for field in ("S0", "omega_g", "zeta_g", "omega_f", "zeta_f"):
-            object.__setattr__(self, field, float(getattr(self, field)))
+        for field, limits in CLOUGH_PENZIEN_LIMITS.items():
+            object.__setattr__(self, field, check_number(field, getattr(self, field), **limits))
+        check_number("omega_f", self.omega_f, minimum=0.0, maximum=self.omega_g, include_maximum=False)
 
     @classmethod
     def kanai_tajimi(cls, S0: float, omega_g: float, zeta_g: float) -> "CloughPenzien":
@@ -210,15 +258,22 @@ class CloughPenzien:
 
     @classmethod
     def from_dict(cls, d, where: str = "") -> "CloughPenzien":
-        """From a table with keys S0 (m²/s³), omega_g (rad/s), zeta_g, omega_f (rad/s, default 0), zeta_f."""
-        check_keys(d, ("S0", "omega_g", "zeta_g", "omega_f", "zeta_f"), where)
+        """From a table with keys S0 (m²/s³), omega_g (rad/s), zeta_g, omega_f (rad/s, default 0),
+        zeta_f (default zeta_g); every bad key is named by its path ``where.key``."""
+        check_keys(d, tuple(CLOUGH_PENZIEN_LIMITS), where)
+        problems = Problems()
         for key in ("S0", "omega_g", "zeta_g"):
             if key not in d:
-                raise InputError(f"{_prefix(where)}missing key {key!r}")
-        try:
-            return cls(d["S0"], d["omega_g"], d["zeta_g"], d.get("omega_f", 0.0), d.get("zeta_f", d["zeta_g"]))
-        except InputError as error:
-            raise InputError(f"{_prefix(where)}{error}") from None
+                problems.add(f"{key_path(where, key)}: missing key; expected S0 (m²/s³), omega_g (rad/s) and zeta_g")
+        values = {key: problems.check(check_number, key_path(where, key), d[key], **limits)
+                  for key, limits in CLOUGH_PENZIEN_LIMITS.items() if key in d}
+        omega_g, omega_f = values.get("omega_g"), values.get("omega_f")
+        if omega_g is not None and omega_f is not None and not omega_f < omega_g:
+            problems.add(f"{key_path(where, 'omega_f')} = {d['omega_f']!r}: expected a number in [0, {omega_g:g}), "
+                         "below omega_g")
+        problems.raise_if_any()
+        return cls(values["S0"], omega_g, values["zeta_g"], values.get("omega_f", 0.0),
+                   values.get("zeta_f", values["zeta_g"]))
 
     @property
     def has_filter(self) -> bool:
@@ -323,7 +378,7 @@ TRACK_UNITS = ("m", "rad", "m")
 
 @dataclass(frozen=True)
 class GermanTrackSpectrum:
-    """German high-speed track spectra (MODEL.md §6), one-sided in Ω (rad/m) as published.
+    """German high-speed track spectra (docs/model.md §6), one-sided in Ω (rad/m) as published.
 
     ``A_a``, ``A_v`` roughness constants (m·rad); ``Omega_c``, ``Omega_r``, ``Omega_s``
     cut-off frequencies (rad/m); ``b`` half distance of the wheel–rail contact points (m).

@@ -24,7 +24,8 @@ On disk (``OUT`` = ``--out``)::
 
     OUT/cases/<label>-<digest>/   case.toml and the result of `tbsym run` (results.nc written last)
     OUT/sweep.nc                  the combined Dataset (layout below)
-    OUT/figures/*.png             the figures the axes allow (see :func:`tbsym.solve.sweep_figures.plot_sweep`)
+    OUT/figures/*.png             the figures the axes allow (see :func:`tbsym.solve.sweep_figures.plot_sweep`;
+                                  a warning names each one left out and why)
 
 ``digest`` is a hash of the case's resolved parameters (the case table without its ``[case]``
 name and description; integers hashed as floats, ``"inf"`` as infinity): the same physics gets
@@ -37,7 +38,11 @@ sweep at a time writes into an ``OUT`` (a lock file says so).
 Execution: each pending case is one task (:func:`run_case_task`) on Dask distributed — a
 LocalCluster of ``workers`` single-threaded processes, or the scheduler at ``scheduler``. Without
 Dask (ImportError), or with ``serial=True``, the same task runs in-process, one case after the
-other; the numbers are the same.
+other; the numbers agree to rounding, not bit for bit: a worker's BLAS runs single-threaded and
+may sum in another order (relative differences of order 1e-7 of an SD in single precision, 1e-13
+in double; the tests compare serial and Dask sweeps to 1e-9 in double). On an interrupt (Ctrl-C) the pending tasks are cancelled and a
+LocalCluster is shut down before the KeyboardInterrupt goes on; its workers never receive the
+terminal's SIGINT themselves.
 
 Independent sources (Eq. 41): when a case with several sources has all its one-source versions
 (the same case up to ``excitation.sources``) in the sweep, those run on its time step (their
@@ -98,8 +103,9 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.files import read_toml, staged_file
-from tbsym.solve.case import CASES_DIR, Case, case_from_dict
+from tbsym.solve.case import CASES_DIR, Case, case_from_dict, resolve_vehicle_entry
 from tbsym.solve.runner import default_step
+from tbsym.solve.toml_writer import toml_text
 
 if TYPE_CHECKING:
     import xarray
@@ -119,9 +125,13 @@ LABEL_LENGTH = 80
 DEFAULT_PSD_OMEGA_MAX = 40.0  # rad/s: past the 5th lateral bridge mode (22.6 rad/s), as Figs. 9–10
 CONNECT_TIMEOUT_S = 5.0  # connecting to --scheduler; with the worker wait below, well under 10 s
 WORKER_WAIT_S = 4.0  # an existing cluster must have a worker by then
+WORKER_STOP_S = 1.0  # an interrupted sweep's own workers: time to stop before they are terminated
 # Writing one of a pair replaces the other: a case has one speed.
 EXCLUSIVE_FIELDS = {("train", "speed"): ("train", "speed_kmh"), ("train", "speed_kmh"): ("train", "speed")}
 RESERVED_DIMS = ("case", "source", "output", "step", "frequency")
+# What the readers of sweep.nc (report, figures, the summary table) use.
+SWEEP_VARIABLES = ("source", "output", "max_sd", "t_max", "sd", "time", "psd_at", "omega", "psd_at_time",
+                   "wall_time_s", "case_dir", "unit")
 # Attributes a case's results.nc carries so that the sweep recognises it.
 DIGEST_ATTRIBUTE = "sweep_case_digest"
 TIME_LAYOUT = (
@@ -233,6 +243,9 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
     psd_time, omega_max = _figure_options(data.get("figures", {}), where)
 
     raw_axes = data.get("axes")
+    if raw_axes is None:
+        raise InputError(f"{where}: no [axes] table; expected one naming at least one case field and its "
+                         'values, e.g. [axes] "train.speed_kmh" = [100, 180, 260]')
     if not isinstance(raw_axes, dict) or not raw_axes:
         raise InputError(f"{where}: axes = {raw_axes!r}: expected a table of at least one "
                          '"dotted.field.path" = [values]')
@@ -293,12 +306,12 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
         resolved["case"] = {**meta, "name": f"{name} {label}", "description": described}
         case_where = f"{where}: case {label}"
         _validate(resolved, case_where)
-        text = (f"# case {label} of the sweep {name} ({where}); base {base_source}\n"
-                + toml_text(resolved))
+        case_text = (f"# case {label} of the sweep {name} ({where}); base {base_source}\n"
+                     + toml_text(resolved))
         cases.append(SweepCase(
             position=position if mode == "product" else (position[0],),
             values=values, data=resolved, label=label, digest=digest,
-            name=f"{_sanitise(label)[:LABEL_LENGTH]}-{digest}", text=text,
+            name=f"{_sanitise(label)[:LABEL_LENGTH]}-{digest}", text=case_text,
         ))
     names = [case.name for case in cases]
     for composite, members in parts.items():
@@ -315,8 +328,10 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
 
 
 def _base_case(base, where: str, base_dir: Path) -> tuple[dict, str]:
+    """The base case table and where it came from; vehicle files it names are made absolute from
+    its own folder (the sweep file's for an inline base), as ``tbsym run`` resolves them."""
     if isinstance(base, dict):
-        return base, "inline [base]"
+        return _with_vehicle_paths(base, base_dir), "inline [base]"
     if not isinstance(base, str) or not base:
         raise InputError(f"{where}: base = {base!r}: expected a case name, a case file path or a [base] table")
     candidate = base_dir / base
@@ -330,11 +345,19 @@ def _base_case(base, where: str, base_dir: Path) -> tuple[dict, str]:
         raise InputError(f"{where}: base = {base!r}: no such case file (looked in {base_dir}) and not a "
                          f"built-in case; built-in cases are {names}")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8")), str(path)
+        return _with_vehicle_paths(tomllib.loads(path.read_text(encoding="utf-8")), path.parent), str(path)
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(f"{where}: base = {base!r}: cannot read {path}: {error}") from None
     except tomllib.TOMLDecodeError as error:
         raise InputError(f"{where}: base = {base!r}: {path} is not valid TOML: {error}") from None
+
+
+def _with_vehicle_paths(data: dict, base_dir: Path) -> dict:
+    train = data.get("train")
+    vehicles = train.get("vehicles") if isinstance(train, dict) else None
+    if not isinstance(vehicles, list) or not all(isinstance(v, str) for v in vehicles):
+        return data  # case validation names what is wrong
+    return {**data, "train": {**train, "vehicles": [resolve_vehicle_entry(v, base_dir) for v in vehicles]}}
 
 
 def _figure_options(table, where: str) -> tuple[float | None, float]:
@@ -522,55 +545,6 @@ def _sanitise(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
 
 
-def toml_text(data: dict) -> str:
-    """``data`` (a case table: strings, numbers, booleans, lists, tables) as TOML text that
-    ``tomllib`` reads back to the same table."""
-    lines: list[str] = []
-    _toml_table(data, [], lines)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _toml_table(table: dict, prefix: list[str], lines: list[str]) -> None:
-    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
-    tables = {k: v for k, v in table.items() if isinstance(v, dict)}
-    if prefix and (scalars or not tables):
-        lines.append("")
-        lines.append("[" + ".".join(_toml_key(k) for k in prefix) + "]")
-    for key, value in scalars.items():
-        lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
-    for key, value in tables.items():
-        _toml_table(value, [*prefix, key], lines)
-
-
-def _toml_key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_string(key)
-
-
-def _toml_string(text: str) -> str:
-    # JSON escapes what TOML must escape, except DEL
-    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
-
-
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return _toml_string(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
-    raise InputError(f"cannot write {value!r} ({type(value).__name__}) as TOML")
-
-
 # --------------------------------------------------------------------------------------------
 # One case: the task
 # --------------------------------------------------------------------------------------------
@@ -674,12 +648,14 @@ def finished(directory: str | Path, digest: str) -> bool:
     path = Path(directory) / "results.nc"
     if not path.is_file():
         return False
-    try:
-        from scipy.io import netcdf_file
+    from scipy.io import netcdf_file
 
+    from tbsym.solve.netcdf_files import ENGINE_ERRORS
+
+    try:
         with netcdf_file(path, "r") as handle:  # memory-mapped: only the header is read
             recorded = getattr(handle, DIGEST_ATTRIBUTE, None)
-    except Exception:  # unreadable: not finished
+    except ENGINE_ERRORS:  # unreadable: not finished
         return False
     if isinstance(recorded, bytes):
         recorded = recorded.decode("utf-8", "replace")
@@ -996,13 +972,26 @@ def _dask_runner(client, n_workers: int | None):
 
         cluster = None
         own = client
+        futures: dict = {}
         try:
             if own is None:
-                cluster = LocalCluster(
-                    n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-                own = Client(cluster, set_as_default=False)
+                # Started with SIGINT held: a Ctrl-C meanwhile would leave a half-started cluster
+                # for Dask's exit hook to trip over, so it is acted on once the cluster stands. The
+                # cluster's threads, and so its worker processes, inherit the blocked SIGINT: a
+                # Ctrl-C at the terminal reaches this process alone, which shuts the cluster down.
+                # The resource tracker unblocks SIGINT in the thread that starts it: started here,
+                # it is not started again in Dask's loop thread.
+                from multiprocessing import resource_tracker
+
+                resource_tracker.ensure_running()
+                with _sigint_held():
+                    cluster = LocalCluster(
+                        n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                        # the scheduler's HTTP server on a free port: the default 8787 of another
+                        # Dask cluster on this machine would make it warn
+                        scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
+                    )
+                    own = Client(cluster, set_as_default=False)
             token = uuid.uuid4().hex[:8]
             futures = {own.submit(run_case_task, task, key=f"tbsym-case-{task.name}-{token}", pure=False): task
                        for task in tasks}
@@ -1015,14 +1004,62 @@ def _dask_runner(client, n_workers: int | None):
                                           error=f"{type(error).__name__}: {str(error).splitlines()[0][:200]}")
                 report(outcome)
         finally:
-            if own is not None:
-                with contextlib.suppress(Exception):
-                    own.close(timeout=10)
-            if cluster is not None:
-                with contextlib.suppress(Exception):
-                    cluster.close(timeout=10)
+            # A second Ctrl-C must not cut the shutdown short: a cluster closed halfway leaves
+            # worker processes and their semaphores behind.
+            with _sigint_held():
+                _shut_down(own, cluster, futures)
 
     return run
+
+
+def _shut_down(client, cluster, futures: dict) -> None:
+    """Close what :func:`_dask_runner` opened. An interrupted sweep's unfinished tasks are
+    cancelled first, so that a shared scheduler does not go on with them, and the workers of our
+    own cluster are stopped at once, their running cases with them."""
+    unfinished = [future for future in futures if not future.done()]
+    if client is not None:
+        if unfinished:
+            with contextlib.suppress(Exception):
+                client.cancel(unfinished, force=True)
+        with contextlib.suppress(Exception):
+            client.close(timeout=10)
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            if unfinished:
+                cluster.sync(_stop_workers, cluster)
+            cluster.close(timeout=10)
+
+
+async def _stop_workers(cluster) -> None:
+    """Close the nannies of ``cluster`` at once: a worker busy with a case is given
+    WORKER_STOP_S instead of Dask's 5 s before it is terminated."""
+    import asyncio
+
+    await asyncio.gather(*(nanny.close(timeout=WORKER_STOP_S, reason="tbsym sweep interrupted")
+                           for nanny in list(cluster.workers.values())), return_exceptions=True)
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Run the block with SIGINT blocked in this thread (threads and processes started in it
+    inherit the mask) and caught, then deliver a SIGINT that came meanwhile as if it came now.
+    Only the main thread receives Python's signals; elsewhere the block runs as it is."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
+        yield  # None: a handler not set from Python, which could not be put back
+        return
+    came: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda number, frame: came.append(number))
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a blocked SIGINT is delivered here, to the catcher
+        signal.signal(signal.SIGINT, previous)
+    if came:
+        signal.raise_signal(signal.SIGINT)  # with the previous handler: KeyboardInterrupt by default
 
 
 # --------------------------------------------------------------------------------------------
@@ -1156,17 +1193,23 @@ def write_sweep_dataset(dataset: "xarray.Dataset", path: str | Path) -> Path:
 
 
 def read_sweep(out: str | Path) -> "xarray.Dataset":
-    """The Dataset of ``OUT/sweep.nc``, loaded into memory; InputError naming ``OUT`` if absent."""
-    import xarray as xr
+    """The Dataset of ``OUT/sweep.nc``, loaded into memory; InputError naming ``OUT`` if absent
+    and naming the file when it is not a readable ``sweep.nc`` of tbsym."""
+    from tbsym.solve.netcdf_files import json_attribute, read_netcdf, require_contents
 
     path = Path(out) / SWEEP_FILE
     if not path.is_file():
         raise InputError(f"{out}: no {SWEEP_FILE}; expected the --out directory of a finished `tbsym sweep`")
-    try:
-        with xr.open_dataset(path, engine="scipy", decode_times=False, decode_timedelta=False) as opened:
-            return opened.load()
-    except Exception as error:
-        raise InputError(f"{path}: not a readable netCDF3 file ({type(error).__name__}: {error})") from None
+    what, expected = "tbsym sweep result", "the sweep.nc that `tbsym sweep` writes"
+    dataset = read_netcdf(path, what, expected)
+    require_contents(dataset, path, what, expected, attributes=("sweep_name", "axes", "base_toml"),
+                     variables=SWEEP_VARIABLES)
+    axes = json_attribute(dataset, "axes", path, what, expected)
+    if not isinstance(axes, dict) or not axes or not all(isinstance(v, str) for v in axes.values()):
+        raise InputError(f"{path}: not a {what}: its attribute axes = {dataset.attrs['axes'][:60]!r} is not a "
+                         f"table of dimension → field path; expected {expected}")
+    require_contents(dataset, path, what, expected, variables=list(axes))
+    return dataset
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,6 +18,12 @@ from tbsym.solve.sweep import COMBINED, DEFAULT_PSD_OMEGA_MAX, sweep_axes, varyi
 if TYPE_CHECKING:
     import xarray
 
+MIN_FIGURE_VALUES = 3  # finite values of an axis for a curve against it: two points make no trend
+
+
+class SweepFigureWarning(UserWarning):
+    """A figure the sweep's axes do not allow (:func:`figure_notes` says which and why)."""
+
 
 def plot_sweep(dataset: "xarray.Dataset", directory: str | Path, omega_max: float | None = None) -> list[Path]:
     """The figures the sweep's axes allow, into ``directory`` (created), each written through a
@@ -27,30 +34,85 @@ def plot_sweep(dataset: "xarray.Dataset", directory: str | Path, omega_max: floa
     speed sweep). With two varying axes X, G: ``max_sd_vs_X_by_G.png`` for each numeric X with
     ≥ 3 finite values (combined source, a curve per value of G: Fig. 13 with G = sources,
     Fig. 14 with G = apparent_velocity). Three or more varying axes: none. ``omega_max``
-    (rad/s): the PSD figures' frequency range (default the sweep file's, else 40 rad/s)."""
+    (rad/s): the PSD figures' frequency range (default the sweep file's, else 40 rad/s).
+    Each line of :func:`figure_notes` (figures left out, and why) is a :class:`SweepFigureWarning`."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     if omega_max is None:
         omega_max = float(dataset.attrs.get("figures_omega_max", DEFAULT_PSD_OMEGA_MAX))
     outputs = [str(o) for o in dataset["output"].values]
-    varying = varying_axes(dataset)
     flat = _flat(dataset)
-    labels = [", ".join(_legend(name, flat[name].values[i]) for name in varying) for i in range(flat.sizes["case"])]
+    labels = [", ".join(_legend(name, flat[name].values[i]) for name in varying_axes(dataset))
+              for i in range(flat.sizes["case"])]
+    planned, notes = _plan(dataset, flat)
+    for note in notes:
+        warnings.warn(note, SweepFigureWarning, stacklevel=2)
+    written = []
+    for kind, x, group, name in planned:
+        if kind in ("sd", "psd"):
+            written.append(_plot_curves(flat, outputs, labels, directory / name, kind=kind, omega_max=omega_max))
+        elif group is None:
+            written.append(_plot_max_by_source(flat, outputs, x, directory / name))
+        else:
+            written.append(_plot_max_by_group(flat, outputs, x, group, directory / name))
+    return written
+
+
+def figure_notes(dataset: "xarray.Dataset") -> list[str]:
+    """Why :func:`plot_sweep` leaves figures out, one line each naming the axis and its values:
+    one varying numeric axis of fewer than 3 finite values (no max-SD figure against it), two
+    varying axes of which neither has 3 (none at all; with one figure drawn, the other axis is
+    its legend), three or more varying axes, or none. Empty when nothing is left out."""
+    return _plan(dataset, _flat(dataset))[1]
+
+
+def _plan(dataset, flat) -> tuple[list[tuple[str, str | None, str | None, str]], list[str]]:
+    """``(figures, notes)``: the figures the axes allow as ``(kind, x, group, file name)`` with
+    kind "sd", "psd" or "max", and a note for each one left out."""
+    varying = varying_axes(dataset)
     if dataset.attrs.get("sweep_mode") == "list":
         varying = varying[:1]  # zipped axes vary together: the first one is the independent variable
-    written = []
-    if len(varying) == 1:
+    fields = sweep_axes(dataset)
+    planned: list[tuple[str, str | None, str | None, str]] = []
+    notes: list[str] = []
+    if not varying:
+        notes.append("no figures: no axis has more than one value; the figures compare cases along an axis")
+    elif len(varying) == 1:
         group = varying[0]
-        written.append(_plot_curves(flat, outputs, labels, directory / f"sd_by_{group}.png", kind="sd"))
-        written.append(_plot_curves(flat, outputs, labels, directory / f"psd_by_{group}.png", kind="psd",
-                                    omega_max=omega_max))
+        planned += [("sd", group, None, f"sd_by_{group}.png"), ("psd", group, None, f"psd_by_{group}.png")]
+        name = f"max_sd_vs_{group}.png"
         if _plottable_x(flat[group].values):
-            written.append(_plot_max_by_source(flat, outputs, group, directory / f"max_sd_vs_{group}.png"))
+            planned.append(("max", group, None, name))
+        elif _numeric(flat[group].values):
+            notes.append(_too_few(name, fields.get(group, group), flat[group].values))
     elif len(varying) == 2:
+        short = []
         for x, group in (varying, varying[::-1]):
+            name = f"max_sd_vs_{x}_by_{group}.png"
             if _plottable_x(flat[x].values):
-                written.append(_plot_max_by_group(flat, outputs, x, group, directory / f"max_sd_vs_{x}_by_{group}.png"))
-    return written
+                planned.append(("max", x, group, name))
+            elif _numeric(flat[x].values):
+                short.append(_too_few(name, fields.get(x, x), flat[x].values))
+        # With one figure drawn, the other axis is its legend (Fig. 14: speed by ve = 600, 1800, ∞):
+        # no figure against it was wanted.
+        if not planned:
+            notes += short
+        if not planned and not notes:
+            notes.append(f"no figures: neither varying axis ({', '.join(fields.get(v, v) for v in varying)}) is "
+                         "numeric; a max-SD figure is drawn against a numeric axis of at least 3 finite values")
+    else:
+        notes.append(f"no figures: {len(varying)} axes vary ({', '.join(fields.get(v, v) for v in varying)}); "
+                     "the figures take one or two varying axes")
+    return planned, notes
+
+
+def _too_few(name: str, field_path: str, values) -> str:
+    distinct = list(dict.fromkeys(float(v) for v in values))
+    finite = [v for v in distinct if math.isfinite(v)]
+    shown = ", ".join("inf" if math.isinf(v) else f"{v:g}" for v in distinct)
+    return (f'no figure {name}: the axis "{field_path}" = [{shown}] has {len(finite)} finite '
+            f"value{'' if len(finite) == 1 else 's'}; a figure against an axis needs at least "
+            f"{MIN_FIGURE_VALUES}")
 
 
 def _flat(dataset):
@@ -63,8 +125,12 @@ def _flat(dataset):
     return stacked.reset_index("case")
 
 
+def _numeric(values) -> bool:
+    return values.dtype.kind == "f"
+
+
 def _plottable_x(values) -> bool:
-    return values.dtype.kind == "f" and np.unique(values[np.isfinite(values)]).size >= 3
+    return _numeric(values) and np.unique(values[np.isfinite(values)]).size >= MIN_FIGURE_VALUES
 
 
 def _legend(name: str, value) -> str:

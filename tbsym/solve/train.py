@@ -13,9 +13,9 @@ from functools import cached_property
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.defaults import CHINA_STAR
 from tbsym.solve.vehicle import VehicleType, load_vehicle
-
-CHINA_STAR = ("locomotive",) + ("coach",) * 9 + ("locomotive",)
+from tbsym.vehicle_schema import N_WHEELSETS
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ class Train:
     def wheelset_setback(self) -> np.ndarray:
         """Distance (m) of each wheelset behind the train front, (n_vehicles, 4), front first."""
         if not self.vehicles:
-            return np.zeros((0, 4))
+            return np.zeros((0, N_WHEELSETS))
         offsets = np.array([v.wheelset_offsets for v in self.vehicles])
         return self.centre_setback[:, None] - offsets
 

@@ -22,7 +22,7 @@ import numpy as np
 from tbsym import generated
 from tbsym.errors import InputError
 from tbsym.solve.files import read_toml
-from tbsym.vehicle_schema import MATRIX_PARAMETERS, PARAMETERS, wheelset_offsets
+from tbsym.vehicle_schema import MATRIX_PARAMETERS, PARAMETERS, generated_name, wheelset_offsets
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "data" / "vehicles"
 STANDARD_GRAVITY = 9.81  # m/s^2, used when a vehicle file gives no `gravity`
@@ -44,6 +44,9 @@ UNITS = {
 }
 # Lengths that may be zero or negative (an offset, not a size).
 SIGNED = {"track_offset"}
+# Largest magnitude accepted per SI unit: orders of magnitude beyond any rail vehicle (a 10 000 t
+# body, springs of 1 TN/m), low enough that the matrices' products stay finite in single precision.
+LARGEST = {"kg": 1e7, "kg*m^2": 1e10, "N/m": 1e12, "N*s/m": 1e11, "m": 1e3, "m/s^2": 100.0}
 
 
 def builtin_vehicles() -> list[str]:
@@ -83,8 +86,8 @@ class VehicleType:
         return vehicle_matrices(self)
 
 
-def _evaluate(name: str, p: np.ndarray, **extra: float) -> dict[str, np.ndarray]:
-    function = generated.load(name)
+def _evaluate(what: str, p: np.ndarray, **extra: float) -> dict[str, np.ndarray]:
+    function = generated.load(generated_name(what))
     result = function(p=p, **extra)
     return {key: np.array(value.full()) for key, value in result.items()}
 
@@ -128,9 +131,8 @@ def vehicle_matrices(vehicle: VehicleType) -> VehicleMatrices:
     """Evaluate the generated vehicle functions at ``vehicle``'s parameters."""
     p = vehicle.p
     values: dict[str, np.ndarray] = {}
-    for name in ("vehicle_free_mck", "vehicle_contact_blocks", "vehicle_gravity_loads",
-                 "wheel_rail_contact_map", "vehicle_deck_coupling"):
-        values.update(_evaluate(name, p))
+    for what in ("free_mck", "contact_blocks", "gravity_loads", "wheel_rail_contact_map", "deck_coupling"):
+        values.update(_evaluate(what, p))
     values.update(_evaluate("wheel_rail_force_maps", p, wheelset_half_gauge=vehicle.parameters["wheelset_half_gauge"]))
     for key in ("fg_v", "fg_w", "fg_d", "f0"):
         values[key] = values[key].ravel()
@@ -159,7 +161,25 @@ def _parse_parameter(key: str, entry, where: str) -> float:
         raise InputError(f"{where}: parameters.{key}.value = {value!r}: expected a finite number")
     if key not in SIGNED and value <= 0:
         raise InputError(f"{where}: parameters.{key}.value = {value!r}: expected a finite number > 0")
-    return float(value) * UNITS[unit][1]
+    si_value = float(value) * UNITS[unit][1]
+    if abs(si_value) > LARGEST[expected]:
+        raise InputError(f"{where}: parameters.{key}.value = {value!r} {unit}: expected at most "
+                         f"{LARGEST[expected]:g} {expected} in magnitude")
+    return si_value
+
+
+def _check_matrices(vehicle: VehicleType) -> None:
+    """InputError naming the file unless the parameters give finite matrices, a positive definite
+    mass matrix and a stable rest position (stiffness positive definite, wheelsets held)."""
+    m = vehicle.matrices
+    if not all(np.isfinite(getattr(m, name)).all() for name in VehicleMatrices.__dataclass_fields__):
+        raise InputError(f"{vehicle.source}: the parameters give non-finite vehicle matrices; check their magnitudes")
+    for matrix, what in ((m.Mvv, "mass"), (m.Kvv, "stiffness")):
+        try:
+            np.linalg.cholesky(0.5 * (matrix + matrix.T))
+        except np.linalg.LinAlgError:
+            raise InputError(f"{vehicle.source}: the parameters give a {what} matrix that is not positive "
+                             "definite (wheelsets held); check the masses, inertias, springs and lever arms") from None
 
 
 def vehicle_from_dict(data: dict, where: str) -> VehicleType:
@@ -185,7 +205,9 @@ def vehicle_from_dict(data: dict, where: str) -> VehicleType:
                 continue
             raise InputError(f"{where}: missing parameters.{parameter.key} ({parameter.description}, {parameter.unit})")
         values[parameter.key] = _parse_parameter(parameter.key, table[parameter.key], where)
-    return VehicleType(name=name, parameters=values, source=where, description=str(data.get("description", "")))
+    vehicle = VehicleType(name=name, parameters=values, source=where, description=str(data.get("description", "")))
+    _check_matrices(vehicle)
+    return vehicle
 
 
 def load_vehicle(name_or_path: str | Path) -> VehicleType:

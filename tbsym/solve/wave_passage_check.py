@@ -29,14 +29,14 @@ with principal axes along y and z, so the lateral (uy, θx, θz) and vertical (u
 motions decouple and a lateral deck response has exactly zero transfer from vertical
 foundation motion (and vice versa). The lateral–vertical coherence of Eq. (9) therefore does
 not change a one-direction deck response of the bridge alone, and neither does the off-bridge
-ground of the train (MODEL.md §3).
+ground of the train (docs/model.md §3).
 
 What the estimate leaves out — the train's mass and contact forces on the deck (a few per cent
 of the deck's mass), the modulation ge(t) (the full model's SD never quite reaches the
 stationary value with ~1 % modal damping) and the max over time — moves the relative change by
 a few percentage points, not by a factor: it is a cross-check, not a replacement.
 
-:func:`reading_sensitivity` re-evaluates the estimate over the MODEL.md readings it depends on
+:func:`reading_sensitivity` re-evaluates the estimate over the readings of docs/model.md it depends on
 (the Rayleigh β around its reading, the Clough–Penzien filter ωf/ωg over 0.1…0.2, and the
 printed β taken literally); :func:`damping_reaching` finds the β at which the estimate would
 reach a target value. :func:`case_wave_passage_check` does all of it for a :class:`Case`.
@@ -64,9 +64,9 @@ DEFAULT_POINTS = 8001
 FOUNDATION_COLUMN = {"lateral": 0, "vertical": 1}
 #: ω power in |transfer|² turning the acceleration transfer into velocity or displacement.
 QUANTITY_POWER = {"acceleration": 0, "velocity": -2, "displacement": -4}
-#: MODEL.md §4: the Rayleigh β printed in the paper (s), read as 0.1583e-2 by default.
+#: docs/model.md §4: the Rayleigh β printed in the paper (s), read as 0.1583e-2 by default.
 PRINTED_BETA = 0.1583
-#: MODEL.md §5: the range of the Clough–Penzien filter ratio ωf/ωg the paper allows.
+#: docs/model.md §5: the range of the Clough–Penzien filter ratio ωf/ωg the paper allows.
 FILTER_RATIOS = (0.1, 0.2)
 #: Factors on the Rayleigh β (about the reading in effect) spanned by the sensitivity.
 DAMPING_SCALES = (0.5, 1.0, 2.0)
@@ -191,12 +191,12 @@ def with_filter_ratio(spectrum: CloughPenzien, ratio: float) -> CloughPenzien:
 
 @dataclass(frozen=True)
 class ReadingSensitivity:
-    """The estimate under the MODEL.md readings it depends on.
+    """The estimate under the readings of docs/model.md it depends on.
 
     ``base``: velocity (m/s) → change (fraction) with the readings in effect; ``variants``:
     label → {velocity → change} for every combination of β × DAMPING_SCALES and ωf/ωg in
     FILTER_RATIOS; ``literal``: {velocity → change} with the printed β = 0.1583 s taken
-    literally (MODEL.md §4's rejected reading); ``low``, ``high``: velocity → the smallest and
+    literally (docs/model.md §4's rejected reading); ``low``, ``high``: velocity → the smallest and
     largest change over ``variants`` (the literal reading not included).
     """
 

@@ -1,0 +1,71 @@
+"""``tbsym case [CASE] [--json]``: a case with every default filled in, in SI units.
+
+The output is a case file itself (``Case.resolved``, :mod:`tbsym.solve.case`): read back it gives
+the same case. TOML carries the unit of each key as a comment (:data:`tbsym.solve.defaults.UNITS`).
+"""
+
+from __future__ import annotations
+
+HELP = ("a case (default: the built-in Sect. 6.1 case) with every default filled in, in SI units, "
+        "as a case file (TOML, or JSON with --json)")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("case", nargs="?", default=None, metavar="CASE",
+                        help="case TOML file (default: built-in Sect. 6.1 case)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of TOML")
+
+
+def _split_key(text: str) -> list[str]:
+    """The parts of a dotted TOML key as written by tbsym.solve.toml_writer (bare or quoted)."""
+    import json
+    import re
+
+    return [json.loads(part) if part.startswith('"') else part
+            for part in re.findall(r'"(?:[^"\\]|\\.)*"|[A-Za-z0-9_-]+', text)]
+
+
+def _unit(path: list[str], units: dict) -> str | None:
+    for pattern, unit in units.items():
+        parts = pattern.split(".")
+        if len(parts) == len(path) and all(p in ("*", q) for p, q in zip(parts, path)):
+            return unit
+    return None
+
+
+def annotated_toml(case) -> str:
+    """``case.resolved`` as TOML, with a header and the unit of each key as a trailing comment."""
+    import re
+
+    from tbsym.solve.defaults import NO_VALUE, UNITS
+    from tbsym.solve.toml_writer import toml_text
+
+    lines = [f"# {' '.join(case.source.split())}: the case with every default filled in (`tbsym case`).",
+             "# SI units: m, s, kg, N, Pa, rad/s (speed in m/s); reading this file back gives the same case.",
+             "# Keys without a default, absent unless set:"]
+    lines += [f"#   {key}: {meaning}" for key, meaning in NO_VALUE.items()]
+    table: list[str] = []
+    for line in toml_text(case.resolved).splitlines():
+        header = re.fullmatch(r"\[(.*)\]", line)
+        if header:
+            table = _split_key(header.group(1))
+        else:
+            key = re.match(r'("(?:[^"\\]|\\.)*"|[A-Za-z0-9_-]+) = ', line)
+            unit = key and _unit(table + _split_key(key.group(1)), UNITS)
+            if unit:
+                line = f"{line}  # {unit}"
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def run(args) -> int:
+    import json
+
+    from tbsym.solve.case import load_case
+
+    case = load_case(args.case)
+    if args.json:
+        print(json.dumps(case.resolved, indent=1, ensure_ascii=False, allow_nan=False))
+    else:
+        print(annotated_toml(case), end="")
+    return 0
