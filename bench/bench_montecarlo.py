@@ -38,6 +38,8 @@ import warnings
 import numpy as np
 
 from tbsym.solve import montecarlo as mc
+from tbsym.solve import montecarlo_chunks as chunks
+from tbsym.solve.montecarlo_statistics import samples_for_half_width
 from tbsym.solve.case import load_case
 from tbsym.solve.runner import run_pem_case
 
@@ -82,13 +84,13 @@ def measure_interpolation(case, seed: int) -> None:
     print("\ncubic interpolation of the lag-0 earthquake history at the wave-passage lags")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        dt = float(np.diff(mc.plan_case(case).time[:2])[0])  # the Δt of the case with both sources
+        dt = float(np.diff(chunks.plan_case(case).time[:2])[0])  # the Δt of the case with both sources
         rigid = dataclasses.replace(case, ground="rigid", sources=("earthquake",), duration=8.0, dt=dt)
-        plan = mc.plan_case(rigid)
+        plan = chunks.plan_case(rigid)
     t, count, width = plan.time, 32, 64
     bridge = plan.model.bridge
     lags = rigid.earthquake.lags(bridge.foundation_x)
-    cubic = mc.chunk_inputs(plan, seed, 0, count, width)
+    cubic = chunks.chunk_inputs(plan, seed, 0, count, width)
     exact_samples = rigid.earthquake.sample(t, bridge.foundation_x, count, seed)
     interpolated = [np.array([q[:, :, :count] for q in cubic.input_sets[0].ground_motion(time, lags)])
                     for time in t]  # per step: (3, N, 2, count)
@@ -101,10 +103,10 @@ def measure_interpolation(case, seed: int) -> None:
         rms = math.sqrt(np.mean(exact**2))
         print(f"  {q:>12}: RMS error {math.sqrt(np.mean(error**2)) / rms:.2e}, "
               f"max error {np.abs(error).max() / rms:.2e} (of the RMS value)")
-    exact_inputs = mc.ChunkInputs([ExactFoundations(t, exact_samples, lags, width)], cubic.u0, cubic.v0,
-                                  cubic.columns, count)
-    y_cubic = mc.run_chunk(plan, cubic)[0]["earthquake"]
-    y_exact = mc.run_chunk(plan, exact_inputs)[0]["earthquake"]
+    exact_inputs = chunks.ChunkInputs([ExactFoundations(t, exact_samples, lags, width)], cubic.u0, cubic.v0,
+                                      cubic.columns, count)
+    y_cubic = chunks.run_chunk(plan, cubic)[0]["earthquake"]
+    y_exact = chunks.run_chunk(plan, exact_inputs)[0]["earthquake"]
     sd_cubic = np.sqrt(np.mean(y_cubic**2, axis=0))
     sd_exact = np.sqrt(np.mean(y_exact**2, axis=0))
     difference = curve_difference(sd_cubic, sd_exact)
@@ -153,11 +155,11 @@ def main() -> None:
         print(f"PEM: {pem.attrs['n_columns']} complex columns, {pem.attrs['n_steps']} steps: {pem_wall:.1f} s")
 
     start = time.perf_counter()
-    plan = mc.plan_case(case)
+    plan = chunks.plan_case(case)
     planned = time.perf_counter()
-    chunk, width = mc.chunk_plan(plan, args.samples)
+    chunk, width = chunks.chunk_plan(plan, args.samples)
     generation = [0.0]
-    original = mc.chunk_inputs
+    original = mc.chunk_inputs  # the run looks it up in tbsym.solve.montecarlo, where it is patched
 
     def timed_inputs(*a, **k):
         begin = time.perf_counter()
@@ -188,7 +190,7 @@ def main() -> None:
         shown = [response.outputs.index(n) for n in OUTPUTS_SHOWN if n in response.outputs]
         worst = float(difference[-1, shown].max())
         n_curve = math.ceil(args.samples * (worst / 0.01) ** 2)
-    n_band = mc.samples_for_half_width(0.01)
+    n_band = samples_for_half_width(0.01)
     print("\nsamples for MC to match PEM's ~1 % (grid convergence of the PEM SDs):")
     print(f"  95 % chi-square band of the SD within ±1 % at every time: N = {n_band} "
           f"(≈ {n_band * per_sample / 60:.0f} min at the measured {per_sample:.3f} s per sample"

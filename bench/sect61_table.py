@@ -31,6 +31,7 @@ import warnings
 from pathlib import Path
 
 from tbsym.solve import montecarlo as mc
+from tbsym.solve.montecarlo_statistics import relative_half_width
 from tbsym.solve.case import load_case
 from tbsym.solve.compare import CURVE_READING, compare_datasets
 from tbsym.solve.results import read_results, to_dataset, write_results
@@ -110,7 +111,7 @@ def write_table(path: Path, rows: dict, command: str, info: dict) -> None:
         "|---|---|---|",
     ]
     for n in counts:
-        lines.append(f"| {n} | {100 * mc.relative_half_width(n):.1f} % | {100 * 3 / math.sqrt(2 * n):.1f} % |")
+        lines.append(f"| {n} | {100 * relative_half_width(n):.1f} % | {100 * 3 / math.sqrt(2 * n):.1f} % |")
     lines += [
         "",
         "Peak SDs (combined; PEM, and the relative difference of the MC peak, `max_t a / max_t b − 1`):",

@@ -158,7 +158,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     with step_progress("PEM", enabled=progress) as bar:
         response = run_pem_case(case, progress=bar)
     if out is not None:
-        from tbsym.solve.assessment import write_assessed_results
+        from tbsym.solve.assessment_files import write_assessed_results
 
         write_assessed_results(response, case, out, overwrite=overwrite)
     return response
@@ -202,7 +202,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     with step_progress("Monte Carlo", enabled=progress) as bar:
         response = run_mc_case(case, n_samples, seed, chunk_size, bar)
     if out is not None:
-        from tbsym.solve.assessment import write_assessed_results
+        from tbsym.solve.assessment_files import write_assessed_results
 
         write_assessed_results(response, case, out, overwrite=overwrite)
     return response
@@ -233,7 +233,7 @@ def history(case: "Case | str | os.PathLike | None", ground_motion=None, irregul
     response (gravity + inputs) and ``gravity`` the gravity-only part, in each output's unit
     (``units``). ``out``: also write ``history.csv``, ``history.nc`` and ``history.png`` (rules
     as in :func:`run`). Raises :class:`InputError` on bad input and
-    :class:`tbsym.solve.engine.NonFiniteStateError` if the integration blows up.
+    :class:`tbsym.solve.newmark_stability.NonFiniteStateError` if the integration blows up.
 
     >>> import math, tempfile, tbsym
     >>> from pathlib import Path

@@ -16,18 +16,10 @@ from scipy.special import ndtr
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.assessment import (
-    ASSESSMENT_FILE,
-    DEFAULT_DERAILMENT_LIMIT,
-    DEFAULT_UNLOADING_LIMIT,
-    SPERLING_RECORD_LENGTH,
-    Assessment,
-    assess,
-    assessment_lines,
-    contact_output_name,
-    output_moments,
-    write_assessment,
-)
+from tbsym.solve.assessment import SPERLING_RECORD_LENGTH, assess, output_moments
+from tbsym.solve.assessment_files import ASSESSMENT_FILE, write_assessment
+from tbsym.solve.assessment_spec import DEFAULT_DERAILMENT_LIMIT, DEFAULT_UNLOADING_LIMIT, Assessment, contact_output_name
+from tbsym.solve.assessment_text import assessment_lines
 from tbsym.solve.case import case_from_dict
 from tbsym.solve.comfort import comfort_reaction
 from tbsym.solve.results import RandomResponse, to_dataset
@@ -470,12 +462,12 @@ def test_run_writes_and_prints_the_assessment(fake_run, tmp_path, capsys):
 
 
 def test_a_failing_assessment_writes_nothing(fake_run, monkeypatch, tmp_path, capsys):
-    import tbsym.solve.assessment
+    import tbsym.solve.assessment_files
 
     def broken(*args, **kwargs):
         raise InputError("assessment: broken on purpose")
 
-    monkeypatch.setattr(tbsym.solve.assessment, "assess", broken)
+    monkeypatch.setattr(tbsym.solve.assessment_files, "assess", broken)
     case_file = tmp_path / "case.toml"
     case_file.write_text('[train]\nvehicles = ["locomotive", "coach"]\n')
     out = tmp_path / "out"

@@ -16,7 +16,8 @@ import scipy.sparse.linalg as spla
 
 from tbsym.solve.bridge import BridgeSpec, Section, build_bridge
 from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import ConstantSystem, OutputMatrices, newmark
+from tbsym.solve.engine import newmark
+from tbsym.solve.linear_system import ConstantSystem, OutputMatrices
 from tbsym.solve.inputs import GroundHistory
 from tbsym.solve.response import TrainBridgeProblem, parse_output
 from tbsym.solve.train import Train

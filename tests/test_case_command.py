@@ -10,7 +10,6 @@ import json
 import math
 import shutil
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from tbsym.cli import main
 from tbsym.solve import defaults
 from tbsym.solve.assessment import assess
 from tbsym.solve.case import CASES_DIR, DEFAULT_CASE, case_from_dict, load_case
-from tbsym.solve.excitation import GroundMotion
+from tbsym.solve.ground_motion import GroundMotion
 from tbsym.solve.results import RandomResponse, to_dataset
 from tbsym.solve.toml_writer import toml_text
 from tbsym.solve.vehicle import BUILTIN_DIR

@@ -7,7 +7,6 @@ runs an analysis, so the file runs in a few seconds.
 
 from __future__ import annotations
 
-import copy
 import math
 import re
 from pathlib import Path

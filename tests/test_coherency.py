@@ -10,15 +10,10 @@ import numpy as np
 import pytest
 
 from tbsym.errors import InputError
-from tbsym.solve.coherency import (
-    HarichandranVanmarcke,
-    LucoWong,
-    Site,
-    SpatialGroundMotion,
-    WavePassage,
-    coherency_from_dict,
-)
-from tbsym.solve.excitation import GroundMotion, Unmodulated
+from tbsym.solve.coherency import Site, SpatialGroundMotion
+from tbsym.solve.coherency_models import HarichandranVanmarcke, LucoWong, WavePassage, coherency_from_dict
+from tbsym.solve.ground_motion import GroundMotion
+from tbsym.solve.modulation import Unmodulated
 from tbsym.solve.inputs import PseudoEarthquake
 from tbsym.solve.spectra import CloughPenzien
 
@@ -334,7 +329,8 @@ def test_pem_and_monte_carlo_agree_for_an_incoherent_differential_input():
     """An oscillator loaded by the difference of the lateral accelerations of two foundations 400 m
     apart (wave passage, Luco–Wong, a soft site, travelling modulation): σ²(t) by PEM on the
     matrix equals the Monte Carlo variance of the sampled histories within 5 standard errors."""
-    from tbsym.solve.engine import ConstantSystem, FactoredLoad, OutputMatrices, newmark
+    from tbsym.solve.engine import newmark
+    from tbsym.solve.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
     from tbsym.solve.frequency import refined_grid
     from tbsym.solve.pem import pem_modulated
 

@@ -15,7 +15,9 @@ from tbsym.errors import InputError
 from tbsym.solve.analysis import mean_response
 from tbsym.solve.bridge import BridgeSpec, build_bridge
 from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import ConstantSystem, NonFiniteStateError, newmark
+from tbsym.solve.engine import newmark
+from tbsym.solve.linear_system import ConstantSystem
+from tbsym.solve.newmark_stability import NonFiniteStateError
 from tbsym.solve.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
 from tbsym.solve.response import Output, TrainBridgeProblem
 from tbsym.solve.train import Train

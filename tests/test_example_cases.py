@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tbsym.solve.case import load_case
-from tbsym.solve.coherency import HarichandranVanmarcke
+from tbsym.solve.coherency_models import HarichandranVanmarcke
 
 CASES = Path(__file__).resolve().parents[1] / "tbsym" / "data" / "cases"
 DESIGN_PGA = 0.15 * 9.81  # m/s², the paper's basic design acceleration

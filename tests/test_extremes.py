@@ -9,8 +9,10 @@ import pytest
 from scipy.special import ndtr
 
 from tbsym.errors import InputError
-from tbsym.solve.engine import ConstantSystem, FactoredLoad, OutputMatrices, newmark
-from tbsym.solve.excitation import GroundMotion, Modulation
+from tbsym.solve.engine import newmark
+from tbsym.solve.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
+from tbsym.solve.ground_motion import GroundMotion
+from tbsym.solve.modulation import Modulation
 from tbsym.solve.extremes import (
     SpectralMoments,
     exceedance_probability,

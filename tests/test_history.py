@@ -16,7 +16,8 @@ from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.analysis import mean_response
 from tbsym.solve.case import case_from_dict
-from tbsym.solve.engine import NonFiniteStateError, newmark
+from tbsym.solve.engine import newmark
+from tbsym.solve.newmark_stability import NonFiniteStateError
 from tbsym.solve.history import (
     GroundRecord,
     analysis_step,

@@ -16,22 +16,13 @@ from scipy.stats import norm
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import montecarlo
+from tbsym.solve import montecarlo_chunks
 from tbsym.solve.case import case_from_dict
-from tbsym.solve.engine import independent_blocks
+from tbsym.solve.harmonic import independent_blocks
 from tbsym.solve.inputs import IrregularityProfiles
-from tbsym.solve.montecarlo import (
-    chi_square_band,
-    chunk_inputs,
-    chunk_plan,
-    plan_case,
-    relative_half_width,
-    run_chunk,
-    run_mc_case,
-    run_mc_checkpoints,
-    run_width,
-    samples_for_half_width,
-)
+from tbsym.solve.montecarlo import run_mc_case, run_mc_checkpoints
+from tbsym.solve.montecarlo_chunks import chunk_inputs, chunk_plan, plan_case, run_chunk, run_width
+from tbsym.solve.montecarlo_statistics import chi_square_band, relative_half_width, samples_for_half_width
 from tbsym.solve.runner import run_pem_case
 
 OUTPUTS = [
@@ -227,13 +218,13 @@ def test_irregularity_samples_start_in_their_steady_state():
     scale = np.abs(predicted).max(axis=2, keepdims=True)
     assert np.max(np.abs(response - predicted) / scale) < 1e-5
     # started from rest instead, the same samples are far off
-    at_rest = run_chunk(plan, montecarlo.ChunkInputs(inputs.input_sets, 0 * inputs.u0, 0 * inputs.v0,
-                                                     inputs.columns, inputs.count))[0]["irregularity"]
+    at_rest = run_chunk(plan, montecarlo_chunks.ChunkInputs(inputs.input_sets, 0 * inputs.u0, 0 * inputs.v0,
+                                                            inputs.columns, inputs.count))[0]["irregularity"]
     assert np.max(np.abs(at_rest - predicted) / scale) > 0.3
 
 
 def test_block_solve_of_the_steady_start_equals_the_full_solve(plan):
-    from tbsym.solve.engine import harmonic_steady_state
+    from tbsym.solve.harmonic import harmonic_steady_state
 
     system = plan.model.system
     contact = system.contact(0.0, 1000.0)
@@ -318,12 +309,12 @@ def test_bad_sample_count_seed_or_chunk_raise_input_error(case, plan, n_samples,
 
 def test_a_small_memory_budget_chunks_automatically_and_an_oversized_chunk_is_refused(plan, monkeypatch):
     width = run_width(5000)
-    assert chunk_plan(plan, 5000)[1] == width == montecarlo.MAX_RUN_SAMPLES
+    assert chunk_plan(plan, 5000)[1] == width == montecarlo_chunks.MAX_RUN_SAMPLES
     budget = plan.bytes_per_run(width) + 10 * plan.bytes_per_sample()
     assert chunk_plan(plan, 5000, memory_budget=budget) == (10, width)
     assert chunk_plan(plan, 5000, memory_budget=1) == (1, width)
     assert chunk_plan(plan, 30, chunk_size=1000) == (30, 64)
-    monkeypatch.setattr(montecarlo, "_available_memory", lambda: 10 * plan.bytes_per_sample())
+    monkeypatch.setattr(montecarlo_chunks, "_available_memory", lambda: 10 * plan.bytes_per_sample())
     with pytest.raises(InputError, match="chunk_size = 500: .* GiB"):
         chunk_plan(plan, 5000, chunk_size=500)
 

@@ -21,7 +21,7 @@ from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve import case as case_module
 from tbsym.solve import figures, files
-from tbsym.solve.assessment import write_assessment
+from tbsym.solve.assessment_files import write_assessment
 from tbsym.solve.history import HistoryResult, write_history
 from tbsym.solve.results import RandomResponse, read_results, write_results
 

@@ -14,22 +14,16 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import report as reports
 from tbsym.solve.compare import compare_datasets
-from tbsym.solve.report import (
-    DIFFERS,
-    FAILS,
-    HOLDS,
-    MATCHES,
-    MISSING,
-    PAPER_WAVE_PASSAGE,
-    build_report,
-    configuration_differences,
-    spectral_peaks,
-    write_report,
-)
+from tbsym.solve.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, spectral_peaks
+from tbsym.solve.report import build_report, write_report
+from tbsym.solve.report_base_case import bridge_frequencies
+from tbsym.solve.report_rows import DIFFERS, FAILS, HOLDS, MATCHES, MISSING
+from tbsym.solve.report_studies import configuration_differences, studies
+from tbsym.solve.report_wave_passage import stationary_check
 from tbsym.solve.results import RandomResponse, read_results, to_dataset
-from tbsym.solve.sweep import combine, sweep_from_dict, write_sweep_dataset
+from tbsym.solve.sweep_dataset import combine, write_sweep_dataset
+from tbsym.solve.sweep_spec import sweep_from_dict
 
 VELOCITY = "excitation.earthquake.apparent_velocity"
 OUTPUTS = (
@@ -98,7 +92,7 @@ BRIDGE_LATERAL_MODES = None
 def lateral_modes():
     global BRIDGE_LATERAL_MODES
     if BRIDGE_LATERAL_MODES is None:
-        BRIDGE_LATERAL_MODES = reports.bridge_frequencies(reports.PAPER_CASE.read_text(), "lateral")
+        BRIDGE_LATERAL_MODES = bridge_frequencies(PAPER_CASE.read_text(), "lateral")
     return BRIDGE_LATERAL_MODES
 
 
@@ -247,10 +241,10 @@ def test_a_reduced_base_is_a_placeholder_naming_what_differs(tmp_path):
 def test_the_papers_case_has_no_differences_from_itself():
     import xarray as xr
 
-    dataset = xr.Dataset(attrs={"base_toml": reports.PAPER_CASE.read_text(),
+    dataset = xr.Dataset(attrs={"base_toml": PAPER_CASE.read_text(),
                                 "axes": '{"apparent_velocity": "excitation.earthquake.apparent_velocity"}'})
     assert configuration_differences(dataset) == []
-    sect61 = reports.PAPER_CASE.with_name("sect61.toml").read_text()
+    sect61 = PAPER_CASE.with_name("sect61.toml").read_text()
     dataset.attrs["base_toml"] = sect61
     assert configuration_differences(dataset) == ["earthquake.coherence = 0.0 (paper: 0.6)"]
 
@@ -270,7 +264,7 @@ def test_cli_report(wave_dir, tmp_path, capsys):
 
 def test_a_differing_deck_entry_carries_the_stationary_bridge_alone_estimate(wave_dir):
     from tbsym.solve.bridge import build_bridge
-    from tbsym.solve.excitation import GroundMotion
+    from tbsym.solve.ground_motion import GroundMotion
     from tbsym.solve.wave_passage_check import stationary_wave_passage_change
 
     rows = {row.quantity: row for row in section(build_report(wave_dir), "wave_table").rows}
@@ -294,7 +288,7 @@ def test_a_differing_deck_entry_carries_the_stationary_bridge_alone_estimate(wav
     assert "With the readings in effect the estimate is within ±10 pp" in vertical.note
     # matching entries and vehicle outputs carry none
     assert all("stationary" not in row.values for row in rows.values() if row.verdict == MATCHES)
-    assert reports.stationary_check(reports.PAPER_CASE.read_text(), "locomotive.lateral_acceleration", 1800.0,
+    assert stationary_check(PAPER_CASE.read_text(), "locomotive.lateral_acceleration", 1800.0,
                                     -0.045) is None
 
 
@@ -304,7 +298,7 @@ def test_of_two_sweeps_serving_one_study_the_one_with_more_cases_is_taken(tmp_pa
         root = tmp_path / small[0]
         fake_study(root / small, {VELOCITY: [600, 1800, "inf"]}, wave_peak)
         fake_study(root / large, {VELOCITY: [600, 1000, 1800, "inf"]}, wave_peak)
-        chosen = reports.studies(root)
+        chosen = studies(root)
         assert chosen["wave_table"].directory.name == large
         assert chosen["wave_table"].dataset.sizes["apparent_velocity"] == 4
         assert not chosen["wave_table"].placeholder
@@ -314,6 +308,6 @@ def test_of_two_sweeps_serving_one_study_the_one_with_more_cases_is_taken(tmp_pa
     root = tmp_path / "placeholder"
     fake_study(root / "a_reduced", {VELOCITY: [400, 600, 1000, 1800, "inf"]}, wave_peak, base=reduced)
     fake_study(root / "b_paper", {VELOCITY: [600, 1800, "inf"]}, wave_peak)
-    chosen = reports.studies(root)
+    chosen = studies(root)
     assert chosen["wave_table"].directory.name == "b_paper"
     assert chosen["ve_trend"].directory.name == "a_reduced" and chosen["ve_trend"].placeholder  # the only one

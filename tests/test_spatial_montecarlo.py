@@ -26,14 +26,10 @@ from test_pem_train import small_case
 from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.coherency import SpatialGroundMotion
-from tbsym.solve.montecarlo import (
-    SpatialGroundSamples,
-    chi_square_band,
-    chunk_inputs,
-    plan_case,
-    relative_half_width,
-    run_mc_case,
-)
+from tbsym.solve.montecarlo import run_mc_case
+from tbsym.solve.montecarlo_chunks import chunk_inputs, plan_case
+from tbsym.solve.montecarlo_samples import SpatialGroundSamples
+from tbsym.solve.montecarlo_statistics import chi_square_band, relative_half_width
 from tbsym.solve.runner import run_pem_case
 
 SOFT_SITE = {"foundations": [3, 4], "S0h": 1.5 * 3.64e-4, "omega_gh": 9.0, "zeta_gh": 0.8}

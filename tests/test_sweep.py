@@ -22,18 +22,14 @@ from hypothesis import strategies as st
 from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve import sweep as sweeps
+from tbsym.solve import sweep_execution, sweep_spec, sweep_tasks
 from tbsym.solve.case import case_from_dict
 from tbsym.solve.results import read_results
 from tbsym.solve.runner import run_pem_case
-from tbsym.solve.sweep import (
-    SweepFailed,
-    load_sweep,
-    parameter_digest,
-    read_sweep,
-    run_sweep,
-    sweep_from_dict,
-    toml_text,
-)
+from tbsym.solve.sweep import SweepFailed, run_sweep
+from tbsym.solve.sweep_dataset import read_sweep
+from tbsym.solve.sweep_spec import load_sweep, parameter_digest, sweep_from_dict
+from tbsym.solve.toml_writer import toml_text
 
 REPO = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -103,8 +99,8 @@ def test_list_mode_zips_equal_axes_and_speed_replaces_speed_kmh():
 
 
 def test_digest_is_of_the_physics_only():
-    data = sweeps._deep_copy(REDUCED_BASE)
-    same = sweeps._deep_copy(REDUCED_BASE)
+    data = sweep_spec.deep_copy(REDUCED_BASE)
+    same = sweep_spec.deep_copy(REDUCED_BASE)
     same["case"] = {"name": "another name", "description": "words"}
     same["analysis"]["duration"] = 2  # an integer for the same number
     assert parameter_digest(data) == parameter_digest(same)
@@ -207,7 +203,7 @@ def test_cli_reports_a_bad_axis_on_one_line_with_exit_code_2(tmp_path, capsys):
 def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path):
     # In a subprocess with a hang guard: the error must come from the connection timeout
     # (CONNECT_TIMEOUT_S), well inside the 10 s the issue allows.
-    assert sweeps.CONNECT_TIMEOUT_S + sweeps.WORKER_WAIT_S < 10.0
+    assert sweep_execution.CONNECT_TIMEOUT_S + sweep_execution.WORKER_WAIT_S < 10.0
     path = tmp_path / "s.toml"
     path.write_text(sweep_file_text(f'"{VELOCITY}" = [600, 1800]'))
     started = time.perf_counter()
@@ -229,7 +225,7 @@ def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path):
 def test_a_scheduler_without_workers_is_a_clear_error(tmp_path, monkeypatch):
     from distributed import LocalCluster
 
-    monkeypatch.setattr(sweeps, "WORKER_WAIT_S", 0.5)
+    monkeypatch.setattr(sweep_execution, "WORKER_WAIT_S", 0.5)
     with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(InputError, match=r"the scheduler has no workers"):
             run_sweep(reduced_sweep({VELOCITY: [600]}), tmp_path / "out", scheduler=cluster.scheduler_address)
@@ -238,10 +234,10 @@ def test_a_scheduler_without_workers_is_a_clear_error(tmp_path, monkeypatch):
 
 def test_without_dask_the_sweep_runs_serially(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` raises ImportError
-    run, executor = sweeps._executor(None, None, False, 3)
-    assert run is sweeps._run_serial and "Dask not installed" in executor
+    run, executor = sweep_execution.choose_executor(None, None, False, 3)
+    assert run is sweep_execution._run_serial and "Dask not installed" in executor
     with pytest.raises(InputError, match=r"Dask is not installed"):
-        sweeps._executor("tcp://127.0.0.1:8786", None, False, 3)
+        sweep_execution.choose_executor("tcp://127.0.0.1:8786", None, False, 3)
 
 
 def test_one_sweep_at_a_time_writes_into_a_directory(tmp_path):
@@ -276,7 +272,7 @@ def test_a_two_case_sweep_on_a_local_cluster_gives_the_serial_numbers(tmp_path):
     at_cluster_t_max = np.take_along_axis(a["sd"].values, step[..., None], axis=-1)[..., 0]
     np.testing.assert_allclose(at_cluster_t_max, a["max_sd"].values, rtol=1e-9)
     # the sweep changes nothing but the axis: a direct run of the ve = 600 m/s case agrees
-    direct_data = sweeps._deep_copy(REDUCED_BASE)
+    direct_data = sweep_spec.deep_copy(REDUCED_BASE)
     direct_data["excitation"]["earthquake"]["apparent_velocity"] = 600
     direct = run_pem_case(case_from_dict(direct_data, "direct"))
     sd = np.sqrt(direct.all_variances())
@@ -348,7 +344,8 @@ def _hanging_sweep_script(sweep_path: Path, out: Path, marker: Path, hang_label:
         import time
         from pathlib import Path
         import tbsym.solve.runner as runner
-        from tbsym.solve.sweep import load_sweep, run_sweep
+        from tbsym.solve.sweep import run_sweep
+        from tbsym.solve.sweep_spec import load_sweep
 
         original = runner.run_pem_case
 
@@ -382,19 +379,19 @@ def test_a_killed_sweep_keeps_its_finished_cases_and_the_rerun_computes_only_the
         process.send_signal(signal.SIGKILL)
         process.wait()
     first, second, third = (out / "cases" / case.name for case in sweep.cases)
-    assert sweeps.finished(first, sweep.cases[0].digest)
+    assert sweep_tasks.finished(first, sweep.cases[0].digest)
     assert not (second / "results.nc").exists() and not (third / "results.nc").exists()
     assert not (out / "sweep.nc").exists()
     first_mtime = (first / "results.nc").stat().st_mtime_ns
 
     computed = []
-    original = sweeps.run_case_task
+    original = sweep_execution.run_case_task
 
     def counting(task):
         computed.append(task.name)
         return original(task)
 
-    monkeypatch.setattr(sweeps, "run_case_task", counting)
+    monkeypatch.setattr(sweep_execution, "run_case_task", counting)
     run = run_sweep(sweep, out, serial=True, figures=False)
     assert computed == [sweep.cases[1].name, sweep.cases[2].name]
     assert run.skipped == [sweep.cases[0].name] and run.computed == computed
@@ -421,7 +418,7 @@ def test_a_failed_case_on_an_existing_cluster_loses_nothing_and_the_fixed_sweep_
         with pytest.raises(SweepFailed, match=r"1 case\(s\) failed.*no_such_vehicle") as failure:
             run_sweep(failing, tmp_path, scheduler=address, figures=False)
         assert [f.label for f in failure.value.failures] == [failing.cases[1].label]
-        assert sweeps.finished(tmp_path / "cases" / failing.cases[0].name, failing.cases[0].digest)
+        assert sweep_tasks.finished(tmp_path / "cases" / failing.cases[0].name, failing.cases[0].digest)
         assert not (tmp_path / "sweep.nc").exists()
         kept = (tmp_path / "cases" / failing.cases[0].name / "results.nc").stat().st_mtime_ns
 

@@ -24,9 +24,13 @@ import xarray as xr
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import sweep as sweeps
+from tbsym.solve import sweep_execution
 from tbsym.solve.results import RandomResponse, read_results, to_dataset
-from tbsym.solve.sweep import DIGEST_ATTRIBUTE, load_sweep, read_sweep, run_sweep, sweep_from_dict, toml_text
+from tbsym.solve.sweep import run_sweep
+from tbsym.solve.sweep_dataset import read_sweep
+from tbsym.solve.sweep_spec import load_sweep, sweep_from_dict
+from tbsym.solve.sweep_tasks import DIGEST_ATTRIBUTE
+from tbsym.solve.toml_writer import toml_text
 from tbsym.solve.sweep_figures import SweepFigureWarning, figure_notes
 
 REPO = Path(__file__).resolve().parents[1]
@@ -261,7 +265,7 @@ def test_an_interrupt_while_held_comes_after_the_block_and_threads_keep_it_block
     finished = []
     handler = signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt):
-        with sweeps._sigint_held():
+        with sweep_execution._sigint_held():
             signal.raise_signal(signal.SIGINT)  # pending: blocked in this thread
             thread = threading.Thread(target=lambda: seen_by_thread.append(_blocked_in_this_thread()))
             thread.start()

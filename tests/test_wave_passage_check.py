@@ -19,8 +19,8 @@ from scipy.integrate import quad
 from tbsym.errors import InputError
 from tbsym.solve.bridge import BridgeSpec, build_bridge
 from tbsym.solve.case import load_case
-from tbsym.solve.excitation import GroundMotion
-from tbsym.solve.report import PAPER_CASE, PAPER_WAVE_PASSAGE, TABLE_TOLERANCE
+from tbsym.solve.ground_motion import GroundMotion
+from tbsym.solve.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, TABLE_TOLERANCE
 from tbsym.solve.wave_passage_check import (
     FOUNDATION_COLUMN,
     case_wave_passage_check,

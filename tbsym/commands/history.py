@@ -49,7 +49,7 @@ def run(args) -> int:
 
     from tbsym.errors import InputError
     from tbsym.solve.case import load_case
-    from tbsym.solve.engine import NonFiniteStateError
+    from tbsym.solve.newmark_stability import NonFiniteStateError
     from tbsym.solve.history import run_history, write_history
     from tbsym.solve.progress import step_progress
 

@@ -22,7 +22,8 @@ def run(args) -> int:
     import sys
     import warnings
 
-    from tbsym.solve.assessment import assessment_lines, write_assessed_results
+    from tbsym.solve.assessment_files import write_assessed_results
+    from tbsym.solve.assessment_text import assessment_lines
     from tbsym.solve.case import load_case
     from tbsym.solve.progress import step_progress
     from tbsym.solve.runner import run_pem_case

@@ -26,7 +26,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from tbsym.solve.sweep import CASES_SUBDIR, SweepFailed, finished_directory, load_sweep, run_sweep
+    from tbsym.solve.sweep import CASES_SUBDIR, SweepFailed, run_sweep
+    from tbsym.solve.sweep_spec import load_sweep
+    from tbsym.solve.sweep_tasks import finished_directory
 
     sweep = load_sweep(args.sweep)
     if args.workers is not None and args.scheduler is not None:
@@ -118,7 +120,7 @@ def figure_warnings_printed(command: str):
 
 def _print_table(result) -> None:
     """Max SD (combined source) of every output, one row per case."""
-    from tbsym.solve.sweep import read_sweep, sweep_axes
+    from tbsym.solve.sweep_dataset import read_sweep, sweep_axes
 
     dataset = read_sweep(result.out)
     axes = list(sweep_axes(dataset))

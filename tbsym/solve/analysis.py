@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import discrete_frequency, harmonic_steady_state, newmark
+from tbsym.solve.engine import newmark
+from tbsym.solve.harmonic import discrete_frequency, harmonic_steady_state
 from tbsym.solve.frequency import FrequencyGrid
 from tbsym.solve.inputs import NoInput, PseudoEarthquake, PseudoIrregularity
 from tbsym.solve.pem import psd_steps_for
@@ -94,7 +95,7 @@ def irregularity_source(irregularity, train, grid: FrequencyGrid, steady_start: 
 def _initial_state(problem, sources: list[Source], slices: list[slice], t_grid: np.ndarray,
                    gamma: float = 0.5, beta: float = 0.25):
     """Rest for earthquake columns, harmonic steady state for irregularity columns: the steady
-    state of the Newmark recurrence itself (:func:`~tbsym.solve.engine.discrete_frequency`)."""
+    state of the Newmark recurrence itself (:func:`~tbsym.solve.harmonic.discrete_frequency`)."""
     n, k = problem.n_dof, problem.n_columns
     u0 = np.zeros((n, k), dtype=complex)
     v0 = np.zeros_like(u0)

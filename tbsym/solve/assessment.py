@@ -1,16 +1,10 @@
-"""Running safety and ride comfort of a random-vibration result (issue 9), as `tbsym run` reports it.
+"""Running safety and ride comfort of a random-vibration result (issue 9): the assessment report.
 
 What is assessed
 ----------------
-*Wheel–rail contact forces* of the vehicles in :attr:`Assessment.vehicles`. The solver appends,
-for every assessed vehicle N (1-based) and wheel ``w{j}{l}{side}`` (bogie j, wheelset l, Left or
-Right: :data:`WHEELS`), the outputs ``vehicle{N}.{wheel}.{kind}`` (:func:`contact_output_name`):
-
-- ``vertical_force`` P (N, positive pressing the rail down; its mean is the static wheel load plus
-  the gravity response). The static wheel load P0 is the mean at the first time step.
-- ``lateral_force`` Q (N, the whole axle's lateral force attributed to that wheel, positive when
-  it pushes that wheel's rail outward).
-- ``derailment_margin`` D = Q − c·P (N), c = :attr:`Assessment.derailment_limit`.
+*Wheel–rail contact forces* of the vehicles in :attr:`~tbsym.solve.assessment_spec.Assessment.vehicles`:
+the contact outputs P, Q and D = Q − c·P (N) the solver appends for them
+(:mod:`tbsym.solve.assessment_spec`, which also gives the default limits and where they come from).
 
 From them, per wheel and over the whole run [t_0, T]:
 
@@ -21,7 +15,7 @@ From them, per wheel and over the whole run [t_0, T]:
   safe side; the unloading probability below covers lift-off itself (u → 1).
 - the wheel-unloading rate ``ΔP/P0`` with ``ΔP = P0 − P`` (the load *reduction*, positive when the
   wheel unloads): ``P(ΔP/P0 > u)`` is the first-passage probability of P below ``(1 − u)·P0``
-  (lower barrier, with P's mean), u = :attr:`Assessment.unloading_limit`;
+  (lower barrier, with P's mean), u = :attr:`~tbsym.solve.assessment_spec.Assessment.unloading_limit`;
 - the maxima over time of ``SD(Q)/P0``, ``SD(ΔP)/P0 = SD(P)/P0`` and of the mean unloading
   ``(P0 − E[P])/P0``.
 
@@ -32,7 +26,7 @@ events are positively associated, not when they are negatively associated, e.g. 
 one axle whose lateral forces oppose — then Boole's ``union_bound`` = min(1, Σp), also reported,
 is the rigorous upper bound).
 
-*Threshold outputs* (:attr:`Assessment.thresholds`, level b in the output's unit): the
+*Threshold outputs* (:attr:`~tbsym.solve.assessment_spec.Assessment.thresholds`, level b in the output's unit): the
 probability that ``|y|`` exceeds b during the run (double barrier, with y's mean) and the
 expected maximum ``E[max |y|]`` (:func:`tbsym.solve.extremes.expected_maximum`).
 
@@ -90,31 +84,10 @@ of the grids), and only the ratios λ2/λ0 and λ1²/(λ0λ2) are used. An outpu
 kept PSD gets ν0 = 0 (no crossings). λ2 of the evolutionary PSD is not exactly the variance of
 the derivative of a non-stationary process (see :mod:`tbsym.solve.extremes`).
 
-Default limits and where they come from
----------------------------------------
-- ``derailment_limit`` c = 0.8 (:data:`DEFAULT_DERAILMENT_LIMIT`): the limit of the derailment
-  quotient Y/Q (= our Q/P) of EN 14363:2016 (Railway applications — Testing and simulation for
-  the acceptance of running characteristics of railway vehicles), ``(Y/Q)lim = 0.8`` for running
-  safety in curves of radius R ≥ 250 m; the same value is the derailment-coefficient limit that
-  the Chinese high-speed railway design code TB 10621-2014 sets for train–bridge dynamic
-  analysis. **Not verified here**: the standards' texts were not available to this toolkit's
-  authors, so the clause numbers are not given and the values rest on secondary sources.
-- ``unloading_limit`` u = 0.6 (:data:`DEFAULT_UNLOADING_LIMIT`): the wheel-load reduction rate
-  ΔP/P limit of GB 5599-85 (its "safety" value; the "allowable" value is 0.65) and of
-  TB 10621-2014. EN 14363's ``ΔQ/Q0 ≤ 0.6`` is a different quantity (the quasi-static wheel
-  unloading of the twist test), not a limit of the dynamic unloading. **Not verified here**
-  either, for the same reason.
-- Sperling grades: GB 5599-85 passenger-coach grades as :mod:`tbsym.solve.comfort` cites them
-  (< 2.5 excellent, < 2.75 good, < 3.0 acceptable); they are passenger-coach grades and are
-  printed as such for every vehicle, locomotives included.
-- ISO 2631-1:1997 weightings (Annex A) and likely reactions (Annex C.2.3), as
-  :mod:`tbsym.solve.comfort` cites them.
-- :data:`SPERLING_RECORD_LENGTH` = 5 s is :func:`tbsym.solve.comfort.sperling_index`'s default,
-  our choice, not a value of GB 5599-85.
-
 Output: :func:`assess` returns a JSON-ready dict (``method`` "pem" or "monte_carlo"),
-:func:`write_assessed_results` writes it as ``DIR/assessment.json`` with the result, in one step,
-:func:`assessment_lines` gives the lines `tbsym run` and `tbsym mc` print.
+:func:`tbsym.solve.assessment_files.write_assessed_results` writes it as ``DIR/assessment.json``
+with the result, in one step, :func:`tbsym.solve.assessment_text.assessment_lines` gives the lines
+`tbsym run` and `tbsym mc` print.
 
 Units: forces N, times s, ω rad/s, accelerations m/s², PSDs unit² per rad/s (two-sided),
 probabilities and ratios dimensionless.
@@ -122,17 +95,17 @@ probabilities and ratios dimensionless.
 
 from __future__ import annotations
 
-import json
 import math
 import re
-from contextlib import suppress
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+import tomllib
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.assessment_spec import CONTACT_KINDS, Assessment, contact_output_name
+from tbsym.solve.case import case_from_dict
 from tbsym.solve.comfort import (
     comfort_reaction,
     exposure_rms,
@@ -142,7 +115,6 @@ from tbsym.solve.comfort import (
     weighted_rms,
 )
 from tbsym.solve.extremes import SpectralMoments, exceedance_probability, expected_maximum, spectral_moment
-from tbsym.solve.files import staged_file
 from tbsym.solve.frequency import FrequencyGrid
 from tbsym.vehicle_schema import WHEELS
 
@@ -150,37 +122,17 @@ if TYPE_CHECKING:
     import xarray
 
 __all__ = [
-    "Assessment",
-    "WHEELS",
-    "CONTACT_KINDS",
-    "ASSESSMENT_KEYS",
-    "ASSESSMENT_FILE",
-    "DEFAULT_DERAILMENT_LIMIT",
-    "DEFAULT_UNLOADING_LIMIT",
     "SPERLING_RECORD_LENGTH",
-    "contact_output_name",
     "trapezoid_grid",
     "output_moments",
     "assess",
-    "assessment_lines",
     "has_sample_extremes",
     "sample_extremes",
     "wilson_interval",
     "CONFIDENCE_LEVEL",
-    "write_assessment",
 ]
 
-#: Wheels of a vehicle: bogie j (1 front, 2 rear), wheelset l of the bogie, Left/Right side.
-#: Contact outputs per wheel: P (N), Q (N), D = Q − c·P (N).
-CONTACT_KINDS = ("vertical_force", "lateral_force", "derailment_margin")
-#: Keys of the ``[assessment]`` table of a case file.
-ASSESSMENT_KEYS = ("enabled", "vehicles", "derailment_limit", "unloading_limit", "thresholds", "comfort")
-ASSESSMENT_FILE = "assessment.json"
 ASSESSMENT_FORMAT = 1
-#: (Y/Q)lim of EN 14363:2016 / derailment coefficient limit of TB 10621-2014 (module notes: unverified).
-DEFAULT_DERAILMENT_LIMIT = 0.8
-#: ΔP/P limit of GB 5599-85 ("safety") and TB 10621-2014 (module notes: unverified).
-DEFAULT_UNLOADING_LIMIT = 0.6
 #: Record length T (s) of Sperling's line spectrum: comfort.sperling_index's default, our choice.
 SPERLING_RECORD_LENGTH = 5.0
 #: Two-sided level of the Wilson intervals of Monte Carlo probabilities and of E[max] ± z·SE.
@@ -188,62 +140,6 @@ CONFIDENCE_LEVEL = 0.95
 COMBINED = "combined"  # the combined source of a result (tbsym.solve.results.COMBINED)
 _CAR_BODY_DIRECTIONS = {"lateral": ("Wd", "a_wy"), "vertical": ("Wk", "a_wz")}
 _MARGIN_TOLERANCE = 1e-3  # relative mismatch of E[D] and E[Q] − c·E[P] reported as a warning
-
-
-def _finite_positive(value, name: str) -> float:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    if not ok or not math.isfinite(float(value)) or float(value) <= 0.0:
-        raise InputError(f"assessment: {name} = {value!r}: expected a finite number > 0")
-    return float(value)
-
-
-@dataclass(frozen=True)
-class Assessment:
-    """What `tbsym run` assesses beside the SDs (module notes), from the ``[assessment]`` table.
-
-    ``vehicles``: 0-based indices of the vehicles whose wheel–rail forces are assessed (the
-    solver appends their contact outputs); ``derailment_limit`` c of Q/P (dimensionless, > 0);
-    ``unloading_limit`` u of ΔP/P0 (0 < u < 1); ``thresholds``: output name → level b in the
-    output's unit (> 0), assessed as |y| > b; ``comfort``: rate the car bodies' accelerations;
-    ``enabled``: False turns everything off (then ``vehicles`` is empty).
-    """
-
-    vehicles: tuple[int, ...] = (0,)
-    derailment_limit: float = DEFAULT_DERAILMENT_LIMIT
-    unloading_limit: float = DEFAULT_UNLOADING_LIMIT
-    thresholds: dict[str, float] = field(default_factory=dict)
-    comfort: bool = True
-    enabled: bool = True
-
-    def __post_init__(self):
-        vehicles = tuple(self.vehicles)
-        if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0 for v in vehicles) \
-                or len(set(vehicles)) != len(vehicles):
-            raise InputError(f"assessment: vehicles = {self.vehicles!r}: expected distinct 0-based vehicle indices")
-        object.__setattr__(self, "vehicles", tuple(int(v) for v in vehicles) if self.enabled else ())
-        object.__setattr__(self, "derailment_limit", _finite_positive(self.derailment_limit, "derailment_limit"))
-        unloading = _finite_positive(self.unloading_limit, "unloading_limit")
-        if unloading >= 1.0:
-            raise InputError(f"assessment: unloading_limit = {self.unloading_limit!r}: expected 0 < u < 1")
-        object.__setattr__(self, "unloading_limit", unloading)
-        if not isinstance(self.thresholds, dict):
-            raise InputError(f"assessment: thresholds = {self.thresholds!r}: expected a table of output = level")
-        object.__setattr__(self, "thresholds", {
-            str(name): _finite_positive(level, f"thresholds.{name}") for name, level in self.thresholds.items()})
-        for name in ("comfort", "enabled"):
-            if not isinstance(getattr(self, name), bool):
-                raise InputError(f"assessment: {name} = {getattr(self, name)!r}: expected true or false")
-
-    def contact_outputs(self) -> tuple[str, ...]:
-        """Names of the contact outputs the solver appends for the assessed vehicles."""
-        return tuple(contact_output_name(v, w, k) for v in self.vehicles for w in WHEELS for k in CONTACT_KINDS)
-
-
-def contact_output_name(vehicle: int, wheel: str, kind: str) -> str:
-    """``vehicle{N}.{wheel}.{kind}`` of the 0-based ``vehicle`` (N = vehicle + 1)."""
-    if wheel not in WHEELS or kind not in CONTACT_KINDS:
-        raise InputError(f"contact output: wheel {wheel!r} / kind {kind!r}: allowed {WHEELS} / {CONTACT_KINDS}")
-    return f"vehicle{int(vehicle) + 1}.{wheel}.{kind}"
 
 
 # ---------------------------------------------------------------------------------------
@@ -521,10 +417,6 @@ def _points_from_case(dataset) -> dict:
     text = str(dataset.attrs.get("case_toml", ""))
     if not text.strip():
         return {}
-    import tomllib
-
-    from tbsym.solve.case import case_from_dict
-
     try:
         return case_from_dict(tomllib.loads(text), "recorded case").points
     except (InputError, tomllib.TOMLDecodeError):
@@ -664,140 +556,3 @@ def assess(dataset: "xarray.Dataset", assessment: Assessment, points: dict | Non
         report["comfort"] = _comfort(dataset, _points_from_case(dataset) if points is None else points, notes)
     report["notes"] = notes
     return report
-
-
-def _p(value: float) -> str:
-    return f"{value:.2g}" if value >= 1e-3 or value == 0.0 else f"{value:.1e}"
-
-
-def _ci(interval) -> str:
-    return f"[{_p(interval[0])}, {_p(interval[1])}]"
-
-
-def assessment_lines(report: dict) -> list[str]:
-    """The lines `tbsym run` prints beside the SD table for an :func:`assess` report."""
-    if not report.get("enabled", True):
-        return []
-    c, u = report["derailment_limit"], report["unloading_limit"]
-    span = report["time_span_s"]
-    empirical = report.get("method") == "monte_carlo"
-    how = (f"Monte Carlo, {report['n_samples']} samples, {100 * report['confidence_level']:g} % Wilson intervals"
-           if empirical else "Vanmarcke first passage")
-    lines = [f"running safety over t = {span[0]:g}–{span[1]:g} s ({how}, combined source):"]
-    labels = {"p_derailment": f"P(Q/P > {c:g} during the run)", "p_unloading": f"P(ΔP/P0 > {u:g} during the run)"}
-
-    def combined(row, where=""):
-        if empirical:
-            return (f"any wheel {_p(row['any_wheel'])} {_ci(row['any_wheel_ci'])} ({row['n_any_wheel']} of "
-                    f"{report['n_samples']} samples); max over wheels {_p(row['max_over_wheels'])} "
-                    f"{_ci(row['max_over_wheels_ci'])} ({where}{row['wheel']})")
-        # the two wheels of an axle oppose (their Q are ±the axle's), so "independent" is no bound
-        return (f"{_p(row['max_over_wheels'])} (max over wheels, {where}{row['wheel']}); "
-                f"any wheel between that and {_p(row['union_bound'])} (union bound)")
-
-    for vehicle, entry in report.get("vehicles", {}).items():
-        if not entry["wheels"]:
-            lines.append(f"  vehicle {vehicle}: no wheel–rail contact outputs in the result")
-            continue
-        for kind, label in labels.items():
-            lines.append(f"  {label}, vehicle {vehicle}: {combined(entry[kind], 'wheel ')}")
-        lines.append(
-            f"  vehicle {vehicle}: max SD(Q)/P0 {entry['max_sd_Q_over_P0']['value']:.3g} "
-            f"({entry['max_sd_Q_over_P0']['wheel']}), max SD(ΔP)/P0 {entry['max_sd_dP_over_P0']['value']:.3g} "
-            f"({entry['max_sd_dP_over_P0']['wheel']}), max mean ΔP/P0 {entry['max_mean_dP_over_P0']['value']:.3g} "
-            f"({entry['max_mean_dP_over_P0']['wheel']})"
-        )
-    assessed = [v for v, e in report.get("vehicles", {}).items() if e["wheels"]]
-    if len(assessed) > 1:
-        for kind, label in labels.items():
-            lines.append(f"  {label}, train (vehicles {', '.join(assessed)}): {combined(report['train'][kind])}")
-    if not report.get("vehicles"):
-        lines.append("  no vehicle assessed")
-    for name, row in report.get("thresholds", {}).items():
-        if empirical:
-            lines.append(f"  {name}: P(|y| > {row['level']:g} {row['unit']}) = {_p(row['p_exceed'])} "
-                         f"{_ci(row['p_exceed_ci'])}, E[max |y|] = {row['expected_maximum']:.4g} "
-                         f"± {row['expected_maximum_se']:.2g} (SE) {row['unit']}")
-            continue
-        lines.append(f"  {name}: P(|y| > {row['level']:g} {row['unit']}) = {_p(row['p_exceed'])}, "
-                     f"E[max |y|] = {row['expected_maximum']:.4g} {row['unit']}")
-    comfort = report.get("comfort", {})
-    if comfort:
-        lines.append("ride comfort (random part, combined source; Sperling per GB 5599-85, "
-                     "grade for passenger coaches; ISO 2631-1 exposure values):")
-    for point, rating in comfort.items():
-        parts = []
-        for direction in ("lateral", "vertical"):
-            row = rating.get(direction)
-            if row is None:
-                continue
-            text = f"{direction}: "
-            if "sperling_max" in row:
-                text += f"Sperling {row['sperling_max']:.2f} ({row['sperling_grade_gb5599_passenger']}), "
-            text += f"a_w {row['a_w_exposure_m_s2']:.3g} m/s²"
-            parts.append(text)
-        if "a_v_m_s2" in rating:
-            parts.append(f"a_v {rating['a_v_m_s2']:.3g} m/s² ({rating['iso2631_reaction']})")
-        lines.append(f"  {point} (vehicle {rating['vehicle']}): " + "; ".join(parts))
-    lines.extend(f"  note: {note}" for note in report.get("notes", []))
-    return lines
-
-
-def _json_safe(value):
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-def write_assessed_results(response, case, directory, *, overwrite: bool = False) -> tuple[Path, dict | None]:
-    """Write ``response`` (a :class:`~tbsym.solve.results.RandomResponse` of ``case``) as the
-    result files of :func:`~tbsym.solve.results.write_result_files` and, unless the assessment
-    is disabled, ``assessment.json`` beside them: all staged together and published in one step
-    (:func:`~tbsym.solve.files.staged_directory`), so that ``directory`` holds either its previous
-    content or the complete new result. ``directory`` must be new or empty or, with
-    ``overwrite``, an earlier tbsym result, which is replaced as a whole. The assessment is made
-    before anything is written. Returns (directory, report); InputError naming ``directory`` when
-    it is refused or cannot be written."""
-    from tbsym.solve.files import staged_directory
-    from tbsym.solve.results import to_dataset, write_result_files
-
-    dataset = to_dataset(response)
-    report = assess(dataset, case.assessment, case.points) if case.assessment.enabled else None
-    with staged_directory(directory, "results", overwrite=bool(overwrite), field="--out") as staging:
-        write_result_files(response, staging, dataset=dataset)
-        if report is not None:
-            _dump_assessment(report, staging / ASSESSMENT_FILE)
-    return Path(directory), report
-
-
-def _dump_assessment(report: dict, path: Path) -> None:
-    with open(path, "w", encoding="utf-8") as handle:
-        json.dump(_json_safe(report), handle, indent=1, ensure_ascii=False)
-        handle.write("\n")
-
-
-def write_assessment(report: dict | None, directory) -> Path:
-    """Write ``report`` to ``DIR/assessment.json`` of an existing result atomically (the previous
-    file stays until the new one is complete); ``None`` removes a stale one. Returns the file's
-    path; InputError naming it when it cannot be written (a stale file is then removed too).
-    The commands write the assessment with the result instead (:func:`write_assessed_results`)."""
-    path = Path(directory) / ASSESSMENT_FILE
-    if report is None:
-        path.unlink(missing_ok=True)
-        return path
-    try:
-        with staged_file(path) as temporary:
-            _dump_assessment(report, temporary)
-    except OSError as error:
-        with suppress(OSError):
-            path.unlink(missing_ok=True)
-        raise InputError(f"{path}: cannot write the assessment ({error.strerror or error})") from None
-    return path

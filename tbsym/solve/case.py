@@ -44,12 +44,11 @@ from pathlib import Path
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.assessment import (
+from tbsym.solve.assessment_spec import (
     ASSESSMENT_KEYS,
     CONTACT_KINDS,
     DEFAULT_DERAILMENT_LIMIT,
     DEFAULT_UNLOADING_LIMIT,
-    WHEELS,
     Assessment,
     contact_output_name,
 )
@@ -59,11 +58,13 @@ from tbsym.solve.defaults import CASE as DEFAULTS
 from tbsym.solve.defaults import EARTHQUAKE as EARTHQUAKE_DEFAULTS
 from tbsym.solve.defaults import OUTPUTS as DEFAULT_OUTPUTS
 from tbsym.solve.defaults import SOURCES, TRUNCATION
-from tbsym.solve.excitation import EARTHQUAKE_KEYS, GroundMotion, Modulation, TrackIrregularity
+from tbsym.solve.ground_motion import EARTHQUAKE_KEYS, GroundMotion
+from tbsym.solve.modulation import Modulation
+from tbsym.solve.track_irregularity import TrackIrregularity
 from tbsym.solve.files import read_toml
 from tbsym.solve.spectra import CloughPenzien
 from tbsym.solve.toml_writer import toml_text
-from tbsym.vehicle_schema import BODIES
+from tbsym.vehicle_schema import BODIES, WHEELS
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "data" / "cases"
 DEFAULT_CASE = CASES_DIR / "sect61.toml"

@@ -27,6 +27,7 @@ from tbsym.solve.coupling import CouplingEvaluator
 from tbsym.solve.train import Train
 from tbsym.vehicle_schema import (
     DECK_POINT_COORDINATES,
+    FREE_COORDINATES,
     N_CONTACT,
     N_DECK_POINT_COORDINATES,
     N_FREE,
@@ -115,6 +116,15 @@ class TrainBridgeSystem:
     def vehicle_slice(self, i: int) -> slice:
         """State indices of vehicle i's 15 free coordinates."""
         return slice(N_FREE * i, N_FREE * (i + 1))
+
+    def dof_name(self, dof: int) -> str:
+        """A readable name of state index ``dof``: a vehicle coordinate or a bridge mode."""
+        if dof < 0:
+            return "a load coefficient"
+        if dof < self.n_vehicle_dof:
+            vehicle, k = divmod(dof, N_FREE)
+            return f"vehicle {vehicle + 1} ({self.train.vehicles[vehicle].name}) {FREE_COORDINATES[k]}"
+        return f"bridge mode {dof - self.n_vehicle_dof + 1}"
 
     # -- kinematics ------------------------------------------------------------------------
     def contact(self, t: float, ve: float = np.inf) -> Contact:

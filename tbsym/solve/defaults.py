@@ -3,8 +3,8 @@
 Every key of a case file is optional; an absent key takes its value here, and these values
 are the paper's Sect. 6.1 case (``tbsym/data/cases/sect61.toml`` states them again, as
 documentation; a test holds the two equal). The case reader (:mod:`tbsym.solve.case`) and the
-classes it hands the earthquake tables to (:class:`~tbsym.solve.excitation.GroundMotion`,
-:class:`~tbsym.solve.excitation.Modulation`) take them from here. ``tbsym case [CASE]`` prints a
+classes it hands the earthquake tables to (:class:`~tbsym.solve.ground_motion.GroundMotion`,
+:class:`~tbsym.solve.modulation.Modulation`) take them from here. ``tbsym case [CASE]`` prints a
 case with every default filled in.
 
 Defaults that live with their model, one home each, and are not repeated here:
@@ -13,7 +13,7 @@ Defaults that live with their model, one home each, and are not repeated here:
   and ``PierSection.paper``;
 - the vehicles: their files, ``tbsym/data/vehicles/*.toml``;
 - the running-safety limits ``assessment.derailment_limit`` (0.8) and ``unloading_limit`` (0.6):
-  ``DEFAULT_DERAILMENT_LIMIT`` and ``DEFAULT_UNLOADING_LIMIT`` of :mod:`tbsym.solve.assessment`,
+  ``DEFAULT_DERAILMENT_LIMIT`` and ``DEFAULT_UNLOADING_LIMIT`` of :mod:`tbsym.solve.assessment_spec`,
   with the standards they come from;
 - the irregularity band ``excitation.irregularity.band``: ``DEFAULT_TRACK_BAND`` of
   :mod:`tbsym.solve.spectra`, [0.01, 0.4]·2π rad/m;

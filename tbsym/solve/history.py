@@ -46,7 +46,6 @@ from tbsym.solve.files import staged_directory
 from tbsym.solve.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
 from tbsym.solve.records import STEP_TOLERANCE, GroundRecord, read_columns, read_ground_motion, strictly_increasing
 from tbsym.solve.response import TrainBridgeProblem
-from tbsym.vehicle_schema import FREE_COORDINATES, N_FREE
 
 IRREGULARITY_COLUMNS = ("x", "ry", "rtheta", "rz")
 IRREGULARITY_UNITS = {"x": "m", "ry": "m", "rtheta": "rad", "rz": "m"}
@@ -175,16 +174,6 @@ def _check_route(profile: ProfileTable, train, t_end: float, source: str) -> Non
         )
 
 
-def dof_name(system, dof: int) -> str:
-    """A readable name of state index ``dof`` of a TrainBridgeSystem."""
-    if dof < 0:
-        return "a load coefficient"
-    if dof < system.n_vehicle_dof:
-        vehicle, k = divmod(dof, N_FREE)
-        return f"vehicle {vehicle + 1} ({system.train.vehicles[vehicle].name}) {FREE_COORDINATES[k]}"
-    return f"bridge mode {dof - system.n_vehicle_dof + 1}"
-
-
 def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float | None = None,
                 baseline: str = "constant", progress=None) -> HistoryResult:
     """Deterministic response of ``case`` to a recorded ground motion and/or an irregularity profile.
@@ -245,7 +234,7 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
         if progress is not None:
             progress(k, t.size)
 
-    with integration_guard(model, float(step)):  # names the DOF (dof_name) and the likely cause
+    with integration_guard(model, float(step)):  # names the DOF (TrainBridgeSystem.dof_name) and the likely cause
         newmark(problem, t, u0, None, observe, gamma=case.newmark_gamma, beta=case.newmark_beta)
     attrs = {
         "tbsym_version": __version__,

@@ -164,7 +164,7 @@ class IrregularityProfiles:
     """Track irregularity profiles read by every wheelset at its own position.
 
     ``profiles`` has ``evaluate(x, derivative) -> (k, 3, *x.shape)`` (m or rad per m^derivative),
-    e.g. :class:`tbsym.solve.excitation.IrregularitySamples` or :class:`ProfileTable`;
+    e.g. :class:`tbsym.solve.track_irregularity.IrregularitySamples` or :class:`ProfileTable`;
     ``speed`` V (m/s) turns space into time: ṙ = V·r′, r̈ = V²·r″.
     """
 

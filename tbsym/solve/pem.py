@@ -46,13 +46,9 @@ import numpy as np
 import scipy.sparse as sparse
 
 from tbsym.errors import InputError
-from tbsym.solve.engine import (
-    FactoredLoad,
-    OutputMatrices,
-    harmonic_steady_state,
-    newmark,
-    validate_time_grid,
-)
+from tbsym.solve.engine import newmark, validate_time_grid
+from tbsym.solve.harmonic import harmonic_steady_state
+from tbsym.solve.linear_system import FactoredLoad, OutputMatrices
 from tbsym.solve.frequency import FrequencyGrid
 
 __all__ = [
@@ -230,7 +226,7 @@ class PseudoResponseAccumulator:
         power = y.real**2 + y.imag**2 if np.iscomplexobj(y) else y * y
         to_variance = self._to_variance if columns is None else self._to_variance[columns]
         # einsum, not matmul: numpy's BLAS in a step callback would contend with the
-        # engine's (scipy's) BLAS threads (see tbsym.solve.engine._gemm).
+        # engine's (scipy's) BLAS threads (see tbsym.solve.newmark_kernels.gemm).
         self.variance[:, :, step] += np.einsum("oj,jg->go", power, to_variance)
         slot = self._psd_slot.get(int(step))
         if slot is not None:

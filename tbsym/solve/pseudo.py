@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from tbsym.solve.coupled import TrainBridgeSystem, real_times
-from tbsym.solve.engine import OutputMatrices
+from tbsym.solve.linear_system import OutputMatrices
 from tbsym.solve.inputs import PseudoEarthquake, PseudoIrregularity
 from tbsym.solve.response import DIRECTIONS, Output, constant_output_rows, fill_wheel_rows, wheel_groups
 from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS

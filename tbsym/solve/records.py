@@ -92,6 +92,17 @@ def _read_lines(path: Path, what: str, encoding: str = "utf-8-sig", errors: str 
         raise InputError(f"{path}: cannot read the {what} file: {error}") from None
 
 
+def _finite(text: str, where: str, unit: str) -> float:
+    """``text`` as a finite float; InputError beginning with ``where`` (file, line, field) otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{where}{text!r} is not a number ({unit})") from None
+    if not math.isfinite(value):
+        raise InputError(f"{where}{text}; expected a finite number ({unit})")
+    return value
+
+
 def read_columns(path, columns: tuple[str, ...], units: dict[str, str], what: str):
     """Named float columns of a CSV file with a header row (names case-insensitive, other columns
     ignored, blank lines and lines starting with ``#`` skipped): ``({name: (n,) array}, line
@@ -118,14 +129,7 @@ def read_columns(path, columns: tuple[str, ...], units: dict[str, str], what: st
         if len(row) != len(header):
             raise InputError(f"{path} line {number}: {len(row)} fields; expected {len(header)} as in the header")
         for j, c in enumerate(columns):
-            text = row[index[c]].strip()
-            try:
-                value = float(text)
-            except ValueError:
-                raise InputError(f"{path} line {number}: {c} = {text!r} is not a number ({units[c]})") from None
-            if not math.isfinite(value):
-                raise InputError(f"{path} line {number}: {c} = {text}; expected a finite number ({units[c]})")
-            values[r, j] = value
+            values[r, j] = _finite(row[index[c]].strip(), f"{path} line {number}: {c} = ", units[c])
     if values.shape[0] < MIN_ROWS:
         raise InputError(f"{path}: {values.shape[0]} data rows; expected at least {MIN_ROWS}")
     return {c: values[:, j] for j, c in enumerate(columns)}, [number for number, _ in lines[1:]]
@@ -219,13 +223,7 @@ def read_at2(path, what: str = "ground-motion") -> At2Component:
     values, lines = [], []
     for number, line in enumerate(text[AT2_HEADER_LINES:], start=AT2_HEADER_LINES + 1):
         for token in line.split():
-            try:
-                value = float(token)
-            except ValueError:
-                raise InputError(f"{path} line {number}: {token!r} is not a number (acceleration, g)") from None
-            if not math.isfinite(value):
-                raise InputError(f"{path} line {number}: {token}; expected a finite acceleration (g)")
-            values.append(value)
+            values.append(_finite(token, f"{path} line {number}: ", "acceleration, g"))
             lines.append(number)
     if len(values) != npts:
         where = f"on lines {lines[0]}–{lines[-1]}" if values else "after it"

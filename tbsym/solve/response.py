@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.assessment import CONTACT_KINDS, DEFAULT_DERAILMENT_LIMIT
+from tbsym.solve.assessment_spec import CONTACT_KINDS, DEFAULT_DERAILMENT_LIMIT
 from tbsym.solve.coupled import Contact, CoupledMatrices, TrainBridgeSystem, real_times
 from tbsym.vehicle_schema import BODIES, BODY_COORDINATES, N_BODY_COORDINATES, N_CONTACT, N_FREE, N_WHEEL_FORCES, WHEELS
 

@@ -3,7 +3,7 @@
 Stability of the integration (issue 15) is settled here, where the model and Δt are known:
 
 * :func:`time_axis` refuses, before anything runs, a step that Newmark's method cannot integrate:
-  ``Δt·ω_max > Ω_crit`` (:func:`~tbsym.solve.engine.newmark_stability_limit`; only for
+  ``Δt·ω_max > Ω_crit`` (:func:`~tbsym.solve.newmark_stability.newmark_stability_limit`; only for
   γ ≥ ½, β < γ/2), and ``newmark_gamma < ½`` (every mode grows) unless the case sets
   ``analysis.allow_negative_numerical_damping = true``. ω_max is :func:`frequency_bound`, an upper
   bound of the coupled train–bridge system's natural frequencies at every instant.
@@ -30,8 +30,8 @@ from tbsym.solve.analysis import earthquake_source, irregularity_source, pem
 from tbsym.solve.bridge import BridgeModel, build_bridge
 from tbsym.solve.case import STEP_PER_RADIAN, Case
 from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import (NonFiniteStateError, bounded_displacements, newmark_spectral_radius,
-                                newmark_stability_limit)
+from tbsym.solve.newmark_stability import (NonFiniteStateError, bounded_displacements,
+                                           newmark_spectral_radius, newmark_stability_limit)
 from tbsym.solve.frequency import FrequencyGrid, refined_grid
 from tbsym.solve.response import Output, parse_output
 from tbsym.solve.results import RandomResponse
@@ -66,16 +66,20 @@ def build_model(case: Case, assessment: bool = True) -> Model:
     return Model(case, bridge, train, system, outputs)
 
 
+def vehicle_types(model: Model) -> list:
+    """The train's distinct vehicle types (by name), front first."""
+    distinct = {}
+    for vehicle in model.train.vehicles:
+        distinct.setdefault(vehicle.name, vehicle)
+    return list(distinct.values())
+
+
 def natural_modes(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """Natural frequencies (rad/s) and damping ratios of the bridge and of every vehicle type
     (wheelsets held): the resonances the frequency grids refine around."""
     omegas = [model.bridge.omega]
     zetas = [model.bridge.damping_ratio]
-    seen = set()
-    for vehicle in model.train.vehicles:
-        if vehicle.name in seen:
-            continue
-        seen.add(vehicle.name)
+    for vehicle in vehicle_types(model):
         m = vehicle.matrices
         eigenvalues, shapes = eigh(m.Kvv, m.Mvv)
         omega = np.sqrt(np.clip(eigenvalues, 0.0, None))
@@ -102,11 +106,7 @@ def frequency_bound(model: Model) -> tuple[float, str]:
     """
     bridge_max = float(model.bridge.omega.max()) if model.bridge.omega.size else 0.0
     best, what = bridge_max, f"the bridge's highest kept mode ({model.bridge.n_modes} modes)"
-    seen = set()
-    for vehicle in model.train.vehicles:
-        if vehicle.name in seen:
-            continue
-        seen.add(vehicle.name)
+    for vehicle in vehicle_types(model):
         m = vehicle.matrices
         stiffness = np.block([[m.Kvv, m.Kvd], [m.Kvd.T, m.Kdd]])
         omega = math.sqrt(max(float(eigvalsh(stiffness, block_diag(m.Mvv, m.Mdd))[-1]), 0.0))
@@ -193,14 +193,12 @@ def integration_guard(model: Model, dt: float):
     """Around the engine runs of ``model`` with step ``dt`` (s): displacements bounded by
     :func:`displacement_bounds`, and a :class:`NonFiniteStateError` re-raised as one line naming
     the time, the DOF (vehicle coordinate or bridge mode) and :func:`instability_cause`."""
-    from tbsym.solve.history import dof_name
-
     with bounded_displacements(displacement_bounds(model)):
         try:
             yield
         except NonFiniteStateError as error:
             raise NonFiniteStateError(
-                f"{error} — {dof_name(model.system, error.dof)}; likely cause: {instability_cause(model, dt)}",
+                f"{error} — {model.system.dof_name(error.dof)}; likely cause: {instability_cause(model, dt)}",
                 error.time, error.dof,
             ) from None
 

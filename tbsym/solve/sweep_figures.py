@@ -1,6 +1,8 @@
-"""The paper's figures from a combined sweep Dataset (``OUT/sweep.nc``): SD curves and PSDs for
-several values of one axis (Figs. 7–10), max SD against an axis per source (Fig. 13) or per value
-of a second axis (Figs. 11–12, 14). matplotlib (Agg) is imported when a figure is drawn."""
+"""Drawing a sweep's figures, the paper's, from its combined Dataset (``OUT/sweep.nc``).
+
+SD curves and PSDs for several values of one axis (Figs. 7–10), max SD against an axis per source
+(Fig. 13) or per value of a second axis (Figs. 11–12, 14). matplotlib (Agg) is imported when a
+figure is drawn."""
 
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tbsym.solve.files import staged_file
-from tbsym.solve.sweep import COMBINED, DEFAULT_PSD_OMEGA_MAX, sweep_axes, varying_axes
+from tbsym.solve.sweep_dataset import COMBINED, sweep_axes, varying_axes
+from tbsym.solve.sweep_spec import DEFAULT_PSD_OMEGA_MAX
 
 if TYPE_CHECKING:
     import xarray
