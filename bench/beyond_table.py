@@ -191,7 +191,7 @@ def page(results: dict, checks: dict, samples: int, seed: int) -> str:
               "shows.", ""]
     lines += ["", "Readings: as the Sect. 6.1 case (docs/model.md); the wheel forces are the contact reactions of the "
               "derivation split over the two contact points (README, 'Wheel–rail forces'); the limits "
-              "0.8 and 0.6 are configurable defaults whose sources `tbsym.solve.assessment` names.", ""]
+              "0.8 and 0.6 are configurable defaults whose sources `tbsym.solve.assessment_spec` names.", ""]
     return "\n".join(lines)
 
 
