@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from tbsym.solve.bridge import BridgeSpec, build_bridge
+from tbsym.solve.model.bridge import BridgeSpec, build_bridge
 
 
 def best_of(repeats: int, function):

@@ -3,7 +3,7 @@
 The paper's model (China-Star train, 11 vehicles × 15 DOFs, 60 bridge modes: 225 DOFs) with the
 whole train on the bridge, so that the coupling changes at every step. The columns are PEM
 columns as ``tbsym run`` builds them (half pseudo-earthquake, half pseudo-irregularity;
-:class:`~tbsym.solve.pseudo.PseudoProblem`), for 1, 100 and 2000 complex columns. Printed, in ms
+:class:`~tbsym.solve.methods.pseudo.PseudoProblem`), for 1, 100 and 2000 complex columns. Printed, in ms
 per step (median over the steps, robust to other processes on the shared cores):
 
 * contact + matrices: wheelset positions, modal projections, the generated CasADi coupling;
@@ -25,13 +25,13 @@ import time
 
 import numpy as np
 
-from tbsym.solve.bridge import build_bridge
-from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import newmark
-from tbsym.solve.inputs import PseudoEarthquake, PseudoIrregularity
-from tbsym.solve.pseudo import PseudoProblem
-from tbsym.solve.response import parse_output
-from tbsym.solve.train import Train
+from tbsym.solve.model.bridge import build_bridge
+from tbsym.solve.model.coupled import TrainBridgeSystem
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.excitation.inputs import PseudoEarthquake, PseudoIrregularity
+from tbsym.solve.methods.pseudo import PseudoProblem
+from tbsym.solve.model.response import parse_output
+from tbsym.solve.model.train import Train
 
 DT = 0.005  # s
 N_STEPS = 40

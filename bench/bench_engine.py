@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from tbsym.solve.engine import newmark
-from tbsym.solve.linear_system import CallbackSystem, ConstantSystem, FactoredLoad, OutputMatrices
-from tbsym.solve.newmark_kernels import advance_predictors as _advance_predictors  # kernels, timed alone
-from tbsym.solve.newmark_kernels import chunk_scratch as _scratch, explicit_inverse as _inverse, gemm as _gemm
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import CallbackSystem, ConstantSystem, FactoredLoad, OutputMatrices
+from tbsym.solve.engine.newmark_kernels import advance_predictors as _advance_predictors  # kernels, timed alone
+from tbsym.solve.engine.newmark_kernels import chunk_scratch as _scratch, explicit_inverse as _inverse, gemm as _gemm
 
 N_DOF = 225  # 11 vehicles × 15 + 60 modes
 N_LOAD = 16  # load components (e.g. 8 foundations × 2 directions)

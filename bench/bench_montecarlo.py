@@ -37,11 +37,11 @@ import warnings
 
 import numpy as np
 
-from tbsym.solve import montecarlo as mc
-from tbsym.solve import montecarlo_chunks as chunks
-from tbsym.solve.montecarlo_statistics import samples_for_half_width
-from tbsym.solve.case import load_case
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.methods import montecarlo as mc
+from tbsym.solve.methods import montecarlo_chunks as chunks
+from tbsym.solve.methods.montecarlo_statistics import samples_for_half_width
+from tbsym.solve.config.case import load_case
+from tbsym.solve.methods.runner import run_pem_case
 
 OUTPUTS_SHOWN = (
     "locomotive.lateral_acceleration",
@@ -159,7 +159,7 @@ def main() -> None:
     planned = time.perf_counter()
     chunk, width = chunks.chunk_plan(plan, args.samples)
     generation = [0.0]
-    original = mc.chunk_inputs  # the run looks it up in tbsym.solve.montecarlo, where it is patched
+    original = mc.chunk_inputs  # the run looks it up in tbsym.solve.methods.montecarlo, where it is patched
 
     def timed_inputs(*a, **k):
         begin = time.perf_counter()

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from tbsym.solve.analysis import earthquake_source, irregularity_source, pem
-from tbsym.solve.case import case_from_dict, load_case
-from tbsym.solve.frequency import FrequencyGrid
-from tbsym.solve.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
+from tbsym.solve.methods.analysis import earthquake_source, irregularity_source, pem
+from tbsym.solve.config.case import case_from_dict, load_case
+from tbsym.solve.engine.frequency import FrequencyGrid
+from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
 
 MACHINE_RATE = 200e9  # FLOP/s, dense complex products on this 2-core machine (issue 6)
 

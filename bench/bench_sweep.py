@@ -24,9 +24,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from tbsym.solve.files import read_toml
-from tbsym.solve.sweep import run_sweep
-from tbsym.solve.sweep_spec import SWEEPS_DIR, load_sweep, sweep_from_dict
+from tbsym.solve.io.files import read_toml
+from tbsym.solve.study.sweep import run_sweep
+from tbsym.solve.study.sweep_spec import SWEEPS_DIR, load_sweep, sweep_from_dict
 
 MEDIUM_BASE = {
     "case": {"name": "bench"},

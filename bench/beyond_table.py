@@ -31,12 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tbsym.solve.assessment import assess
-from tbsym.solve.assessment_compare import compare_assessments
-from tbsym.solve.case import load_case
-from tbsym.solve.montecarlo import run_mc_case
-from tbsym.solve.results import read_results, to_dataset, write_results
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.post.assessment import assess
+from tbsym.solve.post.assessment_compare import compare_assessments
+from tbsym.solve.config.case import load_case
+from tbsym.solve.methods.montecarlo import run_mc_case
+from tbsym.solve.io.results import read_results, to_dataset, write_results
+from tbsym.solve.methods.runner import run_pem_case
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "tbsym" / "data" / "cases"
 CASES = {
@@ -104,7 +104,7 @@ def safety_table(results: dict, title: str, samples: int) -> list[str]:
     lines = [
         "", f"## Running safety of the leading locomotive's eight wheels, {title} (Q/P {c:g}, ΔP/P0 {u:g})", "",
         "Probability that the event happens at least once during the crossing. PEM: Vanmarcke's "
-        "first passage of the Gaussian response with its mean (`tbsym.solve.extremes`); 'any wheel' "
+        "first passage of the Gaussian response with its mean (`tbsym.solve.post.extremes`); 'any wheel' "
         "is bracketed by the largest wheel probability and the union bound, because the two wheels of "
         f"an axle carry opposite lateral forces. Monte Carlo: fraction of {samples} samples, 95 % Wilson "
         "interval.", "",
@@ -187,11 +187,11 @@ def page(results: dict, checks: dict, samples: int, seed: int) -> str:
               "and the eight wheels of one vehicle are correlated. A count of a few samples (the rare events "
               "at the standard limits) bounds the probability only loosely. Vanmarcke's first passage is an "
               "approximation whose error depends on the barrier level and the bandwidth of the response "
-              "(`tbsym.solve.extremes`); the check level, where the probabilities are large, is where it "
+              "(`tbsym.solve.post.extremes`); the check level, where the probabilities are large, is where it "
               "shows.", ""]
     lines += ["", "Readings: as the Sect. 6.1 case (docs/model.md); the wheel forces are the contact reactions of the "
               "derivation split over the two contact points (README, 'Wheel–rail forces'); the limits "
-              "0.8 and 0.6 are configurable defaults whose sources `tbsym.solve.assessment_spec` names.", ""]
+              "0.8 and 0.6 are configurable defaults whose sources `tbsym.solve.model.assessment_spec` names.", ""]
     return "\n".join(lines)
 
 

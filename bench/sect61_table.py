@@ -30,12 +30,12 @@ import time
 import warnings
 from pathlib import Path
 
-from tbsym.solve import montecarlo as mc
-from tbsym.solve.montecarlo_statistics import relative_half_width
-from tbsym.solve.case import load_case
-from tbsym.solve.compare import CURVE_READING, compare_datasets
-from tbsym.solve.results import read_results, to_dataset, write_results
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.methods import montecarlo as mc
+from tbsym.solve.methods.montecarlo_statistics import relative_half_width
+from tbsym.solve.config.case import load_case
+from tbsym.solve.io.compare import CURVE_READING, compare_datasets
+from tbsym.solve.io.results import read_results, to_dataset, write_results
+from tbsym.solve.methods.runner import run_pem_case
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = (

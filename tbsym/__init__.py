@@ -29,11 +29,11 @@ from tbsym.errors import InputError
 if TYPE_CHECKING:
     import xarray
 
-    from tbsym.solve.case import Case
-    from tbsym.solve.compare import Comparison
-    from tbsym.solve.history import HistoryResult
-    from tbsym.solve.records import GroundRecord
-    from tbsym.solve.results import RandomResponse
+    from tbsym.solve.config.case import Case
+    from tbsym.solve.io.compare import Comparison
+    from tbsym.solve.methods.history import HistoryResult
+    from tbsym.solve.excitation.records import GroundRecord
+    from tbsym.solve.io.results import RandomResponse
 
 __version__ = "0.1.0"
 
@@ -56,11 +56,11 @@ __all__ = [
 # name -> module that defines it; imported on first access (PEP 562) so that `import tbsym`
 # (and `tbsym --help`, which imports it for __version__) does not pull in numpy and the rest.
 _LAZY = {
-    "Case": "tbsym.solve.case",
-    "RandomResponse": "tbsym.solve.results",
-    "HistoryResult": "tbsym.solve.history",
-    "GroundRecord": "tbsym.solve.records",
-    "Comparison": "tbsym.solve.compare",
+    "Case": "tbsym.solve.config.case",
+    "RandomResponse": "tbsym.solve.io.results",
+    "HistoryResult": "tbsym.solve.methods.history",
+    "GroundRecord": "tbsym.solve.excitation.records",
+    "Comparison": "tbsym.solve.io.compare",
 }
 
 
@@ -79,7 +79,7 @@ def __dir__() -> list[str]:
 
 def _as_case(case) -> "Case":
     """A Case as is; a path (str or os.PathLike) read with :func:`load_case`; None the Sect. 6.1 case."""
-    from tbsym.solve.case import Case, load_case as _load
+    from tbsym.solve.config.case import Case, load_case as _load
 
     if isinstance(case, Case):
         return case
@@ -96,7 +96,7 @@ def load_case(path: str | os.PathLike | None = None) -> "Case":
     :class:`Case` holds SI quantities: ``speed`` in m/s, ``lead_in`` in m, ``dt`` and
     ``duration`` in s (``None``: derived at run time), the output names and their points.
     Raises :class:`InputError` naming the file and every bad field. A case held in memory
-    comes from :func:`tbsym.solve.case.case_from_dict` (a dict shaped like the TOML file).
+    comes from :func:`tbsym.solve.config.case.case_from_dict` (a dict shaped like the TOML file).
 
     >>> import tbsym
     >>> case = tbsym.load_case()                  # or tbsym.load_case("my_case.toml")
@@ -105,7 +105,7 @@ def load_case(path: str | os.PathLike | None = None) -> "Case":
     >>> case.outputs[:2]
     ('locomotive.lateral_acceleration', 'locomotive.vertical_acceleration')
     """
-    from tbsym.solve.case import load_case as _load
+    from tbsym.solve.config.case import load_case as _load
 
     return _load(path)
 
@@ -130,7 +130,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
 
     >>> import tempfile, tbsym
     >>> from pathlib import Path
-    >>> from tbsym.solve.case import case_from_dict
+    >>> from tbsym.solve.config.case import case_from_dict
     >>> tiny = case_from_dict({"bridge": {"n_modes": 10}, "train": {"vehicles": ["locomotive"]},
     ...     "excitation": {"earthquake": {"band": [1.0, 25.0]}, "irregularity": {"band": [0.1, 0.8]}},
     ...     "analysis": {"duration": 0.2}, "grid": {"n_base": 4, "points_per_halfwidth": 0.25},
@@ -148,9 +148,9 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     >>> sorted(path.name for path in out.iterdir())
     ['assessment.json', 'psd.png', 'results.nc', 'sd.png', 'summary.json']
     """
-    from tbsym.solve.files import check_output_directory
-    from tbsym.solve.progress import step_progress
-    from tbsym.solve.runner import run_pem_case
+    from tbsym.solve.io.files import check_output_directory
+    from tbsym.solve.io.progress import step_progress
+    from tbsym.solve.methods.runner import run_pem_case
 
     if out is not None:
         check_output_directory(out, overwrite, field="out")  # fails now, not after computing
@@ -158,7 +158,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     with step_progress("PEM", enabled=progress) as bar:
         response = run_pem_case(case, progress=bar)
     if out is not None:
-        from tbsym.solve.assessment_files import write_assessed_results
+        from tbsym.solve.post.assessment_files import write_assessed_results
 
         write_assessed_results(response, case, out, overwrite=overwrite)
     return response
@@ -180,7 +180,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
 
     >>> import tbsym
-    >>> from tbsym.solve.case import case_from_dict
+    >>> from tbsym.solve.config.case import case_from_dict
     >>> tiny = case_from_dict({"bridge": {"n_modes": 10}, "train": {"vehicles": ["locomotive"]},
     ...     "excitation": {"earthquake": {"band": [1.0, 25.0]}, "irregularity": {"band": [0.1, 0.8]}},
     ...     "analysis": {"duration": 0.2}, "grid": {"n_base": 4, "points_per_halfwidth": 0.25},
@@ -192,9 +192,9 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     >>> bool((ensemble.sd_lower <= ensemble.sd_upper).all())  # 95 % band of each SD(t)
     True
     """
-    from tbsym.solve.files import check_output_directory
-    from tbsym.solve.montecarlo import run_mc_case
-    from tbsym.solve.progress import step_progress
+    from tbsym.solve.io.files import check_output_directory
+    from tbsym.solve.methods.montecarlo import run_mc_case
+    from tbsym.solve.io.progress import step_progress
 
     if out is not None:
         check_output_directory(out, overwrite, field="out")
@@ -202,7 +202,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     with step_progress("Monte Carlo", enabled=progress) as bar:
         response = run_mc_case(case, n_samples, seed, chunk_size, bar)
     if out is not None:
-        from tbsym.solve.assessment_files import write_assessed_results
+        from tbsym.solve.post.assessment_files import write_assessed_results
 
         write_assessed_results(response, case, out, overwrite=overwrite)
     return response
@@ -233,11 +233,11 @@ def history(case: "Case | str | os.PathLike | None", ground_motion=None, irregul
     response (gravity + inputs) and ``gravity`` the gravity-only part, in each output's unit
     (``units``). ``out``: also write ``history.csv``, ``history.nc`` and ``history.png`` (rules
     as in :func:`run`). Raises :class:`InputError` on bad input and
-    :class:`tbsym.solve.newmark_stability.NonFiniteStateError` if the integration blows up.
+    :class:`tbsym.solve.engine.newmark_stability.NonFiniteStateError` if the integration blows up.
 
     >>> import math, tempfile, tbsym
     >>> from pathlib import Path
-    >>> from tbsym.solve.case import case_from_dict
+    >>> from tbsym.solve.config.case import case_from_dict
     >>> tiny = case_from_dict({"bridge": {"n_modes": 10}, "train": {"vehicles": ["locomotive"]},
     ...     "excitation": {"earthquake": {"band": [1.0, 25.0]}, "irregularity": {"band": [0.1, 0.8]}},
     ...     "analysis": {"duration": 0.2}, "grid": {"n_base": 4, "points_per_halfwidth": 0.25},
@@ -254,10 +254,10 @@ def history(case: "Case | str | os.PathLike | None", ground_motion=None, irregul
     >>> result.response.shape == result.gravity.shape == (len(result.outputs), result.time.size)
     True
     """
-    from tbsym.solve.files import check_output_directory
-    from tbsym.solve.history import run_history, write_history
-    from tbsym.solve.progress import step_progress
-    from tbsym.solve.records import GroundRecord, read_ground_motion
+    from tbsym.solve.io.files import check_output_directory
+    from tbsym.solve.methods.history import run_history, write_history
+    from tbsym.solve.io.progress import step_progress
+    from tbsym.solve.excitation.records import GroundRecord, read_ground_motion
 
     if ground_motion is None and vertical is None and irregularity is None:
         raise InputError("history: give ground_motion, vertical, irregularity or several")
@@ -294,7 +294,7 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
 
     >>> import tempfile, tbsym
     >>> from pathlib import Path
-    >>> from tbsym.solve.case import case_from_dict
+    >>> from tbsym.solve.config.case import case_from_dict
     >>> tiny = case_from_dict({"bridge": {"n_modes": 10}, "train": {"vehicles": ["locomotive"]},
     ...     "excitation": {"earthquake": {"band": [1.0, 25.0]}, "irregularity": {"band": [0.1, 0.8]}},
     ...     "analysis": {"duration": 0.2}, "grid": {"n_base": 4, "points_per_halfwidth": 0.25},
@@ -309,14 +309,14 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     >>> str(locomotive["unit"].values), float(locomotive["max_sd"]) > 0, float(locomotive["t_max"]) <= 0.2
     ('m/s^2', True, True)
     """
-    from tbsym.solve.results import read_results as _read
+    from tbsym.solve.io.results import read_results as _read
 
     return _read(directory)
 
 
 def _as_dataset(result, letter: str):
     """(Dataset, label) of a result directory, an xarray Dataset or a RandomResponse."""
-    from tbsym.solve.results import RandomResponse, read_results as _read, to_dataset
+    from tbsym.solve.io.results import RandomResponse, read_results as _read, to_dataset
 
     if isinstance(result, (str, os.PathLike)):
         return _read(result), str(result)
@@ -345,7 +345,7 @@ def compare(a, b, *, outputs=None, source: str = "combined", out: str | os.PathL
     A grid-convergence check of the tiny case: a coarse frequency grid against a denser one.
 
     >>> import tbsym
-    >>> from tbsym.solve.case import case_from_dict
+    >>> from tbsym.solve.config.case import case_from_dict
     >>> settings = {"bridge": {"n_modes": 10}, "train": {"vehicles": ["locomotive"]},
     ...     "excitation": {"earthquake": {"band": [1.0, 25.0]}, "irregularity": {"band": [0.1, 0.8]}},
     ...     "analysis": {"duration": 0.2}, "grid": {"n_base": 4, "points_per_halfwidth": 0.25},
@@ -364,7 +364,7 @@ def compare(a, b, *, outputs=None, source: str = "combined", out: str | os.PathL
     >>> row.output, row.unit, 0 <= row.curve_difference < 1
     ('locomotive.lateral_acceleration', 'm/s^2', True)
     """
-    from tbsym.solve.compare import compare_datasets, write_comparison
+    from tbsym.solve.io.compare import compare_datasets, write_comparison
 
     dataset_a, label_a = _as_dataset(a, "A")
     dataset_b, label_b = _as_dataset(b, "B")

@@ -16,13 +16,13 @@ from scipy.special import ndtr
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.assessment import SPERLING_RECORD_LENGTH, assess, output_moments
-from tbsym.solve.assessment_files import ASSESSMENT_FILE, write_assessment
-from tbsym.solve.assessment_spec import DEFAULT_DERAILMENT_LIMIT, DEFAULT_UNLOADING_LIMIT, Assessment, contact_output_name
-from tbsym.solve.assessment_text import assessment_lines
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.comfort import comfort_reaction
-from tbsym.solve.results import RandomResponse, to_dataset
+from tbsym.solve.post.assessment import SPERLING_RECORD_LENGTH, assess, output_moments
+from tbsym.solve.post.assessment_files import ASSESSMENT_FILE, write_assessment
+from tbsym.solve.model.assessment_spec import DEFAULT_DERAILMENT_LIMIT, DEFAULT_UNLOADING_LIMIT, Assessment, contact_output_name
+from tbsym.solve.post.assessment_text import assessment_lines
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.post.comfort import comfort_reaction
+from tbsym.solve.io.results import RandomResponse, to_dataset
 
 SMALL = {"bridge": {"n_modes": 6}, "train": {"vehicles": ["locomotive", "coach"]}}
 
@@ -435,9 +435,9 @@ def test_comfort_of_a_flat_psd_growing_in_time():
 def fake_run(monkeypatch, safety_case):
     """`tbsym run` on the synthetic result instead of a PEM run."""
     _, _, response, _ = safety_case
-    import tbsym.solve.runner
+    import tbsym.solve.methods.runner
 
-    monkeypatch.setattr(tbsym.solve.runner, "run_pem_case", lambda case, progress=None: response)
+    monkeypatch.setattr(tbsym.solve.methods.runner, "run_pem_case", lambda case, progress=None: response)
     return response
 
 
@@ -462,12 +462,12 @@ def test_run_writes_and_prints_the_assessment(fake_run, tmp_path, capsys):
 
 
 def test_a_failing_assessment_writes_nothing(fake_run, monkeypatch, tmp_path, capsys):
-    import tbsym.solve.assessment_files
+    import tbsym.solve.post.assessment_files
 
     def broken(*args, **kwargs):
         raise InputError("assessment: broken on purpose")
 
-    monkeypatch.setattr(tbsym.solve.assessment_files, "assess", broken)
+    monkeypatch.setattr(tbsym.solve.post.assessment_files, "assess", broken)
     case_file = tmp_path / "case.toml"
     case_file.write_text('[train]\nvehicles = ["locomotive", "coach"]\n')
     out = tmp_path / "out"

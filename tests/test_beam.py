@@ -9,7 +9,7 @@ import scipy.linalg
 import scipy.optimize
 import sympy
 
-from tbsym.solve import beam
+from tbsym.solve.model import beam
 
 # An element with every property different, so a swapped term cannot hide.
 LENGTH, E, NU, AREA, J, IY, IZ, RHO = 3.7, 2.1e11, 0.3, 0.013, 2.2e-5, 3.1e-5, 7.9e-5, 7850.0

@@ -13,7 +13,7 @@ import scipy.sparse.linalg as spla
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.bridge import DOFS_PER_NODE, BridgeSpec, PierSection, Section, build_bridge
+from tbsym.solve.model.bridge import DOFS_PER_NODE, BridgeSpec, PierSection, Section, build_bridge
 
 UX, UY, UZ, RX, RY, RZ = range(6)
 

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from tbsym.solve.bridge import BridgeSpec, Section, build_bridge
-from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import newmark
-from tbsym.solve.linear_system import ConstantSystem, OutputMatrices
-from tbsym.solve.inputs import GroundHistory
-from tbsym.solve.response import TrainBridgeProblem, parse_output
-from tbsym.solve.train import Train
+from tbsym.solve.model.bridge import BridgeSpec, Section, build_bridge
+from tbsym.solve.model.coupled import TrainBridgeSystem
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import ConstantSystem, OutputMatrices
+from tbsym.solve.excitation.inputs import GroundHistory
+from tbsym.solve.model.response import TrainBridgeProblem, parse_output
+from tbsym.solve.model.train import Train
 
 VERTICAL = 2  # component index of Zb in deck_*_values
 

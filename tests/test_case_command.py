@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 
 from tbsym.cli import main
-from tbsym.solve import defaults
-from tbsym.solve.assessment import assess
-from tbsym.solve.case import CASES_DIR, DEFAULT_CASE, case_from_dict, load_case
-from tbsym.solve.ground_motion import GroundMotion
-from tbsym.solve.results import RandomResponse, to_dataset
-from tbsym.solve.toml_writer import toml_text
-from tbsym.solve.vehicle import BUILTIN_DIR
+from tbsym.solve.model import defaults
+from tbsym.solve.post.assessment import assess
+from tbsym.solve.config.case import CASES_DIR, DEFAULT_CASE, case_from_dict, load_case
+from tbsym.solve.excitation.ground_motion import GroundMotion
+from tbsym.solve.io.results import RandomResponse, to_dataset
+from tbsym.solve.io.toml_writer import toml_text
+from tbsym.solve.model.vehicle import BUILTIN_DIR
 
 BUILT_IN = sorted(CASES_DIR.glob("*.toml"))
 
@@ -87,7 +87,7 @@ def test_the_defaults_are_the_sect61_values():
 
 
 def test_the_train_module_uses_the_same_china_star_train():
-    from tbsym.solve.train import CHINA_STAR
+    from tbsym.solve.model.train import CHINA_STAR
 
     assert CHINA_STAR == defaults.CHINA_STAR
 

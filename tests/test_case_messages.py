@@ -16,10 +16,10 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.case import case_from_dict, load_case
-from tbsym.solve.runner import psd_times
-from tbsym.solve.train import Train
-from tbsym.solve.vehicle import BUILTIN_DIR
+from tbsym.solve.config.case import case_from_dict, load_case
+from tbsym.solve.methods.runner import psd_times
+from tbsym.solve.model.train import Train
+from tbsym.solve.model.vehicle import BUILTIN_DIR
 
 NAN = math.nan
 # Values that are wrong for any number > 0: zero, a negative, NaN, a string.

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from tbsym.errors import InputError
-from tbsym.solve.coherency import Site, SpatialGroundMotion
-from tbsym.solve.coherency_models import HarichandranVanmarcke, LucoWong, WavePassage, coherency_from_dict
-from tbsym.solve.ground_motion import GroundMotion
-from tbsym.solve.modulation import Unmodulated
-from tbsym.solve.inputs import PseudoEarthquake
-from tbsym.solve.spectra import CloughPenzien
+from tbsym.solve.excitation.coherency import Site, SpatialGroundMotion
+from tbsym.solve.excitation.coherency_models import HarichandranVanmarcke, LucoWong, WavePassage, coherency_from_dict
+from tbsym.solve.excitation.ground_motion import GroundMotion
+from tbsym.solve.excitation.modulation import Unmodulated
+from tbsym.solve.excitation.inputs import PseudoEarthquake
+from tbsym.solve.excitation.spectra import CloughPenzien
 
 FOUNDATIONS = np.array([0.0, 40.0, 104.0, 168.0, 232.0, 296.0, 360.0, 400.0])  # m, the paper's bridge
 # a soft site: lower soil frequency, more damping, 1.5 times the bedrock intensity (m²/s³, rad/s)
@@ -329,10 +329,10 @@ def test_pem_and_monte_carlo_agree_for_an_incoherent_differential_input():
     """An oscillator loaded by the difference of the lateral accelerations of two foundations 400 m
     apart (wave passage, Luco–Wong, a soft site, travelling modulation): σ²(t) by PEM on the
     matrix equals the Monte Carlo variance of the sampled histories within 5 standard errors."""
-    from tbsym.solve.engine import newmark
-    from tbsym.solve.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
-    from tbsym.solve.frequency import refined_grid
-    from tbsym.solve.pem import pem_modulated
+    from tbsym.solve.engine.engine import newmark
+    from tbsym.solve.engine.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
+    from tbsym.solve.engine.frequency import refined_grid
+    from tbsym.solve.methods.pem import pem_modulated
 
     motion = GroundMotion.paper(coherence=0.6, apparent_velocity=1000.0)
     x = np.array([0.0, 400.0])

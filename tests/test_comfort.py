@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tbsym.errors import InputError
-from tbsym.solve.comfort import (
+from tbsym.solve.post.comfort import (
     comfort_reaction,
     exposure_rms,
     iso_weighting,
@@ -19,7 +19,7 @@ from tbsym.solve.comfort import (
     vibration_total_value,
     weighted_rms,
 )
-from tbsym.solve.frequency import FrequencyGrid, uniform_grid
+from tbsym.solve.engine.frequency import FrequencyGrid, uniform_grid
 
 # ISO 2631-1:1997, Table 3 (principal weightings, factors × 1000, one-third-octave centres).
 ISO_TABLE_3 = {

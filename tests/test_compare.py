@@ -12,13 +12,13 @@ import pytest
 
 from tbsym.commands import compare as compare_command
 from tbsym.errors import InputError
-from tbsym.solve.compare import (
+from tbsym.solve.io.compare import (
     CURVE_READING,
     MAXIMA_READING,
     compare_datasets,
     compare_directories,
 )
-from tbsym.solve.results import RandomResponse, to_dataset, write_results
+from tbsym.solve.io.results import RandomResponse, to_dataset, write_results
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SOURCES = ("earthquake", "irregularity")

@@ -12,16 +12,16 @@ import scipy.sparse.linalg as spla
 
 from reference_vehicle import load_table2, reference_matrices
 from tbsym.errors import InputError
-from tbsym.solve.analysis import mean_response
-from tbsym.solve.bridge import BridgeSpec, build_bridge
-from tbsym.solve.coupled import TrainBridgeSystem
-from tbsym.solve.engine import newmark
-from tbsym.solve.linear_system import ConstantSystem
-from tbsym.solve.newmark_stability import NonFiniteStateError
-from tbsym.solve.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
-from tbsym.solve.response import Output, TrainBridgeProblem
-from tbsym.solve.train import Train
-from tbsym.solve.vehicle import load_vehicle
+from tbsym.solve.methods.analysis import mean_response
+from tbsym.solve.model.bridge import BridgeSpec, build_bridge
+from tbsym.solve.model.coupled import TrainBridgeSystem
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import ConstantSystem
+from tbsym.solve.engine.newmark_stability import NonFiniteStateError
+from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
+from tbsym.solve.model.response import Output, TrainBridgeProblem
+from tbsym.solve.model.train import Train
+from tbsym.solve.model.vehicle import load_vehicle
 from tbsym.vehicle_schema import N_CONTACT, N_FREE
 
 Y, THETA, PSI, Z, PHI = range(5)  # inside a body's block of the 15 free coordinates

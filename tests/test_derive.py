@@ -162,5 +162,5 @@ def test_derive_check_reports_stale_file(tmp_path, monkeypatch, capsys):
 
 
 def test_solve_layer_never_imports_sympy():
-    code = "import sys, tbsym.solve.vehicle, tbsym.cli; tbsym.cli.build_parser(); assert 'sympy' not in sys.modules"
+    code = "import sys, tbsym.solve.model.vehicle, tbsym.cli; tbsym.cli.build_parser(); assert 'sympy' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)

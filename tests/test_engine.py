@@ -5,10 +5,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tbsym.errors import InputError
-from tbsym.solve.engine import newmark
-from tbsym.solve.harmonic import harmonic_steady_state
-from tbsym.solve.linear_system import CallbackSystem, ConstantSystem, FactoredLoad, OutputMatrices
-from tbsym.solve.newmark_stability import NonFiniteStateError
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.harmonic import harmonic_steady_state
+from tbsym.solve.engine.linear_system import CallbackSystem, ConstantSystem, FactoredLoad, OutputMatrices
+from tbsym.solve.engine.newmark_stability import NonFiniteStateError
 
 
 def record_displacement(system, t, u0=None, v0=None, **kwargs):

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tbsym.solve.case import load_case
-from tbsym.solve.coherency_models import HarichandranVanmarcke
+from tbsym.solve.config.case import load_case
+from tbsym.solve.excitation.coherency_models import HarichandranVanmarcke
 
 CASES = Path(__file__).resolve().parents[1] / "tbsym" / "data" / "cases"
 DESIGN_PGA = 0.15 * 9.81  # m/s², the paper's basic design acceleration

@@ -11,17 +11,17 @@ import pytest
 from scipy.signal import csd, welch
 
 from tbsym.errors import InputError
-from tbsym.solve.ground_motion import GroundMotion
-from tbsym.solve.modulation import Modulation, Unmodulated
-from tbsym.solve.spectral_sampling import (
+from tbsym.solve.excitation.ground_motion import GroundMotion
+from tbsym.solve.excitation.modulation import Modulation, Unmodulated
+from tbsym.solve.excitation.spectral_sampling import (
     EARTHQUAKE_STREAM,
     IRREGULARITY_STREAM,
     HarmonicSeries,
     _quintic_hermite_weights,
     sample_generator,
 )
-from tbsym.solve.track_irregularity import TrackIrregularity
-from tbsym.solve.spectra import CloughPenzien, one_sided_to_two_sided, per_hertz_to_per_radian
+from tbsym.solve.excitation.track_irregularity import TrackIrregularity
+from tbsym.solve.excitation.spectra import CloughPenzien, one_sided_to_two_sided, per_hertz_to_per_radian
 
 FOUNDATIONS = np.array([0.0, 40.0, 104.0, 168.0, 232.0, 296.0, 360.0, 400.0])  # m, the paper's bridge
 

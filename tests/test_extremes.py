@@ -9,11 +9,11 @@ import pytest
 from scipy.special import ndtr
 
 from tbsym.errors import InputError
-from tbsym.solve.engine import newmark
-from tbsym.solve.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
-from tbsym.solve.ground_motion import GroundMotion
-from tbsym.solve.modulation import Modulation
-from tbsym.solve.extremes import (
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import ConstantSystem, FactoredLoad, OutputMatrices
+from tbsym.solve.excitation.ground_motion import GroundMotion
+from tbsym.solve.excitation.modulation import Modulation
+from tbsym.solve.post.extremes import (
     SpectralMoments,
     exceedance_probability,
     expected_maximum,
@@ -22,9 +22,9 @@ from tbsym.solve.extremes import (
     spectral_moment,
     upcrossing_rate,
 )
-from tbsym.solve.frequency import refined_grid, uniform_grid
-from tbsym.solve.pem import pem_modulated
-from tbsym.solve.spectra import CloughPenzien
+from tbsym.solve.engine.frequency import refined_grid, uniform_grid
+from tbsym.solve.methods.pem import pem_modulated
+from tbsym.solve.excitation.spectra import CloughPenzien
 
 
 def sdof_psd(omega, natural, zeta, S0=1.0):

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 from tbsym.cli import main
-from tbsym.solve.vehicle import BUILTIN_DIR
-from tbsym.solve.toml_writer import toml_text
+from tbsym.solve.model.vehicle import BUILTIN_DIR
+from tbsym.solve.io.toml_writer import toml_text
 
 SEED = 20261217
 N_CASES, N_VEHICLES, N_RECORDS = 90, 30, 40

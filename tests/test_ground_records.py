@@ -12,7 +12,7 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.records import PEAK_BOUND, STANDARD_GRAVITY, read_at2, read_ground_motion, record_format
+from tbsym.solve.excitation.records import PEAK_BOUND, STANDARD_GRAVITY, read_at2, read_ground_motion, record_format
 
 G = 9.80665  # m/s², standard gravity, written out so that the constant itself is checked
 DT = 0.005  # s

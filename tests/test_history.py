@@ -14,11 +14,11 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.analysis import mean_response
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.engine import newmark
-from tbsym.solve.newmark_stability import NonFiniteStateError
-from tbsym.solve.history import (
+from tbsym.solve.methods.analysis import mean_response
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.newmark_stability import NonFiniteStateError
+from tbsym.solve.methods.history import (
     GroundRecord,
     analysis_step,
     integrate_record,
@@ -26,9 +26,9 @@ from tbsym.solve.history import (
     read_irregularity,
     run_history,
 )
-from tbsym.solve.inputs import GroundHistory
-from tbsym.solve.response import TrainBridgeProblem
-from tbsym.solve.runner import build_model
+from tbsym.solve.excitation.inputs import GroundHistory
+from tbsym.solve.model.response import TrainBridgeProblem
+from tbsym.solve.methods.runner import build_model
 
 SPEED = 50.0  # m/s
 OUTPUTS = ["locomotive.lateral_acceleration", "locomotive.vertical_displacement",

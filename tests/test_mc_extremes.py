@@ -33,16 +33,16 @@ from scipy.stats import norm
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.assessment import assess, sample_extremes, wilson_interval
-from tbsym.solve.assessment_files import ASSESSMENT_FILE
-from tbsym.solve.assessment_spec import Assessment, contact_output_name
-from tbsym.solve.assessment_text import assessment_lines
-from tbsym.solve.case import load_case
-from tbsym.solve.assessment_compare import compare_assessments, comparison_lines
-from tbsym.solve.montecarlo import run_mc_case, run_mc_checkpoints
-from tbsym.solve.montecarlo_chunks import chunk_inputs, plan_case, run_chunk, run_width
-from tbsym.solve.results import RandomResponse, read_results, to_dataset, write_results
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.post.assessment import assess, sample_extremes, wilson_interval
+from tbsym.solve.post.assessment_files import ASSESSMENT_FILE
+from tbsym.solve.model.assessment_spec import Assessment, contact_output_name
+from tbsym.solve.post.assessment_text import assessment_lines
+from tbsym.solve.config.case import load_case
+from tbsym.solve.post.assessment_compare import compare_assessments, comparison_lines
+from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
+from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case, run_chunk, run_width
+from tbsym.solve.io.results import RandomResponse, read_results, to_dataset, write_results
+from tbsym.solve.methods.runner import run_pem_case
 
 import test_montecarlo
 import test_pem_train

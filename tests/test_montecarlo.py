@@ -16,14 +16,14 @@ from scipy.stats import norm
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import montecarlo_chunks
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.harmonic import independent_blocks
-from tbsym.solve.inputs import IrregularityProfiles
-from tbsym.solve.montecarlo import run_mc_case, run_mc_checkpoints
-from tbsym.solve.montecarlo_chunks import chunk_inputs, chunk_plan, plan_case, run_chunk, run_width
-from tbsym.solve.montecarlo_statistics import chi_square_band, relative_half_width, samples_for_half_width
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.methods import montecarlo_chunks
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.engine.harmonic import independent_blocks
+from tbsym.solve.excitation.inputs import IrregularityProfiles
+from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
+from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, chunk_plan, plan_case, run_chunk, run_width
+from tbsym.solve.methods.montecarlo_statistics import chi_square_band, relative_half_width, samples_for_half_width
+from tbsym.solve.methods.runner import run_pem_case
 
 OUTPUTS = [
     "locomotive.lateral_acceleration",
@@ -224,7 +224,7 @@ def test_irregularity_samples_start_in_their_steady_state():
 
 
 def test_block_solve_of_the_steady_start_equals_the_full_solve(plan):
-    from tbsym.solve.harmonic import harmonic_steady_state
+    from tbsym.solve.engine.harmonic import harmonic_steady_state
 
     system = plan.model.system
     contact = system.contact(0.0, 1000.0)
@@ -255,7 +255,7 @@ def test_block_solve_of_the_steady_start_equals_the_full_solve(plan):
 
 
 def test_the_gravity_column_gives_the_mean_response_of_a_separate_run(plan, mc):
-    from tbsym.solve.analysis import mean_response
+    from tbsym.solve.methods.analysis import mean_response
 
     separate = mean_response(plan.model.system, plan.model.outputs, plan.time)  # double precision
     peak = np.abs(separate).max(axis=1, keepdims=True)
@@ -339,7 +339,7 @@ def test_tbsym_mc_writes_the_result_layout_with_samples_seed_and_band(tmp_path, 
     assert summary["method"] == "monte_carlo"
     assert summary["n_samples"] == 6 and summary["seed"] == 3
     assert summary["confidence_level"] == 0.95 and "chi-square" in summary["confidence_method"]
-    from tbsym.solve.results import read_results
+    from tbsym.solve.io.results import read_results
 
     data = read_results(out)
     assert {"sd_lower", "sd_upper", "sd", "mean"} <= set(data.data_vars)

@@ -19,11 +19,11 @@ import pytest
 import tbsym
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import case as case_module
-from tbsym.solve import figures, files
-from tbsym.solve.assessment_files import write_assessment
-from tbsym.solve.history import HistoryResult, write_history
-from tbsym.solve.results import RandomResponse, read_results, write_results
+from tbsym.solve.config import case as case_module
+from tbsym.solve.io import figures, files
+from tbsym.solve.post.assessment_files import write_assessment
+from tbsym.solve.methods.history import HistoryResult, write_history
+from tbsym.solve.io.results import RandomResponse, read_results, write_results
 
 REPO = Path(__file__).resolve().parents[1]
 TINY_CASE = """

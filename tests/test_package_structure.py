@@ -121,3 +121,38 @@ def test_no_module_is_over_600_lines():
     long = {str(p.relative_to(ROOT)): n for p in PACKAGE.rglob("*.py")
             if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600}
     assert long == {}
+
+
+# The layers of tbsym.solve, lowest first: a module may import its own layer and lower ones only.
+LAYERS = ("io", "model", "excitation", "engine", "config", "methods", "post", "study", "paper")
+BELOW_EVERY_LAYER = ("tbsym.errors", "tbsym.vehicle_schema", "tbsym.generated")
+
+
+def layer_of(module: str) -> int | None:
+    parts = module.split(".")
+    if parts[:2] != ["tbsym", "solve"] or len(parts) < 3:
+        return None
+    return LAYERS.index(parts[2])
+
+
+def test_every_solve_module_sits_in_a_layer():
+    loose = [p.name for p in (PACKAGE / "solve").glob("*.py") if p.name != "__init__.py"]
+    assert loose == []
+    assert sorted(p.name for p in (PACKAGE / "solve").iterdir() if p.is_dir() and p.name != "__pycache__") \
+        == sorted(LAYERS)
+
+
+def test_a_lower_layer_never_imports_a_higher_one(graph):
+    upward = []
+    for name, imports in graph.items():
+        mine = layer_of(name)
+        if mine is None:
+            continue
+        for other in imports:
+            theirs = layer_of(other)
+            if other.startswith("tbsym.") and not other.startswith(("tbsym.solve", *BELOW_EVERY_LAYER)) \
+                    and other != "tbsym":
+                upward.append(f"{name} -> {other}")
+            elif theirs is not None and theirs > mine:
+                upward.append(f"{name} -> {other}")
+    assert upward == []

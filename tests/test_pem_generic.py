@@ -6,9 +6,9 @@ from scipy.integrate import quad, solve_ivp
 from scipy.linalg import eigh, solve_continuous_lyapunov
 
 from tbsym.errors import InputError
-from tbsym.solve.linear_system import CallbackSystem, ConstantSystem, OutputMatrices
-from tbsym.solve.frequency import FrequencyGrid, grid_convergence, refined_grid, uniform_grid
-from tbsym.solve.pem import PseudoResponseAccumulator, pem_modulated, pseudo_excitation_amplitudes
+from tbsym.solve.engine.linear_system import CallbackSystem, ConstantSystem, OutputMatrices
+from tbsym.solve.engine.frequency import FrequencyGrid, grid_convergence, refined_grid, uniform_grid
+from tbsym.solve.methods.pem import PseudoResponseAccumulator, pem_modulated, pseudo_excitation_amplitudes
 
 DISPLACEMENT = OutputMatrices(u_rows=[[1.0]])
 

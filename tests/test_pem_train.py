@@ -10,14 +10,14 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.analysis import earthquake_source, irregularity_source, pem
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.frequency import uniform_grid
-from tbsym.solve.inputs import PseudoEarthquake
-from tbsym.solve.pseudo import PseudoProblem
-from tbsym.solve.response import TrainBridgeProblem
-from tbsym.solve.results import read_results
-from tbsym.solve.runner import build_model, frequency_grids, run_pem_case, time_axis
+from tbsym.solve.methods.analysis import earthquake_source, irregularity_source, pem
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.engine.frequency import uniform_grid
+from tbsym.solve.excitation.inputs import PseudoEarthquake
+from tbsym.solve.methods.pseudo import PseudoProblem
+from tbsym.solve.model.response import TrainBridgeProblem
+from tbsym.solve.io.results import read_results
+from tbsym.solve.methods.runner import build_model, frequency_grids, run_pem_case, time_axis
 
 SMALL = {
     "bridge": {"n_modes": 10},
@@ -62,7 +62,7 @@ def test_single_precision_product_agrees_with_double(both):
 
 def test_mean_is_the_gravity_response(both):
     """The gravity column of the PEM run equals a separate deterministic gravity run."""
-    from tbsym.solve.analysis import mean_response
+    from tbsym.solve.methods.analysis import mean_response
 
     model = build_model(small_case())
     reference = mean_response(model.system, model.outputs, both.time)

@@ -33,8 +33,8 @@ def test_entry_points_documented():
 
 
 def test_lazy_types():
-    from tbsym.solve.case import Case
-    from tbsym.solve.results import RandomResponse
+    from tbsym.solve.config.case import Case
+    from tbsym.solve.io.results import RandomResponse
 
     assert tbsym.Case is Case and tbsym.RandomResponse is RandomResponse
     assert {"Case", "Comparison", "GroundRecord", "HistoryResult", "RandomResponse"} <= set(dir(tbsym))

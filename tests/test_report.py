@@ -14,16 +14,16 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.compare import compare_datasets
-from tbsym.solve.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, spectral_peaks
-from tbsym.solve.report import build_report, write_report
-from tbsym.solve.report_base_case import bridge_frequencies
-from tbsym.solve.report_rows import DIFFERS, FAILS, HOLDS, MATCHES, MISSING
-from tbsym.solve.report_studies import configuration_differences, studies
-from tbsym.solve.report_wave_passage import stationary_check
-from tbsym.solve.results import RandomResponse, read_results, to_dataset
-from tbsym.solve.sweep_dataset import combine, write_sweep_dataset
-from tbsym.solve.sweep_spec import sweep_from_dict
+from tbsym.solve.io.compare import compare_datasets
+from tbsym.solve.paper.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, spectral_peaks
+from tbsym.solve.paper.report import build_report, write_report
+from tbsym.solve.paper.report_base_case import bridge_frequencies
+from tbsym.solve.paper.report_rows import DIFFERS, FAILS, HOLDS, MATCHES, MISSING
+from tbsym.solve.paper.report_studies import configuration_differences, studies
+from tbsym.solve.paper.report_wave_passage import stationary_check
+from tbsym.solve.io.results import RandomResponse, read_results, to_dataset
+from tbsym.solve.study.sweep_dataset import combine, write_sweep_dataset
+from tbsym.solve.study.sweep_spec import sweep_from_dict
 
 VELOCITY = "excitation.earthquake.apparent_velocity"
 OUTPUTS = (
@@ -263,9 +263,9 @@ def test_cli_report(wave_dir, tmp_path, capsys):
 
 
 def test_a_differing_deck_entry_carries_the_stationary_bridge_alone_estimate(wave_dir):
-    from tbsym.solve.bridge import build_bridge
-    from tbsym.solve.ground_motion import GroundMotion
-    from tbsym.solve.wave_passage_check import stationary_wave_passage_change
+    from tbsym.solve.model.bridge import build_bridge
+    from tbsym.solve.excitation.ground_motion import GroundMotion
+    from tbsym.solve.paper.wave_passage_check import stationary_wave_passage_change
 
     rows = {row.quantity: row for row in section(build_report(wave_dir), "wave_table").rows}
     lateral = rows["bridge_midpoint.lateral_acceleration, ve = 1800 m/s vs ∞"]

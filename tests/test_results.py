@@ -13,8 +13,8 @@ import xarray as xr
 
 import tbsym
 from tbsym.errors import InputError
-from tbsym.solve import figures, results
-from tbsym.solve.results import PSD_CONVENTION, RandomResponse, read_results, to_dataset, write_results
+from tbsym.solve.io import figures, results
+from tbsym.solve.io.results import PSD_CONVENTION, RandomResponse, read_results, to_dataset, write_results
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SOURCES = ("earthquake", "irregularity")
@@ -262,7 +262,7 @@ def test_malformed_response_is_refused(pem_response):
 
 
 def test_importing_the_results_module_loads_neither_xarray_nor_matplotlib():
-    code = "import sys, tbsym.solve.results, tbsym.solve.figures, tbsym.solve.compare; " \
+    code = "import sys, tbsym.solve.io.results, tbsym.solve.io.figures, tbsym.solve.io.compare; " \
            "print(sorted(m for m in ('xarray', 'matplotlib', 'sympy') if m in sys.modules))"
     completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert completed.stdout.strip() == "[]"

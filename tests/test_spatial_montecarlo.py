@@ -25,12 +25,12 @@ from test_pem_train import small_case
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.coherency import SpatialGroundMotion
-from tbsym.solve.montecarlo import run_mc_case
-from tbsym.solve.montecarlo_chunks import chunk_inputs, plan_case
-from tbsym.solve.montecarlo_samples import SpatialGroundSamples
-from tbsym.solve.montecarlo_statistics import chi_square_band, relative_half_width
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.excitation.coherency import SpatialGroundMotion
+from tbsym.solve.methods.montecarlo import run_mc_case
+from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case
+from tbsym.solve.methods.montecarlo_samples import SpatialGroundSamples
+from tbsym.solve.methods.montecarlo_statistics import chi_square_band, relative_half_width
+from tbsym.solve.methods.runner import run_pem_case
 
 SOFT_SITE = {"foundations": [3, 4], "S0h": 1.5 * 3.64e-4, "omega_gh": 9.0, "zeta_gh": 0.8}
 INCOHERENT = {"coherency": {"model": "luco_wong", "alpha": 2e-3}, "sites": [SOFT_SITE], "truncation": 1e-6}
@@ -264,7 +264,7 @@ def test_tbsym_mc_runs_a_spatial_case_and_refuses_bad_coherency(tmp_path, capsys
     good.write_text(text.format(coherency='coherency = { model = "harichandran_vanmarcke" }'))
     out = tmp_path / "mc"
     assert main(["mc", str(good), "--samples", "4", "--seed", "1", "--out", str(out), "--quiet"]) == 0
-    from tbsym.solve.results import read_results
+    from tbsym.solve.io.results import read_results
 
     assert read_results(out).attrs["earthquake_input"] == "spatially varying (2N x 2N)"
     bad = tmp_path / "bad.toml"

@@ -7,7 +7,7 @@ import pytest
 from test_pem_train import small_case
 
 from tbsym.errors import InputError
-from tbsym.solve.runner import run_pem_case
+from tbsym.solve.methods.runner import run_pem_case
 
 EARTHQUAKE_ONLY = {"excitation__sources": ["earthquake"]}
 
@@ -35,6 +35,7 @@ def test_incoherence_needs_more_pseudo_excitations_and_changes_the_response():
     assert change.max() > 0.02
 
 
+@pytest.mark.slow
 def test_truncation_error_shrinks_with_the_tolerance():
     """Fewer pseudo excitations at a looser truncation; the SD error against a near-complete
     decomposition shrinks with the tolerance and is below 0.5 % of each output's peak at 1e-4."""

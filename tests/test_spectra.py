@@ -8,7 +8,7 @@ from scipy.integrate import quad
 from scipy.signal import welch
 
 from tbsym.errors import InputError
-from tbsym.solve.spectra import (
+from tbsym.solve.excitation.spectra import (
     DEFAULT_TRACK_BAND,
     GERMAN_HIGH,
     GERMAN_LOW,

@@ -14,17 +14,17 @@ from scipy.linalg import eigvalsh
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.engine import newmark
-from tbsym.solve.linear_system import ConstantSystem
-from tbsym.solve.newmark_stability import (
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import ConstantSystem
+from tbsym.solve.engine.newmark_stability import (
     BOUND_CHECK_INTERVAL,
     NonFiniteStateError,
     bounded_displacements,
     newmark_spectral_radius,
     newmark_stability_limit,
 )
-from tbsym.solve.runner import build_model, displacement_bounds, frequency_bound, natural_modes
+from tbsym.solve.methods.runner import build_model, displacement_bounds, frequency_bound, natural_modes
 
 # the tiny cases of the issue take coarse steps on purpose
 pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
@@ -249,8 +249,8 @@ def test_a_blow_up_stops_the_run_with_one_line_naming_time_dof_and_cause(tmp_pat
 
 
 def test_a_sweep_case_that_cannot_be_integrated_fails_with_a_one_line_outcome(tmp_path):
-    from tbsym.solve.sweep import SweepFailed, run_sweep
-    from tbsym.solve.sweep_spec import sweep_from_dict
+    from tbsym.solve.study.sweep import SweepFailed, run_sweep
+    from tbsym.solve.study.sweep_spec import sweep_from_dict
 
     base = tiny_data(dt=0.1, duration=10.0)
     base["excitation"] = {"sources": ["earthquake"], "earthquake": {"band": [1.0, 40.0]}}

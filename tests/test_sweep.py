@@ -21,15 +21,15 @@ from hypothesis import strategies as st
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import sweep as sweeps
-from tbsym.solve import sweep_execution, sweep_spec, sweep_tasks
-from tbsym.solve.case import case_from_dict
-from tbsym.solve.results import read_results
-from tbsym.solve.runner import run_pem_case
-from tbsym.solve.sweep import SweepFailed, run_sweep
-from tbsym.solve.sweep_dataset import read_sweep
-from tbsym.solve.sweep_spec import load_sweep, parameter_digest, sweep_from_dict
-from tbsym.solve.toml_writer import toml_text
+from tbsym.solve.study import sweep as sweeps
+from tbsym.solve.study import sweep_execution, sweep_spec, sweep_tasks
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.io.results import read_results
+from tbsym.solve.methods.runner import run_pem_case
+from tbsym.solve.study.sweep import SweepFailed, run_sweep
+from tbsym.solve.study.sweep_dataset import read_sweep
+from tbsym.solve.study.sweep_spec import load_sweep, parameter_digest, sweep_from_dict
+from tbsym.solve.io.toml_writer import toml_text
 
 REPO = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -343,9 +343,9 @@ def _hanging_sweep_script(sweep_path: Path, out: Path, marker: Path, hang_label:
     return textwrap.dedent(f"""
         import time
         from pathlib import Path
-        import tbsym.solve.runner as runner
-        from tbsym.solve.sweep import run_sweep
-        from tbsym.solve.sweep_spec import load_sweep
+        import tbsym.solve.methods.runner as runner
+        from tbsym.solve.study.sweep import run_sweep
+        from tbsym.solve.study.sweep_spec import load_sweep
 
         original = runner.run_pem_case
 

@@ -24,14 +24,14 @@ import xarray as xr
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve import sweep_execution
-from tbsym.solve.results import RandomResponse, read_results, to_dataset
-from tbsym.solve.sweep import run_sweep
-from tbsym.solve.sweep_dataset import read_sweep
-from tbsym.solve.sweep_spec import load_sweep, sweep_from_dict
-from tbsym.solve.sweep_tasks import DIGEST_ATTRIBUTE
-from tbsym.solve.toml_writer import toml_text
-from tbsym.solve.sweep_figures import SweepFigureWarning, figure_notes
+from tbsym.solve.study import sweep_execution
+from tbsym.solve.io.results import RandomResponse, read_results, to_dataset
+from tbsym.solve.study.sweep import run_sweep
+from tbsym.solve.study.sweep_dataset import read_sweep
+from tbsym.solve.study.sweep_spec import load_sweep, sweep_from_dict
+from tbsym.solve.study.sweep_tasks import DIGEST_ATTRIBUTE
+from tbsym.solve.io.toml_writer import toml_text
+from tbsym.solve.study.sweep_figures import SweepFigureWarning, figure_notes
 
 REPO = Path(__file__).resolve().parents[1]
 VELOCITY = "excitation.earthquake.apparent_velocity"
@@ -287,7 +287,7 @@ def test_ctrl_c_on_a_two_worker_sweep_prints_only_interrupted_and_leaves_no_work
     preload.write_text(textwrap.dedent(f"""
         import os, time
         from pathlib import Path
-        import tbsym.solve.runner as runner
+        import tbsym.solve.methods.runner as runner
 
         def run_pem_case(case, progress=None):
             Path({str(started)!r}, str(os.getpid())).write_text(case.name)

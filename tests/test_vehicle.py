@@ -12,7 +12,7 @@ from reference_vehicle import load_table2, reference_matrices
 
 from tbsym.cli import main
 from tbsym.derive.vehicle import derive_vehicle
-from tbsym.solve.vehicle import VehicleType, load_vehicle, natural_frequencies, vehicle_matrices
+from tbsym.solve.model.vehicle import VehicleType, load_vehicle, natural_frequencies, vehicle_matrices
 from tbsym.vehicle_schema import MATRIX_PARAMETERS
 
 BLOCKS = ("Mvv", "Cvv", "Kvv", "Kvw", "Cvw", "Mww", "Cww", "Kww", "fg_v", "fg_w")

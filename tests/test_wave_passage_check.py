@@ -1,4 +1,4 @@
-"""The stationary, bridge-alone wave-passage estimate (tbsym.solve.wave_passage_check).
+"""The stationary, bridge-alone wave-passage estimate (tbsym.solve.paper.wave_passage_check).
 
 Closed forms (rigid-body limit, two-point wave passage), an independent full-FE frequency-domain
 solve of the transfer, symmetry of the paper's bridge, grid convergence, and the paper's table:
@@ -17,11 +17,11 @@ import scipy.sparse.linalg as spla
 from scipy.integrate import quad
 
 from tbsym.errors import InputError
-from tbsym.solve.bridge import BridgeSpec, build_bridge
-from tbsym.solve.case import load_case
-from tbsym.solve.ground_motion import GroundMotion
-from tbsym.solve.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, TABLE_TOLERANCE
-from tbsym.solve.wave_passage_check import (
+from tbsym.solve.model.bridge import BridgeSpec, build_bridge
+from tbsym.solve.config.case import load_case
+from tbsym.solve.excitation.ground_motion import GroundMotion
+from tbsym.solve.paper.paper_targets import PAPER_CASE, PAPER_WAVE_PASSAGE, TABLE_TOLERANCE
+from tbsym.solve.paper.wave_passage_check import (
     FOUNDATION_COLUMN,
     case_wave_passage_check,
     damping_reaching,

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from tbsym.errors import InputError
-from tbsym.solve.analysis import earthquake_source, irregularity_source
-from tbsym.solve.frequency import uniform_grid
-from tbsym.solve.pseudo import PseudoProblem
-from tbsym.solve.response import TrainBridgeProblem, parse_output
-from tbsym.solve.runner import build_model, run_pem_case
-from tbsym.solve.vehicle import load_vehicle
+from tbsym.solve.methods.analysis import earthquake_source, irregularity_source
+from tbsym.solve.engine.frequency import uniform_grid
+from tbsym.solve.methods.pseudo import PseudoProblem
+from tbsym.solve.model.response import TrainBridgeProblem, parse_output
+from tbsym.solve.methods.runner import build_model, run_pem_case
+from tbsym.solve.model.vehicle import load_vehicle
 from tbsym.vehicle_schema import FREE_COORDINATES, WHEELS, CONTACT_COORDINATES
 
 from test_pem_train import small_case
@@ -114,7 +114,7 @@ def test_mean_wheel_load_is_static_off_the_bridge_and_random_forces_vanish_with_
 def test_monte_carlo_wheel_forces_agree_with_pem():
     """The general input path (Monte Carlo) carries the wheel forces too: its ensemble SD and mean
     agree with PEM's within the sampling error."""
-    from tbsym.solve.montecarlo import run_mc_case
+    from tbsym.solve.methods.montecarlo import run_mc_case
 
     case = small_case(outputs={"names": ["vehicle1.w11L.vertical_force", "vehicle1.w11R.derailment_margin"]},
                       excitation__sources=["irregularity"])

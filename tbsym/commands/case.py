@@ -1,7 +1,7 @@
 """``tbsym case [CASE] [--json]``: a case with every default filled in, in SI units.
 
-The output is a case file itself (``Case.resolved``, :mod:`tbsym.solve.case`): read back it gives
-the same case. TOML carries the unit of each key as a comment (:data:`tbsym.solve.defaults.UNITS`).
+The output is a case file itself (``Case.resolved``, :mod:`tbsym.solve.config.case`): read back it gives
+the same case. TOML carries the unit of each key as a comment (:data:`tbsym.solve.model.defaults.UNITS`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ def add_arguments(parser) -> None:
 
 
 def _split_key(text: str) -> list[str]:
-    """The parts of a dotted TOML key as written by tbsym.solve.toml_writer (bare or quoted)."""
+    """The parts of a dotted TOML key as written by tbsym.solve.io.toml_writer (bare or quoted)."""
     import json
     import re
 
@@ -37,8 +37,8 @@ def annotated_toml(case) -> str:
     """``case.resolved`` as TOML, with a header and the unit of each key as a trailing comment."""
     import re
 
-    from tbsym.solve.defaults import NO_VALUE, UNITS
-    from tbsym.solve.toml_writer import toml_text
+    from tbsym.solve.model.defaults import NO_VALUE, UNITS
+    from tbsym.solve.io.toml_writer import toml_text
 
     lines = [f"# {' '.join(case.source.split())}: the case with every default filled in (`tbsym case`).",
              "# SI units: m, s, kg, N, Pa, rad/s (speed in m/s); reading this file back gives the same case.",
@@ -61,7 +61,7 @@ def annotated_toml(case) -> str:
 def run(args) -> int:
     import json
 
-    from tbsym.solve.case import load_case
+    from tbsym.solve.config.case import load_case
 
     case = load_case(args.case)
     if args.json:

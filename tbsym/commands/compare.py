@@ -33,7 +33,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import json
 
-    from tbsym.solve.compare import compare_directories, write_comparison
+    from tbsym.solve.io.compare import compare_directories, write_comparison
 
     comparison, a, b = compare_directories(args.a, args.b, args.outputs, args.source)
     if args.out is not None:

@@ -38,7 +38,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from tbsym.solve.files import check_output_directory
+    from tbsym.solve.io.files import check_output_directory
 
     check_output_directory(args.out, args.overwrite, what="history", field="--out")  # fails now, not after computing
 
@@ -48,10 +48,10 @@ def run(args) -> int:
     import numpy as np
 
     from tbsym.errors import InputError
-    from tbsym.solve.case import load_case
-    from tbsym.solve.newmark_stability import NonFiniteStateError
-    from tbsym.solve.history import run_history, write_history
-    from tbsym.solve.progress import step_progress
+    from tbsym.solve.config.case import load_case
+    from tbsym.solve.engine.newmark_stability import NonFiniteStateError
+    from tbsym.solve.methods.history import run_history, write_history
+    from tbsym.solve.io.progress import step_progress
 
     if args.ground_motion is None and args.vertical is None and args.irregularity is None:
         raise InputError("give --ground-motion FILE, --irregularity FILE or both")
@@ -84,7 +84,7 @@ def run(args) -> int:
 def _ground_record(args):
     """The GroundRecord of --ground-motion/--vertical with --units and --scale, or None."""
     from tbsym.errors import InputError, positive_finite
-    from tbsym.solve.records import canonical_units, read_ground_motion
+    from tbsym.solve.excitation.records import canonical_units, read_ground_motion
 
     if args.ground_motion is None and args.vertical is None:
         if args.units is not None or args.scale is not None:

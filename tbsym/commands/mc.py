@@ -24,19 +24,19 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from tbsym.solve.files import check_output_directory
+    from tbsym.solve.io.files import check_output_directory
 
     check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
 
     import sys
     import warnings
 
-    from tbsym.solve.assessment_files import write_assessed_results
-    from tbsym.solve.assessment_text import assessment_lines
-    from tbsym.solve.case import load_case
-    from tbsym.solve.montecarlo import run_mc_case
-    from tbsym.solve.progress import step_progress
-    from tbsym.solve.results import read_results, summary
+    from tbsym.solve.post.assessment_files import write_assessed_results
+    from tbsym.solve.post.assessment_text import assessment_lines
+    from tbsym.solve.config.case import load_case
+    from tbsym.solve.methods.montecarlo import run_mc_case
+    from tbsym.solve.io.progress import step_progress
+    from tbsym.solve.io.results import read_results, summary
 
     case = load_case(args.case)
     previous_format = warnings.formatwarning  # catch_warnings does not restore it

@@ -25,7 +25,7 @@ def add_arguments(parser) -> None:
 def read_bridge_table(path: str) -> dict:
     """The ``[bridge]`` table of the TOML case file at ``path`` ({} if absent); InputError naming
     the file if it cannot be read or parsed."""
-    from tbsym.solve.files import read_toml
+    from tbsym.solve.io.files import read_toml
 
     _, document = read_toml(path, "case")
     table = document.get("bridge", {})
@@ -58,7 +58,7 @@ def run(args) -> int:
     from dataclasses import replace
 
     from tbsym.errors import InputError
-    from tbsym.solve.bridge import BridgeSpec, build_bridge
+    from tbsym.solve.model.bridge import BridgeSpec, build_bridge
 
     n_modes = _mode_count(args.n_modes)
     if args.case is None:

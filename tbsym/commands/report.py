@@ -12,7 +12,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from tbsym.commands.sweep import figure_warnings_printed
-    from tbsym.solve.report import report_json, write_report
+    from tbsym.solve.paper.report import report_json, write_report
 
     with figure_warnings_printed("report"):
         report, path = write_report(args.directory, args.out)

@@ -15,18 +15,18 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from tbsym.solve.files import check_output_directory
+    from tbsym.solve.io.files import check_output_directory
 
     check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
 
     import sys
     import warnings
 
-    from tbsym.solve.assessment_files import write_assessed_results
-    from tbsym.solve.assessment_text import assessment_lines
-    from tbsym.solve.case import load_case
-    from tbsym.solve.progress import step_progress
-    from tbsym.solve.runner import run_pem_case
+    from tbsym.solve.post.assessment_files import write_assessed_results
+    from tbsym.solve.post.assessment_text import assessment_lines
+    from tbsym.solve.config.case import load_case
+    from tbsym.solve.io.progress import step_progress
+    from tbsym.solve.methods.runner import run_pem_case
 
     case = load_case(args.case)
     with warnings.catch_warnings():
@@ -39,7 +39,7 @@ def run(args) -> int:
     if not args.quiet:
         print(f"{case.name}: {response.attrs['n_columns']} pseudo-excitation columns, "
               f"{response.attrs['n_steps']} steps, {response.wall_time_s:.1f} s", file=sys.stderr)
-        from tbsym.solve.results import read_results, summary
+        from tbsym.solve.io.results import read_results, summary
 
         table = summary(read_results(directory))["outputs"]
         shown = [name for name in table if name in case.outputs]  # the assessment's wheel forces: below

@@ -26,9 +26,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from tbsym.solve.sweep import CASES_SUBDIR, SweepFailed, run_sweep
-    from tbsym.solve.sweep_spec import load_sweep
-    from tbsym.solve.sweep_tasks import finished_directory
+    from tbsym.solve.study.sweep import CASES_SUBDIR, SweepFailed, run_sweep
+    from tbsym.solve.study.sweep_spec import load_sweep
+    from tbsym.solve.study.sweep_tasks import finished_directory
 
     sweep = load_sweep(args.sweep)
     if args.workers is not None and args.scheduler is not None:
@@ -102,7 +102,7 @@ def figure_warnings_printed(command: str):
     import sys
     import warnings
 
-    from tbsym.solve.sweep_figures import SweepFigureWarning
+    from tbsym.solve.study.sweep_figures import SweepFigureWarning
 
     with warnings.catch_warnings():  # restores showwarning and the filters
         warnings.simplefilter("always", SweepFigureWarning)
@@ -120,7 +120,7 @@ def figure_warnings_printed(command: str):
 
 def _print_table(result) -> None:
     """Max SD (combined source) of every output, one row per case."""
-    from tbsym.solve.sweep_dataset import read_sweep, sweep_axes
+    from tbsym.solve.study.sweep_dataset import read_sweep, sweep_axes
 
     dataset = read_sweep(result.out)
     axes = list(sweep_axes(dataset))

@@ -15,7 +15,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import json
 
-    from tbsym.solve.vehicle import load_vehicle, natural_frequencies
+    from tbsym.solve.model.vehicle import load_vehicle, natural_frequencies
 
     vehicle = load_vehicle(args.vehicle)
     omega = natural_frequencies(vehicle)

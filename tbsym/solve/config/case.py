@@ -1,0 +1,529 @@
+"""Case files: a TOML description of one train–bridge analysis, validated into typed objects.
+
+Sections (every key optional; absent keys take the paper's Sect. 6.1 values, all of them in
+:mod:`tbsym.solve.model.defaults` or, for the bridge, :class:`~tbsym.solve.model.bridge.BridgeSpec`)::
+
+    [case]                     name, description
+    [bridge]                   see BridgeSpec.from_dict ([bridge.deck], [bridge.pier])
+    [train]                    vehicles = [...] names or .toml paths (from the case file's folder),
+                               front first; [] is the bridge alone
+                               speed (m/s) or speed_kmh, lead_in (m), ground = "moving" | "rigid"
+    [excitation]               sources = ["earthquake", "irregularity"] (any subset)
+    [excitation.earthquake]    see GroundMotion.from_dict; with ``coherency`` and/or ``sites``
+                               (SpatialGroundMotion.from_dict) the full 2N × 2N cross-PSD matrix
+                               of the foundations, decomposed keeping 1 − ``truncation`` of its
+                               variance per frequency (default 1e-3)
+    [excitation.irregularity]  see TrackIrregularity.from_dict
+    [analysis]                 dt (s), duration (s), steady_start, newmark_gamma, newmark_beta,
+                               allow_negative_numerical_damping (false: newmark_gamma < ½ refused),
+                               precision ("single" default: the engine's product in float32,
+                               SDs agree with "double" to ~1e-6), psd_times (s), psd_decimation
+    [grid]                     n_base, points_per_halfwidth (frequency grid, rad/s)
+    [outputs]                  names = [...], [outputs.points] NAME = { vehicle = i } (1-based,
+                               optional body = "c" | "t1" | "t2") or { x = metres }
+    [assessment]               running safety and ride comfort (tbsym.solve.post.assessment):
+                               enabled = true, vehicles = [1] (1-based), derailment_limit = 0.8,
+                               unloading_limit = 0.6, comfort = true, [assessment.thresholds]
+                               "OUTPUT" = level (the output's unit; dotted keys may be unquoted)
+
+Validation collects every offending field with its path and raises one :class:`InputError`
+listing them all.
+
+``Case.resolved`` is the case as a case file with every default filled in, in SI units (speed in
+m/s, vehicles as names or resolved paths, the built-in output points written out): reading it
+back gives the same case. ``tbsym case`` prints it; a case built from a dict records it, as TOML,
+for its text.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from tbsym.errors import InputError
+from tbsym.solve.model.assessment_spec import (
+    ASSESSMENT_KEYS,
+    CONTACT_KINDS,
+    DEFAULT_DERAILMENT_LIMIT,
+    DEFAULT_UNLOADING_LIMIT,
+    Assessment,
+    contact_output_name,
+)
+from tbsym.solve.model.bridge import BridgeSpec
+from tbsym.solve.excitation.coherency import SPATIAL_KEYS, SpatialGroundMotion
+from tbsym.solve.model.defaults import CASE as DEFAULTS
+from tbsym.solve.model.defaults import EARTHQUAKE as EARTHQUAKE_DEFAULTS
+from tbsym.solve.model.defaults import OUTPUTS as DEFAULT_OUTPUTS
+from tbsym.solve.model.defaults import SOURCES, TRUNCATION
+from tbsym.solve.excitation.ground_motion import EARTHQUAKE_KEYS, GroundMotion
+from tbsym.solve.excitation.modulation import Modulation
+from tbsym.solve.excitation.track_irregularity import TrackIrregularity
+from tbsym.solve.io.files import read_toml
+from tbsym.solve.excitation.spectra import CloughPenzien
+from tbsym.solve.io.toml_writer import toml_text
+from tbsym.vehicle_schema import BODIES, WHEELS
+
+CASES_DIR = Path(__file__).resolve().parents[2] / "data" / "cases"
+DEFAULT_CASE = CASES_DIR / "sect61.toml"
+GROUND = ("moving", "rigid")
+STEP_PER_RADIAN = 0.5  # Δt·ω_max above this draws a warning (Newmark period error ≈ (ωΔt)²/12)
+
+SECTION_KEYS = {
+    "case": ("name", "description"),
+    "train": ("vehicles", "speed", "speed_kmh", "lead_in", "ground"),
+    "excitation": ("sources", "earthquake", "irregularity"),
+    "analysis": ("dt", "duration", "steady_start", "newmark_gamma", "newmark_beta", "precision",
+                 "psd_times", "psd_decimation", "allow_negative_numerical_damping"),
+    "grid": ("n_base", "points_per_halfwidth"),
+    "outputs": ("names", "points"),
+    "assessment": ASSESSMENT_KEYS,
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case. Quantities in SI: speed m/s, times s, lengths m."""
+
+    name: str
+    bridge: BridgeSpec
+    vehicles: tuple[str, ...]
+    speed: float
+    lead_in: float
+    ground: str
+    sources: tuple[str, ...]
+    earthquake: GroundMotion
+    irregularity: TrackIrregularity
+    spatial_earthquake: SpatialGroundMotion | None  # set when coherency or sites are given
+    truncation: float  # variance share of the 2N × 2N matrix left out by the pseudo excitations
+    dt: float | None  # None: from the highest frequency of the run
+    duration: float | None  # None: until the last wheelset leaves the bridge
+    steady_start: bool
+    newmark_gamma: float
+    newmark_beta: float
+    psd_times: tuple[float, ...]
+    psd_decimation: int
+    precision: str  # "single" or "double": arithmetic of the engine's per-step product
+    n_base: int
+    points_per_halfwidth: float
+    outputs: tuple[str, ...]
+    points: dict = field(default_factory=dict)
+    text: str = ""  # the TOML the case was read from (recorded in results)
+    source: str = "<memory>"
+    assessment: Assessment = field(default_factory=Assessment)  # running safety and ride comfort
+    # newmark_gamma < ½ amplifies every mode: run only when asked for (checked by runner.time_axis)
+    allow_negative_numerical_damping: bool = False
+    # the case as a case file, every default filled in (module notes); set by case_from_dict, as read
+    # (dataclasses.replace leaves it as it was)
+    resolved: dict = field(default_factory=dict, compare=False, repr=False)
+
+
+#: Upper limits of the frequency-grid keys: a grid of more nodes would only cost memory and time
+#: (the paper's case converges with 30 and 0.75).
+MAX_GRID_NODES = 100_000
+MAX_POINTS_PER_HALFWIDTH = 100.0
+
+
+class _Errors:
+    """Collects ``path = value: what is allowed`` messages."""
+
+    def __init__(self, where: str):
+        self.where = where
+        self.items: list[str] = []
+
+    def add(self, message: str) -> None:
+        self.items.append(message)
+
+    def number(self, table: dict, key: str, path: str, default, *, minimum=None, strict=True,
+               allow_inf=False, integer=False, maximum=None):
+        if key not in table:
+            return default
+        value = table[key]
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if integer:
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        if ok and not allow_inf and not math.isfinite(value):
+            ok = False
+        if ok and minimum is not None and (value <= minimum if strict else value < minimum):
+            ok = False
+        if ok and maximum is not None and value > maximum:
+            ok = False
+        if not ok:
+            kind = "an integer" if integer else "a finite number" if not allow_inf else "a number"
+            bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
+            if maximum is not None:
+                bound += f"{' and' if bound else ''} <= {maximum:g}"
+            self.add(f"{path}.{key} = {value!r}: expected {kind}{bound}")
+            return default
+        return value
+
+    def keys(self, table, allowed, path: str) -> dict:
+        if not isinstance(table, dict):
+            self.add(f"{path} = {table!r}: expected a table")
+            return {}
+        for key in table:
+            if key not in allowed:
+                if path:
+                    self.add(f"{path}.{key}: unknown key; allowed {', '.join(allowed)}")
+                else:
+                    self.add(f"{key}: unknown table; allowed {', '.join(allowed)}")
+        return table
+
+    def delegate(self, build, *args):
+        """``build(*args)``, or None with every field its InputError names (``error.problems``)."""
+        try:
+            return build(*args)
+        except InputError as error:
+            self.items.extend(getattr(error, "problems", (str(error),)))
+            return None
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            lines = "; ".join(self.items)
+            raise InputError(f"{self.where}: {len(self.items)} invalid field(s): {lines}")
+
+
+def _default_points(n_vehicles: int, length: float) -> dict:
+    points = {"bridge_midpoint": {"x": length / 2}}
+    if n_vehicles:
+        points["locomotive"] = {"vehicle": 0, "body": "c"}
+    if n_vehicles >= 6:
+        points["passenger"] = {"vehicle": 5, "body": "c"}
+    return points
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """Nested tables as dotted keys: an unquoted TOML key ``a.b = 1`` is the table ``{a = {b = 1}}``."""
+    flat = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{name}."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _assessment(errors: _Errors, table, n_vehicles: int, outputs) -> Assessment:
+    """The ``[assessment]`` table: every bad field goes to ``errors``; defaults in its place."""
+    table = errors.keys(table, ASSESSMENT_KEYS, "assessment")
+    flags = {}
+    for key in ("enabled", "comfort"):
+        flags[key] = table.get(key, DEFAULTS["assessment"][key])
+        if not isinstance(flags[key], bool):
+            errors.add(f"assessment.{key} = {flags[key]!r}: expected true or false")
+            flags[key] = DEFAULTS["assessment"][key]
+    numbers = table.get("vehicles", list(DEFAULTS["assessment"]["vehicles"]) if n_vehicles else [])
+    if not isinstance(numbers, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in numbers) \
+            or len(set(numbers)) != len(numbers):
+        errors.add(f"assessment.vehicles = {numbers!r}: expected a list of distinct vehicle numbers "
+                   f"1..{n_vehicles} (1 = the leading vehicle)")
+        numbers = []
+    if numbers and not n_vehicles:
+        errors.add(f"assessment.vehicles = {numbers!r}: the train is empty (train.vehicles = []); expected []")
+        numbers = []
+    for number in numbers:
+        if not 1 <= number <= n_vehicles:
+            errors.add(f"assessment.vehicles: {number} is not a vehicle of the train; expected 1..{n_vehicles}")
+    vehicles = tuple(v - 1 for v in numbers if 1 <= v <= n_vehicles)
+    derailment = errors.number(table, "derailment_limit", "assessment", DEFAULT_DERAILMENT_LIMIT, minimum=0.0)
+    unloading = errors.number(table, "unloading_limit", "assessment", DEFAULT_UNLOADING_LIMIT, minimum=0.0)
+    if not unloading < 1.0:
+        errors.add(f"assessment.unloading_limit = {unloading!r}: expected 0 < unloading_limit < 1")
+        unloading = DEFAULT_UNLOADING_LIMIT
+    raw = table.get("thresholds", {})
+    if not isinstance(raw, dict):
+        errors.add(f"assessment.thresholds = {raw!r}: expected a table of \"output\" = level")
+        raw = {}
+    known = set(outputs) | {contact_output_name(v, w, k) for v in vehicles for w in WHEELS for k in CONTACT_KINDS}
+    thresholds = {}
+    for name, level in _flatten(raw).items():
+        if name not in known:
+            errors.add(f"assessment.thresholds.{name}: unknown output; expected one of outputs.names "
+                       f"({', '.join(outputs)}) or vehicleN.wheel.kind of an assessed vehicle "
+                       f"(wheel {'/'.join(WHEELS)}, kind {'/'.join(CONTACT_KINDS)})")
+            continue
+        value = errors.number({name: level}, name, "assessment.thresholds", None, minimum=0.0)
+        if value is not None:
+            thresholds[name] = float(value)
+    return Assessment(
+        vehicles=vehicles if flags["enabled"] else (), derailment_limit=float(derailment),
+        unloading_limit=float(unloading), thresholds=thresholds, comfort=flags["comfort"],
+        enabled=flags["enabled"],
+    )
+
+
+def resolve_vehicle_entry(entry: str, base_dir: Path | None) -> str:
+    """A vehicle file named in a case, as a path from the case file's folder ``base_dir`` (absolute);
+    built-in names, absolute paths and entries of a case without a folder stay as written."""
+    if base_dir is None or Path(entry).is_absolute():
+        return entry
+    beside = Path(base_dir) / entry
+    # the rule of load_vehicle, with the case's folder in place of the current one
+    if Path(entry).suffix == ".toml" or beside.is_file():
+        return str(beside.resolve())
+    return entry
+
+
+def _check_vehicles(errors: _Errors, written: list, vehicles: list) -> None:
+    """Read every distinct vehicle of the train now, so that a bad one stops the case before a run."""
+    from tbsym.solve.model.vehicle import load_vehicle
+
+    for i, (entry, vehicle) in enumerate(zip(written, vehicles)):
+        if vehicle in vehicles[:i]:
+            continue
+        try:
+            load_vehicle(vehicle)
+        except InputError as error:
+            message = str(error).removeprefix(f"vehicle {vehicle!r}: ")
+            errors.add(f"train.vehicles[{i}] = {entry!r}: {message}")
+
+
+def _plain(value):
+    """``value`` with tuples as lists, numpy scalars as Python numbers and +inf as "inf" (which the
+    keys that admit it read): writable as TOML and as strict JSON."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return "inf" if value == math.inf else float(value)
+    return value
+
+
+def _resolved_earthquake(case: Case, written: dict) -> dict:
+    """The ``[excitation.earthquake]`` table of ``case`` with every default filled in, in the keys
+    the file used (the paper's parameters, or explicit ``lateral``/``vertical`` spectra)."""
+    motion = case.earthquake
+    table: dict = {"coherence": motion.coherence, "apparent_velocity": motion.apparent_velocity,
+                   "band": list(motion.band)}
+    if "lateral" in written:
+        table["lateral"] = asdict(CloughPenzien.from_dict(written["lateral"]))
+    else:
+        table.update({k: float(written.get(k, EARTHQUAKE_DEFAULTS[k]))
+                      for k in ("S0h", "omega_gh", "zeta_gh", "filter_ratio")})
+    if "vertical" in written:
+        table["vertical"] = asdict(CloughPenzien.from_dict(written["vertical"]))
+    else:
+        table.update({k: float(written.get(k, EARTHQUAKE_DEFAULTS[k]))
+                      for k in ("vertical_intensity_ratio", "vertical_frequency_ratio")})
+    modulation = motion.modulation
+    table["modulation"] = asdict(modulation) if isinstance(modulation, Modulation) else "none"
+    for key in ("target_pga", "peak_factor"):  # no default: unscaled
+        if key in written:
+            table[key] = float(written[key])
+    spatial = case.spatial_earthquake
+    if spatial is not None:
+        table["coherency"] = spatial.coherency.to_dict()
+        if "sites" in written:
+            table["sites"] = written["sites"]
+        table["truncation"] = case.truncation
+    return table
+
+
+def _resolved(case: Case, meta: dict, earthquake: dict) -> dict:
+    """``case`` as a case file with every default filled in (module notes)."""
+    bridge = asdict(case.bridge)
+    points = {}
+    for name, where in case.points.items():
+        points[name] = ({"x": where["x"]} if "x" in where
+                        else {"vehicle": where["vehicle"] + 1, "body": where.get("body", "c")})
+    analysis = {key: getattr(case, key) for key in ("dt", "duration") if getattr(case, key) is not None}
+    analysis.update({key: getattr(case, key) for key in DEFAULTS["analysis"]})
+    assessment = case.assessment
+    table = {
+        "case": {"name": case.name} | ({"description": meta["description"]} if "description" in meta else {}),
+        "bridge": bridge,
+        "train": {"vehicles": case.vehicles, "speed": case.speed, "lead_in": case.lead_in, "ground": case.ground},
+        "excitation": {
+            "sources": case.sources,
+            "earthquake": _resolved_earthquake(case, earthquake),
+            "irregularity": {"kind": case.irregularity.kind, "band": case.irregularity.band},
+        },
+        "analysis": analysis,
+        "grid": {"n_base": case.n_base, "points_per_halfwidth": case.points_per_halfwidth},
+        "outputs": {"names": case.outputs, "points": points},
+        "assessment": {
+            "enabled": assessment.enabled, "vehicles": [v + 1 for v in assessment.vehicles],
+            "derailment_limit": assessment.derailment_limit, "unloading_limit": assessment.unloading_limit,
+            "comfort": assessment.comfort, "thresholds": dict(assessment.thresholds),
+        },
+    }
+    return _plain(table)
+
+
+def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_dir: str | Path | None = None,
+                   check_vehicles: bool = False) -> Case:
+    """Validate a parsed case file into a :class:`Case`; errors name ``where`` and every field.
+
+    ``base_dir``: the case file's folder, from which its vehicle files are found (None: a case
+    held in memory, whose relative paths are found from the current folder).
+    ``check_vehicles``: read the vehicle files now (their errors join the case's).
+    """
+    errors = _Errors(where)
+    errors.keys(data, ("case", "bridge") + tuple(k for k in SECTION_KEYS if k != "case"), "")
+    meta = errors.keys(data.get("case", {}), SECTION_KEYS["case"], "case")
+    bridge = errors.delegate(BridgeSpec.from_dict, data.get("bridge", {}), "bridge")
+
+    train = errors.keys(data.get("train", {}), SECTION_KEYS["train"], "train")
+    vehicles = train.get("vehicles", list(DEFAULTS["train"]["vehicles"]))
+    if not isinstance(vehicles, list) or not all(isinstance(v, str) and v for v in vehicles):
+        errors.add(f"train.vehicles = {vehicles!r}: expected a list of vehicle names or .toml paths")
+        vehicles = None
+    empty_train = vehicles == []  # the bridge alone: deck outputs only
+    written = vehicles or []
+    vehicles = [resolve_vehicle_entry(v, base_dir) for v in written]
+    if check_vehicles:
+        _check_vehicles(errors, written, vehicles)
+    if "speed" in train and "speed_kmh" in train:
+        errors.add("train: give speed (m/s) or speed_kmh, not both")
+    speed = errors.number(train, "speed", "train", DEFAULTS["train"]["speed"], minimum=0.0)
+    if "speed_kmh" in train:
+        speed = errors.number(train, "speed_kmh", "train", DEFAULTS["train"]["speed"] * 3.6, minimum=0.0) / 3.6
+    lead_in = errors.number(train, "lead_in", "train", DEFAULTS["train"]["lead_in"], minimum=0.0, strict=False)
+    ground = train.get("ground", DEFAULTS["train"]["ground"])
+    if ground not in GROUND:
+        errors.add(f"train.ground = {ground!r}: allowed {', '.join(GROUND)}")
+
+    excitation = errors.keys(data.get("excitation", {}), SECTION_KEYS["excitation"], "excitation")
+    sources = excitation.get("sources", list(DEFAULTS["excitation"]["sources"]))
+    if not isinstance(sources, list) or not sources or any(s not in SOURCES for s in sources) \
+            or len(set(sources)) != len(sources):
+        errors.add(f"excitation.sources = {sources!r}: expected a non-empty list of distinct {', '.join(SOURCES)}")
+        sources = list(SOURCES)
+    earthquake_keys = EARTHQUAKE_KEYS + SPATIAL_KEYS + ("truncation",)
+    earthquake_table = errors.keys(excitation.get("earthquake", {}), earthquake_keys, "excitation.earthquake")
+    earthquake_table = {k: v for k, v in earthquake_table.items() if k in earthquake_keys}
+    spatial_keys = [k for k in SPATIAL_KEYS + ("truncation",) if k in earthquake_table]
+    # a case's own default coherence (Sect. 6.1: 0), not GroundMotion's (Eq. 9's 0.6)
+    base_table = {"coherence": EARTHQUAKE_DEFAULTS["coherence"]} | {
+        k: v for k, v in earthquake_table.items() if k not in spatial_keys}
+    spatial = None
+    if spatial_keys and bridge is not None:
+        # incoherence or site effects: the full 2N × 2N cross-PSD matrix of the foundations
+        foundation_x = np.concatenate([[0.0], np.cumsum(bridge.spans)])
+        spatial = errors.delegate(SpatialGroundMotion.from_dict, base_table | {
+            k: earthquake_table[k] for k in SPATIAL_KEYS if k in earthquake_table}, foundation_x,
+            "excitation.earthquake")
+        earthquake = None if spatial is None else spatial.base
+    else:
+        earthquake = errors.delegate(GroundMotion.from_dict, base_table, "excitation.earthquake")
+    truncation = errors.number(earthquake_table, "truncation", "excitation.earthquake", TRUNCATION, minimum=0.0,
+                               strict=False)
+    if truncation is not None and not truncation < 1.0:
+        errors.add(f"excitation.earthquake.truncation = {truncation!r}: expected 0 <= truncation < 1")
+    irregularity = errors.delegate(
+        TrackIrregularity.from_dict, excitation.get("irregularity", {}), "excitation.irregularity"
+    )
+
+    analysis = errors.keys(data.get("analysis", {}), SECTION_KEYS["analysis"], "analysis")
+    dt = errors.number(analysis, "dt", "analysis", None, minimum=0.0)
+    duration = errors.number(analysis, "duration", "analysis", None, minimum=0.0)
+    given = DEFAULTS["analysis"]
+    steady_start = analysis.get("steady_start", given["steady_start"])
+    if not isinstance(steady_start, bool):
+        errors.add(f"analysis.steady_start = {steady_start!r}: expected true or false")
+    gamma = errors.number(analysis, "newmark_gamma", "analysis", given["newmark_gamma"], minimum=0.0)
+    beta = errors.number(analysis, "newmark_beta", "analysis", given["newmark_beta"], minimum=0.0)
+    allow_growth = analysis.get("allow_negative_numerical_damping", given["allow_negative_numerical_damping"])
+    if not isinstance(allow_growth, bool):
+        errors.add(f"analysis.allow_negative_numerical_damping = {allow_growth!r}: expected true or false")
+    psd_times = analysis.get("psd_times", list(given["psd_times"]))
+    if not isinstance(psd_times, list) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0 for x in psd_times
+    ):
+        errors.add(f"analysis.psd_times = {psd_times!r}: expected a list of times >= 0 (s)")
+        psd_times = []
+    decimation = errors.number(analysis, "psd_decimation", "analysis", given["psd_decimation"], minimum=1,
+                               strict=False, integer=True)
+    precision = analysis.get("precision", given["precision"])
+    if precision not in ("single", "double"):
+        errors.add(f"analysis.precision = {precision!r}: allowed single, double")
+
+    grid = errors.keys(data.get("grid", {}), SECTION_KEYS["grid"], "grid")
+    n_base = errors.number(grid, "n_base", "grid", DEFAULTS["grid"]["n_base"], minimum=2, strict=False,
+                           integer=True, maximum=MAX_GRID_NODES)
+    per_halfwidth = errors.number(grid, "points_per_halfwidth", "grid", DEFAULTS["grid"]["points_per_halfwidth"],
+                                  minimum=0.0, maximum=MAX_POINTS_PER_HALFWIDTH)
+
+    outputs = errors.keys(data.get("outputs", {}), SECTION_KEYS["outputs"], "outputs")
+    length = bridge.length if bridge is not None else BridgeSpec.paper().length
+    points = _default_points(len(vehicles), length)
+    # the paper's outputs, as far as this train has the points they name
+    default_names = [n for n in DEFAULT_OUTPUTS if n.partition(".")[0] in points]
+    names = outputs.get("names", default_names)
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        errors.add(f"outputs.names = {names!r}: expected a non-empty list of output names")
+        names = default_names
+    raw_points = outputs.get("points", {})
+    if not isinstance(raw_points, dict):
+        errors.add(f"outputs.points = {raw_points!r}: expected a table of named points")
+        raw_points = {}
+    for point, spec in raw_points.items():
+        path = f"outputs.points.{point}"
+        if not isinstance(spec, dict) or set(spec) - {"vehicle", "body", "x"} or ("x" in spec) == ("vehicle" in spec):
+            errors.add(f"{path} = {spec!r}: expected {{ vehicle = <1-based index> [, body = \"c\"] }} or {{ x = <m> }}")
+            continue
+        if "x" in spec:
+            x = errors.number(spec, "x", path, None, minimum=0.0, strict=False)
+            if x is not None and x > length:
+                errors.add(f"{path}.x = {x!r}: expected 0 <= x <= {length:g} m (the bridge length)")
+            elif x is not None:
+                points[point] = {"x": float(x)}
+        else:
+            vehicle = errors.number(spec, "vehicle", path, None, minimum=1, strict=False, integer=True)
+            body = spec.get("body", "c")
+            if body not in BODIES:
+                errors.add(f"{path}.body = {body!r}: allowed {BODIES[0]} (car body), {', '.join(BODIES[1:])} "
+                           "(front, rear bogie)")
+            if vehicle is not None and vehicle > len(vehicles):
+                errors.add(f"{path}.vehicle = {vehicle}: the train has {len(vehicles)} vehicles")
+            elif vehicle is not None and body in BODIES:
+                points[point] = {"vehicle": vehicle - 1, "body": body}
+    from tbsym.solve.model.response import parse_output  # the one reader of output names
+
+    if empty_train:
+        riders = [n for n in names if n.partition(".")[0] not in points]
+        if riders:
+            errors.add(f"train.vehicles = []: expected at least one vehicle for outputs.names "
+                       f"{', '.join(map(repr, riders))} (the bridge alone has deck points only: "
+                       f"{', '.join(sorted(points))})")
+            names = [n for n in names if n not in riders]
+    for name in names:
+        try:
+            parse_output(name, points, len(vehicles), length)
+        except InputError as error:
+            errors.add(str(error).replace("outputs: ", "outputs.names: ", 1))
+
+    assessment = _assessment(errors, data.get("assessment", {}), len(vehicles), names)
+
+    errors.raise_if_any()
+    case = Case(
+        name=str(meta.get("name", Path(where).stem)),
+        bridge=bridge, vehicles=tuple(vehicles), speed=float(speed), lead_in=float(lead_in), ground=ground,
+        sources=tuple(sources), earthquake=earthquake, irregularity=irregularity,
+        spatial_earthquake=spatial, truncation=float(truncation),
+        dt=dt, duration=duration, steady_start=steady_start, newmark_gamma=float(gamma),
+        newmark_beta=float(beta), psd_times=tuple(float(x) for x in psd_times), psd_decimation=int(decimation),
+        precision=precision,
+        n_base=int(n_base), points_per_halfwidth=float(per_halfwidth), outputs=tuple(names), points=points,
+        text=text, source=where, assessment=assessment, allow_negative_numerical_damping=allow_growth is True,
+    )
+    resolved = _resolved(case, meta, earthquake_table)
+    if not text:  # a case built in memory records itself as a file would
+        origin = " ".join(str(where).split())
+        text = f"# {origin}: a case built in memory, every key resolved (tbsym.solve.config.case)\n" + toml_text(resolved)
+    return replace(case, resolved=resolved, text=text)
+
+
+def load_case(path: str | Path | None = None) -> Case:
+    """Read and validate a case file; ``None`` gives the built-in Sect. 6.1 case."""
+    path = DEFAULT_CASE if path is None else Path(path)
+    text, data = read_toml(path, "case")
+    return case_from_dict(data, str(path), text, base_dir=path.parent, check_vehicles=True)

@@ -1,0 +1,421 @@
+"""Batched Newmark integration of linear, possibly time-varying systems.
+
+The systems are ``M(t)·ü + C(t)·u̇ + K(t)·u = F(t)`` with dense real matrices of
+size ``n_dof × n_dof`` and ``ncols`` right-hand-side columns, real or complex,
+integrated together: every random-vibration analysis of tbsym (pseudo
+excitations, Monte Carlo samples) is a block of load columns fed to
+:func:`newmark`.
+
+Algorithm (acceleration form, valid for time-varying matrices)
+--------------------------------------------------------------
+With the predictors ``ũ = u_n + Δt·v_n + (½ − β)Δt²·a_n`` and
+``ṽ = v_n + (1 − γ)Δt·a_n``, equilibrium at ``t_{n+1}`` gives
+
+    A·a_{n+1} = F_{n+1} − C·ṽ − K·ũ,      A = M + γΔt·C + βΔt²·K   (at t_{n+1})
+
+and ``u_{n+1} = ũ + βΔt²·a_{n+1}``, ``v_{n+1} = ṽ + γΔt·a_{n+1}``.
+
+Stability: unconditional for 2β ≥ γ ≥ ½; for γ ≥ ½, β < γ/2 only while Δt·ω_max ≤
+:func:`~tbsym.solve.engine.newmark_stability.newmark_stability_limit` = 1/√(γ/2 − β); never for γ < ½.
+The engine integrates what it is given; callers check Δt against the limit beforehand
+(tbsym.solve.methods.runner), and a run that still blows up stops with
+:class:`~tbsym.solve.engine.newmark_stability.NonFiniteStateError` (non-finite state, or ũ past the
+displacement bound of :func:`~tbsym.solve.engine.newmark_stability.bounded_displacements`).
+
+How the work per step is kept to one factorisation and one matrix product
+--------------------------------------------------------------------------
+* Loads are taken in factored form ``F = B·P``
+  (:class:`~tbsym.solve.engine.linear_system.FactoredLoad`): a real pattern ``B`` (n_dof × m) and
+  coefficients ``P`` (m × ncols). A plain load block is the special case ``B = I``.
+* The state is kept as the stacked predictor block ``X = [P; ṽ; ũ]``. Per step
+  (only when the matrices changed) the explicit inverse ``A⁻¹`` is formed and
+  ``G = A⁻¹·[B, −C, −K]``, so that ``a_{n+1} = G·X`` is ONE dense product over
+  all columns (BLAS gemm). Triangular solves with thousands of right-hand
+  sides run about five times slower per flop than gemm with OpenBLAS (see
+  the benchmark), which is why the inverse is explicit; ``A`` is dominated by
+  ``M`` and well conditioned for any sensible Δt.
+* Output rows ``H`` (``y = Cu·u + Cv·v + Ca·a + D·P``, see
+  :class:`~tbsym.solve.engine.linear_system.OutputMatrices`) and one checksum row ``1ᵀG`` are appended
+  to ``G``, so outputs and the non-finite check come out of the same product without forming
+  ``u`` and ``v``.
+* The predictors of the next step follow from the current ones:
+  ``ṽ' = ṽ + Δt·a``, ``ũ' = ũ + Δt·ṽ' + (γ − ½)Δt²·a`` (the last term vanishes
+  for the default γ = ½): one element-wise pass over ``ṽ`` and ``ũ``, by row
+  chunks so that temporaries stay in cache.
+* Complex columns with real matrices are integrated as pairs of real columns
+  (the complex array viewed as float64, real and imaginary parts
+  interleaved): the factorisation is never upcast to complex.
+* If ``matrices(t)`` returns values equal to the previous step's (or the system
+  declares ``time_invariant = True``), the inverse and ``G`` are reused.
+* ``precision="single"`` runs the state and the product in float32 (twice the
+  gemm rate); the inverse and ``G`` are still formed in float64.
+
+Structure ("constant blocks + a time-varying coupling block"): what pays is
+done — one inverse per *change* of the matrices (none while e.g. a train is
+still on rigid ground), and a per-step cost of one inverse (n³) plus one
+``n × (m + 2n)`` product over the columns. With thousands of columns the
+product dominates (at n = 225 and 2000 complex columns about 80 % of a
+time-invariant and 60 % of a time-varying step, ``bench/bench_engine.py``);
+a block elimination of the constant blocks would cut the product by about a
+quarter only, at the price of a system-specific layout, so it is left to
+callers that know their block structure. A plain ``(n_dof, ncols)`` load
+block costs a product with ``m = n`` (``3n`` instead of ``m + 2n`` columns in
+``G``): return a :class:`~tbsym.solve.engine.linear_system.FactoredLoad` when the loads have few
+components.
+
+Thread pools: numpy and scipy each bundle their own OpenBLAS, each with its
+own worker threads that keep spinning for a while after a call. Alternating
+between the two pools every step makes them wait for each other, which costs
+a scheduler time slice per switch on 2 cores (measured: 0.4 → 12 ms per step
+with one 225×225 numpy product in a callback while the step used scipy's
+BLAS). The step loop therefore uses numpy only (``np.matmul``,
+``np.linalg.inv``, element-wise updates), the pool most callbacks use anyway;
+avoid ``scipy.linalg`` calls inside per-step callbacks (``matrices``,
+``loads``, observers).
+
+Units: time in s, loads in N (or N·m), displacements in m (or rad), and their
+rates; any consistent set works.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tbsym.errors import InputError
+from tbsym.solve.engine.linear_system import FactoredLoad, LinearSystem, OutputMatrices, as_factored_load, checked_matrices
+from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, axpy, chunk_scratch, explicit_inverse, gemm,
+                                         state_view)
+from tbsym.solve.engine.newmark_stability import (BOUND_CHECK_INTERVAL, grown_past_bound, locate_non_finite,
+                                           run_displacement_bound)
+
+__all__ = [
+    "NewmarkResult",
+    "newmark",
+    "validate_time_grid",
+]
+
+
+@dataclass(frozen=True)
+class NewmarkResult:
+    """Final state (n_dof × ncols; m, m/s, m/s²) and counters of a run."""
+
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    n_steps: int
+    n_factorisations: int
+
+
+def validate_time_grid(t_grid) -> tuple[np.ndarray, float]:
+    """Return ``(t, dt)`` for a uniform, increasing, finite time grid (s), else InputError."""
+    t = np.asarray(t_grid, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise InputError(f"t_grid shape {t.shape}: expected a 1-D array of at least 2 times (s)")
+    if not np.all(np.isfinite(t)):
+        raise InputError("t_grid contains NaN or inf: expected finite times (s)")
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise InputError(f"t_grid time step dt = {dt!r} s: expected a finite number > 0")
+    steps = np.diff(t)
+    if np.max(np.abs(steps - dt)) > 1e-6 * dt:
+        raise InputError(
+            f"t_grid steps range from {steps.min():.6g} to {steps.max():.6g} s: expected a uniform step"
+        )
+    return t, float(dt)
+
+
+def _initial_block(value, n_dof: int, ncols: int, name: str) -> np.ndarray:
+    if value is None:
+        return np.zeros((n_dof, ncols))
+    block = np.asarray(value)
+    if block.ndim == 1 and ncols == 1:
+        block = block[:, None]
+    if block.shape != (n_dof, ncols):
+        raise InputError(f"{name} shape {block.shape}: expected ({n_dof}, {ncols}) to match the load columns")
+    if not np.all(np.isfinite(block)):
+        raise InputError(f"{name} contains NaN or inf; expected finite numbers")
+    return block
+
+
+def _real_columns(block: np.ndarray, is_complex: bool) -> np.ndarray:
+    """(rows × ncols) real/complex -> (rows × ncr) float64 (re/im interleaved)."""
+    block = np.ascontiguousarray(block, dtype=np.complex128 if is_complex else np.float64)
+    return block.view(np.float64) if is_complex else block
+
+
+def _load_coefficients(load_t: FactoredLoad, t_now: float, m: int, ncols: int, is_complex: bool) -> np.ndarray:
+    """The (m × ncols) coefficients of ``load_t`` as real columns, checked against the first step's."""
+    coefficients = load_t.coefficients
+    if coefficients.shape != (m, ncols):
+        raise InputError(
+            f"loads at t = {t_now:.6g} s: coefficient shape {coefficients.shape}: "
+            f"expected ({m}, {ncols}) as at the first step"
+        )
+    if np.iscomplexobj(coefficients) and not is_complex:
+        raise InputError(
+            f"loads at t = {t_now:.6g} s are complex but the run started real; "
+            "return complex loads from the first step"
+        )
+    return _real_columns(coefficients, is_complex)
+
+
+def _pattern_of(load_t: FactoredLoad, t_now: float, n: int, m: int, pattern_is_identity: bool) -> np.ndarray | None:
+    """The (n × m) load pattern of ``load_t`` (None: identity), checked against the first step's."""
+    if pattern_is_identity:
+        if load_t.pattern is not None:
+            raise InputError(f"loads at t = {t_now:.6g} s: switched from a plain block to a FactoredLoad")
+        return None
+    if load_t.pattern is None or load_t.pattern.shape != (n, m):
+        raise InputError(f"loads at t = {t_now:.6g} s: pattern must stay a ({n}, {m}) array")
+    if not np.all(np.isfinite(load_t.pattern)):
+        raise InputError(f"loads at t = {t_now:.6g} s: pattern contains NaN or inf")
+    return load_t.pattern
+
+
+def _output_blocks(outputs, t_now: float, n: int, m: int) -> tuple | None:
+    """The output blocks ``(Cu, Cv, Ca, D)`` at ``t_now`` (s), or None without outputs."""
+    if outputs is None:
+        return None
+    rows = outputs if isinstance(outputs, OutputMatrices) else outputs(t_now)
+    if not isinstance(rows, OutputMatrices):
+        raise InputError("outputs must be OutputMatrices or a callable t -> OutputMatrices")
+    return rows.blocks(n, m)
+
+
+def _as_out(block: np.ndarray, work, is_complex: bool) -> np.ndarray:
+    """A final state block of the run in float64 (complex128 for complex columns)."""
+    block = np.ascontiguousarray(block)
+    return block.view(COMPLEX_OF[work]).astype(np.complex128) if is_complex else block.astype(np.float64)
+
+
+def newmark(
+    system: LinearSystem,
+    t_grid,
+    u0=None,
+    v0=None,
+    observe: Callable | None = None,
+    *,
+    outputs: OutputMatrices | Callable[[float], OutputMatrices] | None = None,
+    observe_outputs: Callable | None = None,
+    gamma: float = 0.5,
+    beta: float = 0.25,
+    precision: str = "double",
+    displacement_bound=None,
+) -> NewmarkResult:
+    """Integrate all load columns of ``system`` over the uniform ``t_grid`` (s).
+
+    Parameters
+    ----------
+    system: a :class:`~tbsym.solve.engine.linear_system.LinearSystem`.
+    t_grid: uniform increasing times (s); the loads and matrices are evaluated there.
+    u0, v0: initial displacement (m) and velocity (m/s), (n_dof × ncols), real or
+        complex; zero if None. The initial acceleration follows from
+        equilibrium at ``t_grid[0]`` (M(t0) must be invertible).
+    observe: ``observe(step, t, u, v, a)`` called at every step including step
+        0 with read-only (n_dof × ncols) views valid only during the call (copy
+        what you keep). Forming u and v costs two extra passes over the state;
+        prefer ``outputs`` when only a few linear combinations are needed.
+    outputs: :class:`~tbsym.solve.engine.linear_system.OutputMatrices`, or a callable
+        ``t -> OutputMatrices`` for time-varying output rows; needed by ``observe_outputs``.
+    observe_outputs: ``observe_outputs(step, t, y)`` with the read-only
+        (n_out × ncols) output view, at every step including 0.
+    gamma, beta: Newmark parameters (default: average acceleration, no
+        numerical damping).
+    precision: "double" (default) or "single": the state and the per-step
+        product in float32 (complex64 views), about twice as fast for many
+        columns. Factorisation and G are still formed in float64 and rounded
+        once; relative rounding per step ~1e-7, ample for variances to 1e-4.
+        Observers then receive float32/complex64 views.
+    displacement_bound: a number or an (n_dof,) array (> 0, the units of u; a
+        complex column counts by its real and imaginary parts): the run stops
+        when a predicted displacement ũ exceeds it, checked every
+        :data:`~tbsym.solve.engine.newmark_stability.BOUND_CHECK_INTERVAL` steps and at the last one.
+        None: the bound of an enclosing
+        :func:`~tbsym.solve.engine.newmark_stability.bounded_displacements`, if any.
+
+    Returns the final state and counters. Raises
+    :class:`~tbsym.solve.engine.newmark_stability.NonFiniteStateError` naming the time and the DOF when
+    the state becomes NaN or infinite or grows past the displacement bound, and InputError on
+    malformed input.
+    """
+    t, dt = validate_time_grid(t_grid)
+    gamma = float(gamma)
+    beta = float(beta)
+    if not (np.isfinite(gamma) and gamma > 0.0 and np.isfinite(beta) and beta > 0.0):
+        raise InputError(f"Newmark gamma = {gamma!r}, beta = {beta!r}: expected finite numbers > 0")
+    if precision not in ("double", "single"):
+        raise InputError(f"precision = {precision!r}: expected 'double' or 'single'")
+    work = np.float32 if precision == "single" else np.float64
+    if observe_outputs is not None and outputs is None:
+        raise InputError("observe_outputs given without outputs: pass outputs=OutputMatrices(...)")
+    n = int(system.n_dof)
+    time_invariant = bool(getattr(system, "time_invariant", False))
+    bound = run_displacement_bound(displacement_bound, n)
+    # the cheap test (the extreme entries of ũ against the smallest bound) precedes the per-row one
+    bound_floor = math.inf if bound is None else float(bound.min())
+
+    initial_columns = next((np.shape(x)[1] if np.ndim(x) == 2 else 1 for x in (u0, v0) if x is not None), None)
+    load = as_factored_load(system.loads(t[0]), n, t[0], initial_columns)
+    pattern_is_identity = load.pattern is None
+    m = n if pattern_is_identity else load.pattern.shape[1]
+    ncols = load.coefficients.shape[1]
+    is_complex = any(np.iscomplexobj(x) for x in (load.coefficients, u0, v0) if x is not None)
+    ncr = 2 * ncols if is_complex else ncols  # real columns actually integrated
+    if ncols == 0:
+        raise InputError(f"loads at t = {t[0]:.6g} s have 0 columns: expected at least one load column")
+
+    # DOF order of every (n × ·) block: the system's own DOF order.
+    M, C, K = checked_matrices(system.matrices(t[0]), n, f"matrices at t = {t[0]:.6g} s")
+    B0 = _pattern_of(load, t[0], n, m, pattern_is_identity)
+    output_blocks = _output_blocks(outputs, t[0], n, m)
+    n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
+
+    # Step 0 in float64. Stacked block, rows: [load coefficients (m); v (n); u (n)].
+    X0 = np.empty((m + 2 * n, ncr))
+    X0[:m] = _load_coefficients(load, t[0], m, ncols, is_complex)
+    X0[m : m + n] = _real_columns(_initial_block(v0, n, ncols, "v0"), is_complex)
+    X0[m + n :] = _real_columns(_initial_block(u0, n, ncols, "u0"), is_complex)
+    P0, V, U = X0[:m], X0[m : m + n], X0[m + n :]
+    # Initial acceleration from equilibrium: M·a0 = [B, −C, −K]·[P; v; u].
+    residual = np.empty((n, ncr))
+    gemm(np.hstack([np.eye(n) if B0 is None else B0, -C, -K]), X0, residual)
+    acceleration = np.empty((n, ncr))
+    gemm(explicit_inverse(M, t[0], "mass matrix M"), residual, acceleration)
+    if not np.all(np.isfinite(acceleration)):
+        raise locate_non_finite(t[0], 0, [("acceleration", acceleration)])
+
+    if observe is not None:
+        observe(0, t[0], state_view(U, is_complex), state_view(V, is_complex),
+                state_view(acceleration, is_complex))
+    if observe_outputs is not None:
+        Cu, Cv, Ca, D = output_blocks
+        y0 = np.empty((n_out, ncr))
+        gemm(np.hstack([D, Cv, Cu]), X0, y0)
+        y0 += Ca @ acceleration
+        observe_outputs(0, t[0], state_view(y0, is_complex))
+
+    # Predictors of step 1, in place: ũ = u + Δt·v + (½ − β)Δt²·a, ṽ = v + (1 − γ)Δt·a.
+    scratch = chunk_scratch(n, ncr, np.float64)
+    axpy(dt, V, U, scratch)
+    axpy((0.5 - beta) * dt * dt, acceleration, U, scratch)
+    axpy((1.0 - gamma) * dt, acceleration, V, scratch)
+    # Stacked predictor block, rows: [load coefficients (m); ṽ (n); ũ (n)].
+    X = X0 if work is np.float64 else X0.astype(work)
+    del X0, P0, V, U, residual, acceleration
+    P_rows, V_pred, U_pred = X[:m], X[m : m + n], X[m + n :]
+    scratch = chunk_scratch(n, ncr, work)
+
+    # Rows: [G = A⁻¹[B, −C, −K] (n); output rows H (n_out); checksum 1ᵀG (1)],
+    # columns in the order of X.
+    G_all = np.empty((n + n_out + 1, m + 2 * n))
+    G_work = G_all if work is np.float64 else np.empty(G_all.shape, dtype=work)
+    Z = np.empty((n + n_out + 1, ncr), dtype=work)  # G_work @ X: [a (n); y (n_out); checksum (1)]
+    RHS = np.empty((n, m + 2 * n))  # [B, −C, −K]
+    a_view = Z[:n]
+    y_view = Z[n : n + n_out]
+    checksum = Z[n + n_out]
+    if observe is not None:
+        U_out = np.empty((n, ncr), dtype=work)
+        V_out = np.empty((n, ncr), dtype=work)
+
+    inverse = None
+    B_prev = None
+    matrices_prev = (M, C, K)
+    outputs_prev = None
+    n_factorisations = 0
+    c_pred_u = (gamma - 0.5) * dt * dt
+
+    # Non-finite values are detected by the checksum row, with a clear error.
+    with np.errstate(over="ignore", invalid="ignore"):
+        for step in range(1, t.size):
+            t_now = t[step]
+            load = as_factored_load(system.loads(t_now), n, t_now, ncols)
+            np.copyto(P_rows, _load_coefficients(load, t_now, m, ncols, is_complex))
+            B = _pattern_of(load, t_now, n, m, pattern_is_identity)
+
+            matrices_changed = inverse is None
+            if not (time_invariant and inverse is not None):
+                M, C, K = checked_matrices(system.matrices(t_now), n, f"matrices at t = {t_now:.6g} s")
+                if not matrices_changed:
+                    matrices_changed = not all(np.array_equal(x, y) for x, y in zip((M, C, K), matrices_prev))
+            pattern_changed = B is not None and (B_prev is None or not np.array_equal(B, B_prev))
+            if matrices_changed:
+                A = M + (gamma * dt) * C + (beta * dt * dt) * K
+                inverse = explicit_inverse(A, t_now)
+                n_factorisations += 1
+                matrices_prev = (M.copy(), C.copy(), K.copy())
+                RHS[:, :m] = np.eye(n) if B is None else B
+                np.negative(C, out=RHS[:, m : m + n])
+                np.negative(K, out=RHS[:, m + n :])
+                gemm(inverse, RHS, G_all[:n])
+            elif pattern_changed:
+                pattern_gain = np.empty((n, m))
+                gemm(inverse, np.ascontiguousarray(B), pattern_gain)
+                G_all[:n, :m] = pattern_gain
+            if pattern_changed:
+                B_prev = B.copy()
+
+            outputs_changed = False
+            if n_out:
+                if isinstance(outputs, OutputMatrices):
+                    blocks = output_blocks
+                    outputs_changed = outputs_prev is None
+                else:
+                    blocks = _output_blocks(outputs, t_now, n, m)
+                    outputs_changed = outputs_prev is None or not all(
+                        np.array_equal(x, y) for x, y in zip(blocks, outputs_prev)
+                    )
+                if matrices_changed or pattern_changed or outputs_changed:
+                    Cu, Cv, Ca, D = blocks
+                    # y = Cu(ũ + βΔt²a) + Cv(ṽ + γΔt a) + Ca·a + D·P with a = G·X.
+                    Ca_eff = Ca + (beta * dt * dt) * Cu + (gamma * dt) * Cv
+                    H = G_all[n : n + n_out]
+                    gemm(np.ascontiguousarray(Ca_eff), G_all[:n], H)
+                    H[:, :m] += D
+                    H[:, m : m + n] += Cv
+                    H[:, m + n :] += Cu
+                    outputs_prev = blocks if isinstance(outputs, OutputMatrices) else tuple(x.copy() for x in blocks)
+            if matrices_changed or pattern_changed:
+                np.sum(G_all[:n], axis=0, out=G_all[n + n_out])
+            if G_work is not G_all and (matrices_changed or pattern_changed or outputs_changed):
+                np.copyto(G_work, G_all)
+
+            gemm(G_work, X, Z)
+            if not np.all(np.isfinite(checksum)):
+                raise locate_non_finite(
+                    t_now, step, [("load", P_rows), ("predicted displacement", U_pred),
+                                  ("predicted velocity", V_pred), ("acceleration", a_view)]
+                )
+            if bound_floor < math.inf and (step % BOUND_CHECK_INTERVAL == 0 or step + 1 == t.size) \
+                    and max(U_pred.max(), -U_pred.min()) > bound_floor:
+                grown = grown_past_bound(t_now, step, U_pred, bound)
+                if grown is not None:
+                    raise grown
+
+            if observe is not None:
+                np.copyto(U_out, U_pred)
+                axpy(beta * dt * dt, a_view, U_out, scratch)
+                np.copyto(V_out, V_pred)
+                axpy(gamma * dt, a_view, V_out, scratch)
+                observe(step, t_now, state_view(U_out, is_complex), state_view(V_out, is_complex),
+                        state_view(a_view, is_complex))
+            if observe_outputs is not None:
+                observe_outputs(step, t_now, state_view(y_view, is_complex))
+
+            if step + 1 < t.size:
+                advance_predictors(a_view, V_pred, U_pred, dt, c_pred_u, scratch)
+
+    # The predictors were not advanced after the last step.
+    a_final = np.array(a_view)
+    u_final = U_pred + (beta * dt * dt) * a_final
+    v_final = V_pred + (gamma * dt) * a_final
+
+    return NewmarkResult(
+        u=_as_out(u_final, work, is_complex), v=_as_out(v_final, work, is_complex),
+        a=_as_out(a_final, work, is_complex),
+        n_steps=t.size - 1, n_factorisations=n_factorisations,
+    )

@@ -1,0 +1,1 @@
+"""The analyses of a case: pseudo-excitation method, Monte Carlo simulation, deterministic histories."""

@@ -1,0 +1,327 @@
+"""Deterministic time histories of a case: a recorded ground acceleration, a measured track
+irregularity profile, or both, on the coupled train–bridge engine (issue 5).
+
+Inputs
+------
+* Ground motion: a CSV file with the columns ``time`` (s), ``lateral`` and ``vertical`` (ground
+  acceleration, y and z with z down; m/s², g or gal), a header row, one sample per row, times
+  from 0 in a uniform step h; or PEER NGA AT2 files (in g), one per component. Read, converted to
+  m/s² and bounded by :mod:`tbsym.solve.excitation.records`. It is the free-field motion of the left
+  abutment; every foundation (and every wheelset on the ground, docs/model.md §3) sees it with the
+  case's wave-passage lag x/ve.
+  Velocity and displacement come from integrating the record with the acceleration taken
+  piecewise linear between samples (trapezoidal velocity, ``d += h·v + h²(2a_n + a_{n+1})/6``).
+  Baseline ("constant", the default): a constant is subtracted from the acceleration so that the
+  velocity at the end of the record is zero (no drift of the ground afterwards; a permanent
+  offset may remain); "none" integrates the record as it is. After the record the ground is quiet
+  (zero acceleration, constant velocity), before t = 0 at rest.
+* Irregularity: a CSV file with the columns ``x`` (m, strictly increasing, from the bridge's left
+  end), ``ry`` (m), ``rtheta`` (rad), ``rz`` (m); a cubic spline gives values and derivatives
+  (``ṙ = V·r′``, ``r̈ = V²·r″``). It must cover every position a wheelset passes during the run.
+
+Time step: the case's ``analysis.dt`` if given, which must then be a whole multiple m·h of the
+record's step (the analysis samples the record, it does not resample it); otherwise the largest
+multiple of h not above the accuracy step 0.5/ω_max (ω_max the top of the case's excitation
+bands), at least h. Without a record: ``analysis.dt`` or 0.5/ω_max of the irregularity band.
+Duration: ``analysis.duration`` or until the last wheelset leaves the bridge.
+
+Gravity is included as the mean: the train starts in static equilibrium under gravity (and under
+the irregularity displacement at its starting positions) and the reported responses are total
+absolute responses, gravity plus inputs. The gravity-only response is reported beside it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from tbsym.errors import InputError, positive_finite
+from tbsym.solve.config.case import STEP_PER_RADIAN, Case
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.io.files import staged_directory
+from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
+from tbsym.solve.excitation.records import STEP_TOLERANCE, GroundRecord, read_columns, read_ground_motion, strictly_increasing
+from tbsym.solve.model.response import TrainBridgeProblem
+
+IRREGULARITY_COLUMNS = ("x", "ry", "rtheta", "rz")
+IRREGULARITY_UNITS = {"x": "m", "ry": "m", "rtheta": "rad", "rz": "m"}
+BASELINES = ("constant", "none")
+HISTORY_CSV = "history.csv"
+HISTORY_NC = "history.nc"
+HISTORY_PNG = "history.png"
+
+
+# --------------------------------------------------------------------------------------------
+# Reading the input files
+# --------------------------------------------------------------------------------------------
+
+
+def read_irregularity(path) -> ProfileTable:
+    """A :class:`~tbsym.solve.excitation.inputs.ProfileTable` from a CSV file with columns x (m, strictly
+    increasing), ry (m), rtheta (rad), rz (m)."""
+    data, lines = read_columns(path, IRREGULARITY_COLUMNS, IRREGULARITY_UNITS, "irregularity")
+    strictly_increasing(path, "x", data["x"], lines, "m")
+    return ProfileTable(data["x"], np.vstack([data["ry"], data["rtheta"], data["rz"]]), where=str(path))
+
+
+def integrate_record(record: GroundRecord, until: float, baseline: str = "constant") -> GroundHistory:
+    """Ground displacement, velocity and acceleration of ``record`` up to ``until`` (s), as a
+    one-column :class:`~tbsym.solve.excitation.inputs.GroundHistory` (m, m/s, m/s²).
+
+    Acceleration piecewise linear between samples: ``v_{n+1} = v_n + h(a_n + a_{n+1})/2``,
+    ``d_{n+1} = d_n + h·v_n + h²(2a_n + a_{n+1})/6``, from rest at t = 0. ``baseline`` "constant"
+    first subtracts the constant acceleration that brings the end-of-record velocity to zero;
+    "none" leaves the record as it is. Past the record: zero acceleration, constant velocity.
+    """
+    if baseline not in BASELINES:
+        raise InputError(f"baseline = {baseline!r}: allowed {', '.join(BASELINES)}")
+    h = record.dt
+    a = np.array(record.acceleration, dtype=float)
+    if baseline == "constant":
+        a = a - (np.sum(a[:, 1:] + a[:, :-1], axis=1) * h / 2 / record.duration)[:, None]
+    velocity = np.concatenate([np.zeros((2, 1)), np.cumsum(h * (a[:, 1:] + a[:, :-1]) / 2, axis=1)], axis=1)
+    steps = h * velocity[:, :-1] + h * h * (2 * a[:, :-1] + a[:, 1:]) / 6
+    displacement = np.concatenate([np.zeros((2, 1)), np.cumsum(steps, axis=1)], axis=1)
+    # quiet after the record: zero acceleration, the final velocity kept, up to `until` and the
+    # four samples the cubic interpolation reads
+    n_pad = max(int(np.ceil(until / h - 1e-9)) + 3 - a.shape[1], 0)
+    later = h * np.arange(1, n_pad + 1)
+    acceleration = np.concatenate([a, np.zeros((2, n_pad))], axis=1)
+    velocity = np.concatenate([velocity, np.repeat(velocity[:, -1:], n_pad, axis=1)], axis=1)
+    displacement = np.concatenate([displacement, displacement[:, -1:] + velocity[:, -1:] * later], axis=1)
+    return GroundHistory(h, displacement[:, :, None], velocity[:, :, None], acceleration[:, :, None])
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+# --------------------------------------------------------------------------------------------
+
+
+class RecordedInputs:
+    """One load column: a ground history and/or irregularity profiles acting together."""
+
+    n_columns = 1
+
+    def __init__(self, ground: GroundHistory | None, track: IrregularityProfiles | None):
+        self.ground_motion = ground.ground_motion if ground is not None else None
+        self.irregularity = track.irregularity if track is not None else None
+
+
+@dataclass
+class HistoryResult:
+    """Time histories of a case's named outputs. ``time`` (nt,) s; ``response`` (n_out, nt) total
+    absolute response (gravity + inputs) and ``gravity`` (n_out, nt) the gravity-only response,
+    each in the output's unit (``units``)."""
+
+    time: np.ndarray
+    outputs: tuple[str, ...]
+    units: tuple[str, ...]
+    response: np.ndarray
+    gravity: np.ndarray
+    attrs: dict = field(default_factory=dict)
+
+    def histories(self) -> dict[str, np.ndarray]:
+        """``{"time": t, name: total response, …}`` (s and each output's unit)."""
+        return {"time": self.time, **{name: self.response[i] for i, name in enumerate(self.outputs)}}
+
+
+def analysis_step(case: Case, record: GroundRecord | None, irregularity: bool,
+                  dt: float | None = None) -> tuple[float, float]:
+    """The analysis time step (s) and ω_max (rad/s, the top of the excitation bands): the step is
+    ``dt`` or the case's, which must be a whole multiple of the record's step, else the largest
+    multiple of it not above 0.5/ω_max (module docstring)."""
+    requested = dt if dt is not None else case.dt
+    if requested is not None:
+        requested = positive_finite("analysis.dt", requested)
+    bands = []
+    if record is not None:
+        bands.append(case.earthquake.band[1])
+    if irregularity:
+        bands.append(case.irregularity.time_band(case.speed)[1])
+    omega_max = max(bands)
+    accuracy_step = STEP_PER_RADIAN / omega_max
+    if record is None:
+        return (requested if requested is not None else accuracy_step), omega_max
+    h = record.dt
+    if requested is None:
+        return h * max(1, math.floor(accuracy_step / h * (1 + 1e-9))), omega_max
+    ratio = requested / h
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > STEP_TOLERANCE * ratio:
+        raise InputError(
+            f"{record.source}: time step {h:.9g} s does not divide the analysis step analysis.dt = {requested:.9g} s; "
+            f"expected analysis.dt = m × {h:.9g} s (m = 1, 2, …) or a record sampled at a divisor of it"
+        )
+    return h * round(ratio), omega_max
+
+
+def _check_route(profile: ProfileTable, train, t_end: float, source: str) -> None:
+    """The profile must describe the track under every wheelset over the whole run."""
+    if train.n_vehicles == 0:
+        return
+    low = float(train.wheelset_x(0.0).min())
+    high = float(train.wheelset_x(t_end).max())
+    covered = profile.x_range
+    if covered[0] > low + 1e-9 or covered[1] < high - 1e-9:
+        raise InputError(
+            f"{source}: x covers [{covered[0]:g}, {covered[1]:g}] m but the wheelsets run over "
+            f"[{low:g}, {high:g}] m during the analysis (a {train.length:g} m train starting "
+            f"{train.lead_in:g} m before the bridge, until t = {t_end:g} s); extend the profile "
+            "(with zeros if need be) or shorten analysis.duration"
+        )
+
+
+def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float | None = None,
+                baseline: str = "constant", progress=None) -> HistoryResult:
+    """Deterministic response of ``case`` to a recorded ground motion and/or an irregularity profile.
+
+    ``ground_motion``: a CSV path or a :class:`GroundRecord` (left-abutment acceleration, m/s²);
+    ``irregularity``: a CSV path or a :class:`~tbsym.solve.excitation.inputs.ProfileTable`; at least one.
+    ``dt`` (s) overrides the case's analysis step; ``baseline`` see :func:`integrate_record`;
+    ``progress(step, n_steps)`` is called every step if given. The case's own random excitation
+    settings are not used, except the apparent wave velocity ve and the bands that set the default
+    step. Raises InputError on bad input and NonFiniteStateError (naming the time and the state
+    quantity) if the integration blows up.
+    """
+    from tbsym import __version__
+    from tbsym.solve.methods.runner import build_model, integration_guard, time_axis
+
+    if ground_motion is None and irregularity is None:
+        raise InputError("history: no input; give a ground-motion file, an irregularity file or both")
+    if baseline not in BASELINES:
+        raise InputError(f"baseline = {baseline!r}: allowed {', '.join(BASELINES)}")
+    record = ground_motion if isinstance(ground_motion, GroundRecord) or ground_motion is None \
+        else read_ground_motion(ground_motion)
+    profile = irregularity if isinstance(irregularity, ProfileTable) or irregularity is None \
+        else read_irregularity(irregularity)
+    step, omega_max = analysis_step(case, record, profile is not None, dt)
+    # the step as the user knows it, for a refusal by time_axis (the model's case carries it as dt)
+    step_source = None if (dt if dt is not None else case.dt) is not None else (
+        f"the analysis step Δt = {step:g} s (the largest multiple of the record's step {record.dt:g} s "
+        "not above 0.5/ω_max of the excitation bands)" if record is not None else
+        f"the default step Δt = {step:.4g} s (0.5/ω_max of the excitation bands)")
+    model = build_model(replace(case, dt=step), assessment=False)  # outputs as named
+    t = time_axis(model, omega_max, step_source)  # warns if the step is coarse for ω_max
+    system, train = model.system, model.train
+    profile_source = str(irregularity) if not isinstance(irregularity, ProfileTable) else "<memory>"
+    if profile is not None:
+        _check_route(profile, train, float(t[-1]), profile_source)
+
+    ground = integrate_record(record, float(t[-1]), baseline) if record is not None else None
+    # without vehicles an irregularity loads nothing
+    track = IrregularityProfiles(profile, train.speed) if profile is not None and train.n_vehicles else None
+    ve = case.earthquake.apparent_velocity
+    # column 0: gravity alone; column 1: gravity and the inputs
+    problem = TrainBridgeProblem(system, [NoInput(), RecordedInputs(ground, track)], ve=ve, gravity=True)
+
+    # Start in static equilibrium under gravity (and the irregularity's displacement under the
+    # wheelsets at t = 0); the ground starts at rest.
+    contact, matrices = problem.at(float(t[0]))
+    static_load = np.repeat(system.gravity_load(matrices)[:, None], 2, axis=1)
+    if track is not None:
+        r, _, _ = track.irregularity(float(t[0]), contact.x)
+        static_load[:, 1:] += system.irregularity_load(matrices, r, 0 * r, 0 * r)
+    u0 = np.linalg.solve(matrices.K, static_load)
+
+    outputs = model.outputs
+    values = np.zeros((len(outputs), 2, t.size))
+
+    def observe(k, time, u, v, a):
+        values[:, :, k] = problem.evaluate(outputs, time, u, v, a)
+        if progress is not None:
+            progress(k, t.size)
+
+    with integration_guard(model, float(step)):  # names the DOF (TrainBridgeSystem.dof_name) and the likely cause
+        newmark(problem, t, u0, None, observe, gamma=case.newmark_gamma, beta=case.newmark_beta)
+    attrs = {
+        "tbsym_version": __version__,
+        "case_name": case.name,
+        "case_toml": case.text,
+        "ground_motion": record.source if record is not None else "",
+        "irregularity": profile_source if profile is not None else "",
+        "dt_s": float(step),
+        "record_dt_s": float(record.dt) if record is not None else 0.0,
+        "baseline": baseline if record is not None else "",
+        "integration": "acceleration piecewise linear between record samples (trapezoidal velocity)",
+        "apparent_velocity_m_s": float(ve),
+        "ground": case.ground,
+        "gravity": "included: total = gravity mean + response to the inputs; gravity alone in 'gravity'",
+        "newmark_gamma": float(case.newmark_gamma),
+        "newmark_beta": float(case.newmark_beta),
+    }
+    return HistoryResult(
+        time=t, outputs=tuple(o.name for o in outputs), units=tuple(o.unit for o in outputs),
+        response=values[:, 1], gravity=values[:, 0], attrs=attrs,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# On disk
+# --------------------------------------------------------------------------------------------
+
+
+def to_dataset(result: HistoryResult):
+    """An xarray Dataset: ``response`` and ``gravity`` (output, time) in each output's unit,
+    ``unit`` (output), the time in s, and the run's attributes."""
+    import xarray as xr
+
+    attrs = {key: (value if isinstance(value, (str, int, float)) else str(value)) for key, value in result.attrs.items()}
+    return xr.Dataset(
+        {
+            "response": (("output", "time"), result.response,
+                         {"long_name": "total absolute response: gravity mean + inputs"}),
+            "gravity": (("output", "time"), result.gravity, {"long_name": "response to gravity alone (the mean)"}),
+            "unit": (("output",), np.array(result.units, dtype=object)),
+        },
+        coords={"time": ("time", result.time, {"units": "s"}), "output": ("output", np.array(result.outputs, dtype=object))},
+        attrs=attrs,
+    )
+
+
+def write_csv(result: HistoryResult, path) -> None:
+    """``time [s]`` then one column ``name [unit]`` per output: the total response."""
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["time [s]"] + [f"{name} [{unit}]" for name, unit in zip(result.outputs, result.units)])
+        for k, time in enumerate(result.time):
+            writer.writerow([f"{time:.10g}"] + [f"{value:.10g}" for value in result.response[:, k]])
+
+
+def plot_history(result: HistoryResult, path) -> None:
+    """One panel per output over time (s): the total response and, dashed, gravity alone."""
+    from matplotlib.figure import Figure
+
+    count = len(result.outputs)
+    columns = 1 if count == 1 else 2
+    rows = math.ceil(count / columns)
+    figure = Figure(figsize=(5.2 * columns, 2.6 * rows + 0.4), layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    for axis, name, unit, total, mean in zip(axes, result.outputs, result.units, result.response, result.gravity):
+        axis.plot(result.time, total, linewidth=1.0, label="total")
+        axis.plot(result.time, mean, linewidth=1.0, linestyle="--", label="gravity alone")
+        axis.set_title(name, fontsize=9)
+        axis.set_xlabel("time (s)")
+        axis.set_ylabel(unit)
+        axis.grid(alpha=0.3)
+    for axis in axes[count:]:
+        axis.set_visible(False)
+    axes[0].legend(fontsize=8)
+    figure.savefig(path, format="png", dpi=110)
+
+
+def write_history(result: HistoryResult, directory, *, overwrite: bool = False) -> Path:
+    """Write ``DIR/history.csv``, ``DIR/history.nc`` (netCDF3, xarray's scipy engine) and
+    ``DIR/history.png``: all into a staging folder first, published in one step
+    (:func:`~tbsym.solve.io.files.staged_directory`), so an error or a kill leaves ``DIR`` as it was.
+    ``DIR`` must be new or empty or, with ``overwrite``, an earlier tbsym result, which is then
+    replaced as a whole. Returns ``DIR``; InputError naming it if it is refused or cannot be
+    written."""
+    directory = Path(directory)
+    with staged_directory(directory, "history", overwrite=bool(overwrite), field="--out") as staging:
+        plot_history(result, staging / HISTORY_PNG)
+        write_csv(result, staging / HISTORY_CSV)
+        to_dataset(result).to_netcdf(staging / HISTORY_NC, engine="scipy")
+    return directory

@@ -1,0 +1,188 @@
+"""Monte Carlo sample inputs: seeded earthquake and irregularity samples as engine input sets, padded to a run width.
+
+The input sets of one chunk of :mod:`tbsym.solve.methods.montecarlo_chunks`: each reads the samples of
+one source at the times and positions the engine asks for, c samples in columns ``offset …
+offset + c − 1`` of ``width`` columns, the others zero (padding), every value formed element-wise
+so that a column's values do not depend on the width (see "Reproducibility and memory" in
+:mod:`tbsym.solve.methods.montecarlo_chunks`).
+
+Samples (:mod:`tbsym.solve.excitation.ground_motion`, :mod:`tbsym.solve.excitation.track_irregularity`)
+---------------------------------------------------------------------------------
+* Earthquake sample i: lateral and vertical ground acceleration of the left abutment
+  ``a(t) = g_e(t)·x(t)`` (m/s²), velocity and displacement in the PEM convention of Eq. (29)
+  (``g_e(t)·Σ x_n/(iω_n)``, ``g_e(t)·Σ x_n/(−ω_n²)``: the derivatives of g_e neglected as PEM
+  neglects them, so both describe one process), drawn by :meth:`GroundMotion.sample` on the
+  analysis time grid (from before t0, for the lags). Every foundation, and the ground under every
+  wheelset past the bridge, reads this one function at its own wave-passage lag
+  (:class:`LaggedGroundSamples`): the smooth unmodulated x by four-point cubic interpolation at
+  t − lag, times the exact g_e(t − lag). Measured against exact lagged evaluation
+  (``bench/bench_montecarlo.py --only-interpolation``, default case, 32 samples) the input errors
+  are 3e-5 (acceleration), 4e-6 (velocity) and 2e-7 (displacement) of the RMS value, and the SD
+  curves of the outputs move by at most 1.3e-5 of their peak — three orders under the sampling
+  error of any feasible ensemble, so no exact lagged input is needed. (Interpolating the modulated
+  product instead, as :class:`~tbsym.solve.excitation.inputs.GroundHistory` does, is first order in Δt at
+  the kinks of g_e: 2e-3 of the RMS, 2e-4 in the bridge displacement SDs.)
+* Spatially varying earthquake (``case.spatial_earthquake``: loss of coherence and/or a site per
+  foundation, :mod:`tbsym.solve.excitation.coherency`): sample i draws the N un-delayed processes x_f jointly
+  from the full 2N × 2N lagged cross-PSD matrix (an eigen factor per spectral line, every
+  eigenpair kept: :meth:`SpatialGroundMotion.sample` of :meth:`SpatialGroundMotion.stationary`,
+  its own random stream 3), and foundation f reads its own x_f at t − t_f times g_e(t − t_f)
+  (:class:`SpatialGroundSamples`, the same interpolation as above); the ground past the bridge
+  reads the last foundation's x_N at its lag, as PEM's columns do. The lateral–vertical
+  coupling ρ of Eq. (9) is in the matrix, within and across foundations. A fully coherent
+  spatial input (γ ≡ 1, one site) is the wave-passage input and takes its path and stream:
+  the same samples, bit for bit.
+* Irregularity sample i: three profiles along the track (ry m, rθ rad, rz m) read by every wheelset
+  at its own position (ṙ = V·r′, r̈ = V²·r″), :meth:`TrackIrregularity.sample` through
+  :class:`SampledIrregularity` (the values of :class:`~tbsym.solve.excitation.inputs.IrregularityProfiles`
+  at half the cost).
+* Sample i of each source depends on (seed, i) only (``spectral_sampling.sample_generator``), and the
+  two sources are independent under one seed.
+
+Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances in unit².
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbsym.solve.config.case import Case
+from tbsym.solve.excitation.inputs import cubic_weights
+from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
+
+
+class LaggedGroundSamples:
+    """Earthquake samples of the left abutment read at any wave-passage lag, ``width`` columns.
+
+    ``stationary``: the unmodulated displacement, velocity and acceleration x (m, m/s, m/s²) of c
+    samples, each (nt, 2, c) (lateral, vertical) on the times ``t_first + j·dt`` (s);
+    ``modulation``: g_e. A ground point lagging by τ reads ``g_e(t − τ)·x(t − τ)`` with x from
+    four-point cubic (Lagrange) interpolation (:func:`tbsym.solve.excitation.inputs.cubic_weights`) and g_e
+    exact: interpolating the smooth band-limited x rather than the product keeps the error at
+    about 0.023·(ωΔt)⁴ of a harmonic's amplitude, where the kinks of g_e (at tb and tc) would make
+    it first order in Δt. Columns c … width − 1 are zero (padding); the values are formed by
+    element-wise products, so a column's values do not depend on how many columns there are.
+    """
+
+    irregularity = None
+
+    def __init__(self, t_first: float, dt: float, stationary, modulation, width: int, offset: int = 0):
+        self.t_first = float(t_first)
+        self.dt = float(dt)
+        self.histories = tuple(stationary)
+        self.modulation = modulation
+        self.n_samples = self.histories[0].shape[2]
+        self.n_steps = self.histories[0].shape[0]
+        self.n_columns = int(width)
+        self.offset = int(offset)
+
+    def ground_motion(self, t: float, lags):
+        lags = np.asarray(lags, dtype=float)
+        times = (t - lags).ravel()
+        values = _modulated_reads(self, times, lambda history, index: history[index])
+        return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
+
+
+def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]:
+    """``g_e(τ)·x(τ)`` at the times τ (s) of ``samples`` (a :class:`LaggedGroundSamples` or
+    :class:`SpatialGroundSamples`) for each of its histories, (n, 2, width), x by four-point cubic
+    interpolation; ``pick(history, step_index)`` reads one history at integer steps (n,)."""
+    nt = samples.n_steps
+    position = np.clip((times - samples.t_first) / samples.dt, 0.0, nt - 1)
+    base = np.clip(np.floor(position).astype(int), 1, nt - 3)
+    weights = cubic_weights(position - base)[:, :, None, None]  # (n, 4, 1, 1)
+    envelope = np.asarray(samples.modulation(times), dtype=float)[:, None, None]
+    out = []
+    for history in samples.histories:
+        values = np.zeros((times.size, 2, samples.n_columns))
+        live = values[:, :, samples.offset : samples.offset + samples.n_samples]
+        term = np.empty_like(live)
+        for j, offset in enumerate(range(-1, 3)):
+            np.multiply(pick(history, base + offset), weights[:, j], out=term)
+            np.add(live, term, out=live)
+        np.multiply(live, envelope, out=live)
+        out.append(values)
+    return tuple(out)
+
+
+class SpatialGroundSamples:
+    """Spatially varying earthquake samples: each foundation reads its own process, ``width`` columns.
+
+    ``stationary``: the un-delayed unmodulated displacement, velocity and acceleration x_f (m,
+    m/s, m/s²) of c samples at the N foundations, each (N, nt, 2, c) on the times
+    ``t_first + j·dt`` (s); ``foundation_lags`` (N,) the wave-passage delays t_f (s);
+    ``modulation``: g_e. Foundation f moves ``g_e(t − t_f)·x_f(t − t_f)``; ground past the right
+    abutment at lag τ reads ``g_e(t − τ)·x_N(t − τ)`` (the wave passes on, as in
+    :class:`~tbsym.solve.excitation.inputs.PseudoEarthquake`). Interpolation, padding and element-wise
+    evaluation as :class:`LaggedGroundSamples`.
+    """
+
+    irregularity = None
+
+    def __init__(self, t_first: float, dt: float, stationary, foundation_lags, modulation, width: int,
+                 offset: int = 0):
+        self.t_first = float(t_first)
+        self.dt = float(dt)
+        self.histories = tuple(stationary)
+        self.foundation_lags = np.asarray(foundation_lags, dtype=float)
+        self.modulation = modulation
+        self.n_foundations = self.histories[0].shape[0]
+        self.n_samples = self.histories[0].shape[3]
+        self.n_steps = self.histories[0].shape[1]
+        self.n_columns = int(width)
+        self.offset = int(offset)
+
+    def _read(self, t: float, series: np.ndarray, lags: np.ndarray):
+        """(disp, vel, acc) at ground points reading process ``series[p]`` at lag ``lags[p]`` (s):
+        (P, 2, width) each."""
+        return _modulated_reads(self, t - lags, lambda history, index: history[series, index])
+
+    def foundation_motion(self, t: float):
+        """Foundation (disp, vel, acc) at t (s), (N, 2, width) each (m, m/s, m/s²)."""
+        return self._read(t, np.arange(self.n_foundations), self.foundation_lags)
+
+    def ground_motion(self, t: float, lags):
+        """Free field past the right abutment at lags (s, any shape): (*lags.shape, 2, width) each."""
+        lags = np.asarray(lags, dtype=float)
+        flat = lags.ravel()
+        values = self._read(t, np.full(flat.size, self.n_foundations - 1), flat)
+        return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
+
+
+def sampled_spatial_motion(case: Case):
+    """The :class:`~tbsym.solve.excitation.coherency.SpatialGroundMotion` Monte Carlo samples for ``case``, or
+    None when its earthquake is the wave-passage input (no spatial table, or a fully coherent
+    one: γ ≡ 1 and one site, exactly :class:`~tbsym.solve.excitation.ground_motion.GroundMotion`)."""
+    spatial = case.spatial_earthquake
+    return None if spatial is None or spatial.is_fully_coherent else spatial
+
+
+class SampledIrregularity:
+    """Irregularity profiles read by every wheelset at its own position, ``width`` columns.
+
+    ``profiles`` (:class:`~tbsym.solve.excitation.track_irregularity.IrregularitySamples`, c samples) and the speed V
+    (m/s): the irregularities and their first and second time derivatives (Nv, 12, width; m, rad,
+    per s, per s²) with ṙ = V·r′, r̈ = V²·r″, columns c … width − 1 zero (padding). The same values,
+    bit for bit, as :class:`~tbsym.solve.excitation.inputs.IrregularityProfiles`, in one interpolation pass
+    for the three orders instead of three (half the cost per step).
+    """
+
+    ground_motion = None
+
+    def __init__(self, profiles, speed: float, width: int, offset: int = 0):
+        self.profiles = profiles
+        self.speed = float(speed)
+        self.n_columns = int(width)
+        self.offset = int(offset)
+
+    def irregularity(self, t: float, x):
+        nv, count = x.shape[0], self.profiles.n_samples
+        values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
+        out = []
+        for order, part in enumerate(values):
+            padded = np.zeros((nv, N_CONTACT, self.n_columns))
+            lined = part.reshape(count, N_WHEELSET_COORDINATES, nv, N_WHEELSETS).transpose(2, 3, 1, 0)
+            lined = lined.reshape(nv, N_CONTACT, count)
+            np.multiply(lined, self.speed**order, out=padded[:, :, self.offset : self.offset + count])
+            out.append(padded)
+        return tuple(out)

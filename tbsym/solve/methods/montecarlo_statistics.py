@@ -1,0 +1,121 @@
+"""Monte Carlo ensemble statistics: sums of y and y², every sample's extremes, chi-square bands of the SD.
+
+What :func:`tbsym.solve.methods.montecarlo.run_mc_case` makes of the sample responses of
+:func:`tbsym.solve.methods.montecarlo_chunks.run_chunk`.
+
+Ensemble statistics
+-------------------
+Every response is a linear function of zero-mean Gaussian line amplitudes: ``y_i(t)`` is exactly
+Gaussian with mean zero and independent over i. The SD is therefore estimated **about the known
+zero mean**, ``σ̂²(t) = (1/N)·Σ_i y_i(t)²``: the unbiased estimator of E[y²], the quantity PEM
+computes, with ``N·σ̂²/σ² ~ χ²_N`` exactly (N degrees of freedom, not N − 1: no mean is
+estimated). Subtracting the ensemble mean would only add that mean's sampling noise; the mean is
+kept as a check (``attrs["ensemble_mean_max_z"]``: the largest |ȳ|/(σ̂/√N) over outputs and
+times; |ȳ|/(σ/√N) is a standard normal at each time). The band of the SD at every time is the
+two-sided 95 % chi-square interval ``σ̂·sqrt(N/χ²_{N,0.975}) ≤ σ ≤ σ̂·sqrt(N/χ²_{N,0.025})``,
+pointwise in time (not simultaneous over the record). The gravity response is the mean, as for PEM.
+
+Extremes of the samples
+-----------------------
+Every sample's maximum and minimum over the time steps of the whole output, gravity mean plus
+random response (``mean + y_i(t)``), are kept per source and combined
+(``RandomResponse.sample_max``/``sample_min``, (n_source + 1, n_out, N)): the Monte Carlo
+distribution of the maxima against which PEM's first-passage probabilities and expected maxima
+are checked (:mod:`tbsym.solve.post.assessment`). They cost O(N·n_out) memory; the maximum over the
+discrete steps is the sampled record's, which can only fall short of the continuous maximum
+between steps (by a fraction ~(ωΔt)²/8 of the amplitude of a harmonic at ω).
+
+Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances in unit².
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tbsym.errors import InputError
+
+CONFIDENCE_LEVEL = 0.95
+CONFIDENCE_METHOD = "chi-square, N dof"
+CONFIDENCE_DETAIL = ("two-sided, equal tails, pointwise in time: sd*sqrt(N/chi2_N(0.975)) .. sd*sqrt(N/chi2_N(0.025)), "
+                     "N degrees of freedom because the SD is taken about the known zero mean")
+ESTIMATOR = "sd(t) = sqrt(sum_i y_i(t)^2 / N), about the known zero mean (every response is zero-mean Gaussian)"
+
+
+def chi_square_band(sd, n_samples: int, level: float = CONFIDENCE_LEVEL):
+    """``level`` two-sided confidence bounds ``(lower, upper)`` of an SD estimated about a known zero
+    mean from ``n_samples`` Gaussian samples (any unit, any shape): χ² with N degrees of freedom."""
+    from scipy.stats import chi2
+
+    alpha = 1.0 - level
+    sd = np.asarray(sd, dtype=float)
+    return (sd * math.sqrt(n_samples / chi2.ppf(1.0 - alpha / 2.0, n_samples)),
+            sd * math.sqrt(n_samples / chi2.ppf(alpha / 2.0, n_samples)))
+
+
+def relative_half_width(n_samples: int, level: float = CONFIDENCE_LEVEL) -> float:
+    """Half-width of the chi-square band of the SD relative to the SD (≈ 1.96/sqrt(2N) at 95 %)."""
+    lower, upper = chi_square_band(1.0, n_samples, level)
+    return float(0.5 * (upper - lower))
+
+
+def samples_for_half_width(target: float, level: float = CONFIDENCE_LEVEL) -> int:
+    """The smallest N whose SD band half-width is at most ``target`` (a fraction of the SD)."""
+    if not (0.0 < target < 1.0):
+        raise InputError(f"target = {target!r}: expected a fraction in (0, 1)")
+    low, high = 2, 4
+    while relative_half_width(high, level) > target:
+        low, high = high, 2 * high
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (middle, high) if relative_half_width(middle, level) > target else (low, middle)
+    return high
+
+
+class EnsembleSums:
+    """Sums over samples of y and y² (n_out, nt) per source and for the combined response, and
+    (while ``capacity`` lasts) every sample's extremes over time of the whole output ``mean + y``,
+    accumulated one sample at a time in sample order (bit-for-bit the same for any chunking).
+
+    ``maximum``/``minimum`` (len(names), n_out, capacity): row k of ``names`` (the sources, then
+    "combined" when there are several), column i sample i; the unit of each output.
+    """
+
+    def __init__(self, sources: tuple[str, ...], n_out: int, nt: int, capacity: int = 0):
+        self.sources = sources
+        self.names = sources + (("combined",) if len(sources) > 1 else ())
+        self.square = {name: np.zeros((n_out, nt)) for name in self.names}
+        self.linear = {name: np.zeros((n_out, nt)) for name in self.names}
+        self.maximum = np.zeros((len(self.names), n_out, int(capacity)))
+        self.minimum = np.zeros_like(self.maximum)
+        self.count = 0
+        self._square = np.empty((n_out, nt))
+        self._total = np.empty((n_out, nt))
+        self._whole = np.empty((n_out, nt))
+
+    def add_sample(self, parts: list[np.ndarray], mean: np.ndarray | None = None) -> None:
+        """One sample's response to each source, in the order of ``sources``; with the gravity
+        ``mean`` (n_out, nt) its extremes too (mean + response of each source and combined)."""
+        for row, (name, y) in enumerate(zip(self.sources, parts)):
+            self._accumulate(name, y)
+            self._extremes(row, y, mean)
+        if len(parts) > 1:
+            np.copyto(self._total, parts[0])
+            for y in parts[1:]:
+                self._total += y
+            self._accumulate("combined", self._total)
+            self._extremes(len(self.sources), self._total, mean)
+        self.count += 1
+
+    def _accumulate(self, name: str, y: np.ndarray) -> None:
+        self.linear[name] += y
+        np.multiply(y, y, out=self._square)
+        self.square[name] += self._square
+
+    def _extremes(self, row: int, y: np.ndarray, mean: np.ndarray | None) -> None:
+        if mean is None or self.count >= self.maximum.shape[2]:
+            return
+        np.add(mean, y, out=self._whole)  # element-wise, and max/min are exact: chunking cannot matter
+        np.max(self._whole, axis=1, out=self.maximum[row, :, self.count])
+        np.min(self._whole, axis=1, out=self.minimum[row, :, self.count])

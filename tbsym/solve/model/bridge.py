@@ -1,0 +1,589 @@
+"""The bridge: a continuous deck on piers as 3D frame elements, its modes and its supports.
+
+Sect. 2.2 and Sect. 6 of the paper, docs/model.md §3–4. The deck runs along global x at z = 0 from
+x = 0 to x = L; a pier hangs from the deck node over every interior span joint down (+z, the
+frame's z points down) to a fixed base at z = pier_height, rigidly joined to the deck node.
+
+Global DOF numbering: node n owns DOFs ``6n … 6n+5`` = ``[ux, uy, uz, θx, θy, θz]`` (m, rad), global
+axes. Deck nodes come first (node i at x = i·h, h = L / deck_elements), then the pier nodes, pier by
+pier in ascending x, each from just below the deck down to its base.
+
+Support DOFs Xs (Eq. 2) are the restrained ones, grouped by foundation in ascending x: the left deck
+end (ux, uy, uz, θx), each pier base (all six), the right deck end (uy, uz, θx); everything else is
+free (Xb). The earthquake later drives uy and uz of the N foundations
+(:attr:`BridgeModel.foundation_support_index`); the other support DOFs stay fixed.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tbsym.errors import InputError
+from tbsym.solve.model import beam
+
+DOFS_PER_NODE = 6
+UX, UY, UZ, RX, RY, RZ = range(DOFS_PER_NODE)
+DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
+DECK_COMPONENTS = ("lateral", "torsion", "vertical")  # axis 1 of deck_*_values: Yb, θb, Zb
+# Deck DOF groups whose kinetic energy decides a mode's label. For a straight deck along x the
+# consistent mass couples no two groups, so the four shares add up to the deck's total.
+MODE_DIRECTIONS = {
+    "longitudinal": (UX,),
+    "lateral": (UY, RZ),
+    "vertical": (UZ, RY),
+    "torsional": (RX,),
+}
+LONGITUDINAL_RESTRAINTS = ("left", "right", "both")
+
+# DOFs of a deck element (offsets from its left node's first DOF) that give, per row, the lateral
+# Yb (Hermite on uy, θz), torsion θb (linear on θx, two zero-weight pads) and vertical Zb (Hermite
+# on uz, θy; rotational columns negated because w' = −θy in a right-handed frame).
+_DECK_DOF_OFFSETS = np.array(
+    [
+        [UY, RZ, DOFS_PER_NODE + UY, DOFS_PER_NODE + RZ],
+        [RX, DOFS_PER_NODE + RX, RX, DOFS_PER_NODE + RX],
+        [UZ, RY, DOFS_PER_NODE + UZ, DOFS_PER_NODE + RY],
+    ]
+)
+_VERTICAL_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+
+
+# --------------------------------------------------------------------------------------------
+# Description of the bridge (validated input)
+# --------------------------------------------------------------------------------------------
+
+
+def _number(value, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a float if it is a finite real number (> 0, or ≥ 0 with ``allow_zero``)."""
+    allowed = "a finite number ≥ 0" if allow_zero else "a finite number > 0"
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{name} = {value!r}: expected {allowed}")
+    number = float(value)
+    if not math.isfinite(number) or number < 0.0 or (number == 0.0 and not allow_zero):
+        raise InputError(f"{name} = {value!r}: expected {allowed}")
+    return number
+
+
+def _integer(value, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InputError(f"{name} = {value!r}: expected an integer ≥ {minimum}")
+    return int(value)
+
+
+def _poisson(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (-1.0 < float(value) < 0.5):
+        raise InputError(f"{name} = {value!r}: expected a number with -1 < ν < 0.5")
+    return float(value)
+
+
+def _table(d, where: str) -> dict:
+    if not isinstance(d, dict):
+        raise InputError(f"{where} = {d!r}: expected a table")
+    return d
+
+
+@contextmanager
+def _named(class_name: str, where: str):
+    """Re-raise the InputError of a dataclass check under the TOML path: ``Section.area`` → ``where.area``."""
+    try:
+        yield
+    except InputError as error:
+        message = str(error)
+        if message.startswith(class_name + "."):
+            message = where + message[len(class_name) :]
+        raise InputError(message) from None
+
+
+def _reject_unknown(d: dict, known, where: str) -> None:
+    unknown = sorted(set(d) - set(known))
+    if unknown:
+        raise InputError(f"{where}.{unknown[0]}: unknown key; allowed: {', '.join(known)}")
+
+
+class _SectionChecks:
+    """Validation shared by the deck and pier sections (field names = TOML keys)."""
+
+    def _check(self, where: str) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            name = f"{where}.{f.name}"
+            if f.name == "poisson_ratio":
+                object.__setattr__(self, f.name, _poisson(value, name))
+            else:
+                object.__setattr__(self, f.name, _number(value, name))
+
+    def __post_init__(self) -> None:
+        self._check(type(self).__name__)
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str):
+        """Section from a TOML table; absent keys take the paper's value; errors name ``where.key``."""
+        d = _table(d, where)
+        known = [f.name for f in fields(cls)]
+        _reject_unknown(d, known, where)
+        paper = cls.paper()
+        with _named(cls.__name__, where):
+            return cls(**{key: d.get(key, getattr(paper, key)) for key in known})
+
+
+@dataclass(frozen=True)
+class Section(_SectionChecks):
+    """Deck cross-section and material (SI). Paper values (Sect. 6) by :meth:`paper`.
+
+    ``I_lateral`` (m⁴) is the bending inertia for lateral (y) deflection — about the vertical axis,
+    the paper's Iz = 134.0; ``I_vertical`` (m⁴) for vertical (z) deflection, the paper's Iy = 19.2.
+    ``torsion_constant`` J (m⁴) sets both the torsional stiffness G·J and the torsional mass ρ·J.
+    """
+
+    area: float  # m²
+    I_lateral: float  # m⁴
+    I_vertical: float  # m⁴
+    torsion_constant: float  # m⁴
+    youngs_modulus: float  # Pa
+    density: float  # kg/m³
+    poisson_ratio: float  # –, G = E / (2(1 + ν))
+
+    @classmethod
+    def paper(cls) -> "Section":
+        """The deck of Sect. 6 (docs/model.md §4)."""
+        return cls(12.83, 134.0, 19.2, 51.9, 2.5e10, 2500.0, 0.2)
+
+
+@dataclass(frozen=True)
+class PierSection(_SectionChecks):
+    """Pier cross-section and material (SI). A separate class from :class:`Section` because a
+    vertical member bends laterally and longitudinally, not vertically.
+
+    ``I_lateral`` (m⁴) governs the pier's lateral (y) sway — the paper's Ipz = 28.7;
+    ``I_longitudinal`` (m⁴) its longitudinal (x) sway — the paper's Ipy = 2.4 (docs/model.md §4, *checked*).
+    """
+
+    area: float  # m²
+    I_lateral: float  # m⁴
+    I_longitudinal: float  # m⁴
+    torsion_constant: float  # m⁴
+    youngs_modulus: float  # Pa
+    density: float  # kg/m³
+    poisson_ratio: float  # –
+
+    @classmethod
+    def paper(cls) -> "PierSection":
+        """The piers of Sect. 6 (docs/model.md §4)."""
+        return cls(6.2, 28.7, 2.4, 10.17, 2.5e10, 2500.0, 0.2)
+
+
+@dataclass(frozen=True)
+class BridgeSpec:
+    """A continuous deck on equal piers; the defaults are the paper's bridge (docs/model.md §4).
+
+    In a case file this is the ``[bridge]`` table with the same keys, the sections as the
+    sub-tables ``[bridge.deck]`` (keys of :class:`Section`) and ``[bridge.pier]`` (keys of
+    :class:`PierSection`). Every absent key takes the paper's value: an empty ``[bridge]`` is the
+    paper's bridge.
+    """
+
+    spans: tuple[float, ...] = (40.0, 64.0, 64.0, 64.0, 64.0, 64.0, 40.0)  # m, left to right
+    deck: Section = field(default_factory=Section.paper)
+    deck_elements: int = 100  # equal deck elements over the whole length; joints must be nodes
+    pier_height: float = 16.0  # m, deck centroid to pier base
+    pier: PierSection = field(default_factory=PierSection.paper)
+    pier_elements: int = 4  # per pier; the paper's frequencies do not change past four
+    n_modes: int = 60  # modes kept in the modal reduction (Eq. 4)
+    # Rayleigh damping C = α·M + β·K. α in 1/s, as printed.
+    rayleigh_alpha: float = 0.0108
+    # β in s. *Reading* (docs/model.md §4): the paper prints 0.1583, which taken literally gives about
+    # 90 % damping in the first mode and no resonance peaks, yet its Fig. 10 shows peaks at the 1st,
+    # 3rd and 5th lateral modes; 0.1583e-2 gives about 1 % in the first modes.
+    rayleigh_beta: float = 0.1583e-2
+    # Which deck end is restrained longitudinally (ux); y, z and torsion are restrained at both.
+    longitudinal_restraint: str = "left"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "spans", tuple(self.spans))
+        self._check("BridgeSpec")
+
+    # -- derived sizes ---------------------------------------------------------------------
+    @property
+    def length(self) -> float:
+        """Deck length L (m)."""
+        return float(sum(self.spans))
+
+    @property
+    def n_piers(self) -> int:
+        return len(self.spans) - 1
+
+    @property
+    def n_support(self) -> int:
+        """Number of support (restrained) DOFs Xs."""
+        ends = 6 + (2 if self.longitudinal_restraint == "both" else 1)
+        return ends + DOFS_PER_NODE * self.n_piers
+
+    @property
+    def n_free(self) -> int:
+        """Number of free DOFs Xb."""
+        nodes = self.deck_elements + 1 + self.n_piers * self.pier_elements
+        return DOFS_PER_NODE * nodes - self.n_support
+
+    # -- validation --------------------------------------------------------------------------
+    def _check(self, where: str) -> None:
+        spans = self.spans
+        if len(spans) == 0:
+            raise InputError(f"{where}.spans = []: expected a non-empty list of span lengths (m)")
+        checked = tuple(_number(s, f"{where}.spans[{i}]") for i, s in enumerate(spans))
+        object.__setattr__(self, "spans", checked)
+        if not isinstance(self.deck, Section):
+            raise InputError(f"{where}.deck = {self.deck!r}: expected a Section")
+        if not isinstance(self.pier, PierSection):
+            raise InputError(f"{where}.pier = {self.pier!r}: expected a PierSection")
+        deck_elements = _integer(self.deck_elements, f"{where}.deck_elements", 1)
+        if deck_elements < len(spans):
+            raise InputError(
+                f"{where}.deck_elements = {deck_elements}: expected at least one element per span "
+                f"(≥ {len(spans)})"
+            )
+        element = self.length / deck_elements
+        joints = np.cumsum(checked)[:-1]
+        off_node = [x for x in joints if abs(x / element - round(x / element)) > 1e-6]
+        if off_node:
+            raise InputError(
+                f"{where}.spans = {list(checked)}: the span joint at x = {off_node[0]:g} m is not a "
+                f"deck node (element length {element:g} m with deck_elements = {deck_elements}); "
+                "expected every span a multiple of the element length"
+            )
+        object.__setattr__(self, "pier_height", _number(self.pier_height, f"{where}.pier_height"))
+        _integer(self.pier_elements, f"{where}.pier_elements", 1)
+        object.__setattr__(
+            self, "rayleigh_alpha", _number(self.rayleigh_alpha, f"{where}.rayleigh_alpha", allow_zero=True)
+        )
+        object.__setattr__(
+            self, "rayleigh_beta", _number(self.rayleigh_beta, f"{where}.rayleigh_beta", allow_zero=True)
+        )
+        if self.longitudinal_restraint not in LONGITUDINAL_RESTRAINTS:
+            raise InputError(
+                f"{where}.longitudinal_restraint = {self.longitudinal_restraint!r}: expected one of "
+                + ", ".join(LONGITUDINAL_RESTRAINTS)
+            )
+        n_modes = _integer(self.n_modes, f"{where}.n_modes", 1)
+        if n_modes > self.n_free:
+            raise InputError(
+                f"{where}.n_modes = {n_modes}: expected at most {self.n_free}, the number of free "
+                "DOFs of this mesh"
+            )
+
+    # -- construction ----------------------------------------------------------------------
+    @classmethod
+    def paper(cls) -> "BridgeSpec":
+        """The seven-span bridge of Sect. 6 with docs/model.md §4's readings."""
+        return cls()
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "bridge") -> "BridgeSpec":
+        """Spec from a ``[bridge]`` TOML table (dict); absent keys take the paper's values.
+
+        Raises InputError naming ``where.key`` (e.g. ``bridge.spans[2] = -3: expected a finite
+        number > 0``) for unknown keys and missing, non-positive, non-finite or inconsistent values.
+        """
+        d = _table(d, where)
+        known = [f.name for f in fields(cls)]
+        _reject_unknown(d, known, where)
+        values = dict(d)
+        values["deck"] = Section.from_dict(d.get("deck", {}), f"{where}.deck")
+        values["pier"] = PierSection.from_dict(d.get("pier", {}), f"{where}.pier")
+        if "spans" in values and not isinstance(values["spans"], (list, tuple)):
+            raise InputError(f"{where}.spans = {values['spans']!r}: expected a list of span lengths (m)")
+        with _named(cls.__name__, where):
+            spec = cls(**values)
+        if spec.rayleigh_alpha == 0.0 and spec.rayleigh_beta == 0.0:
+            # every mode undamped: resonances of infinite height, no frequency grid resolves them
+            raise InputError(
+                f"{where}.rayleigh_alpha = {d.get('rayleigh_alpha', 0.0)!r}, "
+                f"{where}.rayleigh_beta = {d.get('rayleigh_beta', 0.0)!r}: "
+                "expected a damped bridge, α ≥ 0 (1/s) and β ≥ 0 (s) not both 0 (C = α·M + β·K)"
+            )
+        return spec
+
+
+# --------------------------------------------------------------------------------------------
+# The finite-element model
+# --------------------------------------------------------------------------------------------
+
+
+class BridgeModel:
+    """Assembled FE model of a :class:`BridgeSpec`, its support partition and modal reduction.
+
+    Attributes (SI; "free" = Xb, "support" = Xs, both in global DOF order, see the module doc):
+
+    - ``length`` L (m); ``deck_x`` deck node positions (m); ``pier_x`` pier axes (m);
+      ``foundation_x`` (N,) the left end, the piers, the right end, ascending (m).
+    - ``K`` (N/m …), ``M`` (kg …): full sparse CSR matrices over all DOFs;
+      ``Kbb, Kbs, Mbb, Mbs`` their free/free and free/support blocks; ``free_dofs``,
+      ``support_dofs`` global indices; ``support_labels`` ``(foundation k, dof name)`` per Xs entry.
+    - ``foundation_support_index`` (N, 2) int: positions in Xs of foundation k's uy and uz.
+    - ``omega`` (n_modes,) rad/s ascending; ``mode_shapes`` (n_free, n_modes), Φᵀ·Mbb·Φ = I
+      (modal coordinates in √kg·m); ``mode_labels`` dominant deck motion.
+    - ``modal_damping`` (n_modes,) 1/s = diag(Φᵀ·C·Φ), C = αM + βK; ``damping_ratio`` (–).
+    - ``static_influence`` (n_free, n_support) = −Kbb⁻¹·Kbs (m/m, rad/m …), full FE model.
+    - ``earthquake_modal_load`` (n_modes, n_support) = −Φᵀ·(Mbb·static_influence + Mbs), the modal
+      force per unit support acceleration (Eq. 17).
+    """
+
+    def __init__(self, spec: BridgeSpec | None = None):
+        self.spec = spec if spec is not None else BridgeSpec.paper()
+        self._build_mesh()
+        self._assemble()
+        self._partition()
+        self._extract_modes()
+        self._support_response()
+
+    # -- mesh ---------------------------------------------------------------------------------
+    def _build_mesh(self) -> None:
+        spec = self.spec
+        self.length = spec.length
+        self.element_length = self.length / spec.deck_elements  # m, deck
+        n_deck_nodes = spec.deck_elements + 1
+        self.deck_x = np.linspace(0.0, self.length, n_deck_nodes)
+        joints = np.cumsum(spec.spans)[:-1]
+        self.pier_x = np.asarray(joints, float)
+        self.pier_top_nodes = np.rint(self.pier_x / self.element_length).astype(int)
+        self.foundation_x = np.concatenate([[0.0], self.pier_x, [self.length]])
+
+        coordinates = [np.column_stack([self.deck_x, np.zeros(n_deck_nodes), np.zeros(n_deck_nodes)])]
+        deck_elements = np.column_stack([np.arange(spec.deck_elements), np.arange(1, n_deck_nodes)])
+        pier_elements = []
+        self.pier_base_nodes = np.zeros(spec.n_piers, int)
+        next_node = n_deck_nodes
+        depths = np.linspace(0.0, spec.pier_height, spec.pier_elements + 1)[1:]
+        for p, (x, top) in enumerate(zip(self.pier_x, self.pier_top_nodes)):
+            nodes = np.arange(next_node, next_node + spec.pier_elements)
+            coordinates.append(np.column_stack([np.full_like(depths, x), np.zeros_like(depths), depths]))
+            chain = np.concatenate([[top], nodes])
+            pier_elements.append(np.column_stack([chain[:-1], chain[1:]]))
+            self.pier_base_nodes[p] = nodes[-1]
+            next_node += spec.pier_elements
+        self.node_xyz = np.vstack(coordinates)  # (n_nodes, 3) m
+        self.deck_element_nodes = deck_elements
+        self.pier_element_nodes = (
+            np.vstack(pier_elements) if pier_elements else np.zeros((0, 2), int)
+        )
+        self.n_nodes = next_node
+        self.n_dof = DOFS_PER_NODE * self.n_nodes
+
+    # -- assembly -----------------------------------------------------------------------------
+    def _assemble(self) -> None:
+        spec = self.spec
+        deck, pier = spec.deck, spec.pier
+        # Deck: local axes = global (x along the deck, y lateral, z down), so local Iz bends
+        # towards y (I_lateral) and local Iy towards z (I_vertical).
+        deck_axes = np.eye(3)
+        k_deck = beam.local_stiffness(
+            self.element_length, deck.youngs_modulus, beam.shear_modulus(deck.youngs_modulus, deck.poisson_ratio),
+            deck.area, deck.torsion_constant, deck.I_vertical, deck.I_lateral,
+        )
+        m_deck = beam.local_mass(self.element_length, deck.density, deck.area, deck.torsion_constant)
+        # Pier: local x down the pier (+z), local y = global y, so local Iz bends towards y
+        # (I_lateral, lateral sway) and local Iy towards local z = −global x (I_longitudinal).
+        pier_length = spec.pier_height / spec.pier_elements
+        pier_axes = beam.local_axes(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+        k_pier = beam.local_stiffness(
+            pier_length, pier.youngs_modulus, beam.shear_modulus(pier.youngs_modulus, pier.poisson_ratio),
+            pier.area, pier.torsion_constant, pier.I_longitudinal, pier.I_lateral,
+        )
+        m_pier = beam.local_mass(pier_length, pier.density, pier.area, pier.torsion_constant)
+
+        groups = [
+            (self.deck_element_nodes, beam.to_global(k_deck, deck_axes), beam.to_global(m_deck, deck_axes)),
+            (self.pier_element_nodes, beam.to_global(k_pier, pier_axes), beam.to_global(m_pier, pier_axes)),
+        ]
+        # K (N/m, N, N·m), M (kg, kg·m, kg·m²): n_dof × n_dof, global DOF order (module docstring).
+        self.K = self._assemble_groups([(nodes, k) for nodes, k, _ in groups])
+        self.M = self._assemble_groups([(nodes, m) for nodes, _, m in groups])
+        # Deck-only mass, for labelling modes by the deck's motion.
+        self._M_deck = self._assemble_groups([(self.deck_element_nodes, groups[0][2])])
+
+    def _assemble_groups(self, groups) -> sp.csr_matrix:
+        rows, cols, vals = [], [], []
+        for element_nodes, matrix in groups:
+            if len(element_nodes) == 0:
+                continue
+            # element DOFs (n_elements, 12): node 1's six then node 2's six, global numbering
+            dofs = (DOFS_PER_NODE * element_nodes[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 12)
+            rows.append(np.repeat(dofs, 12, axis=1).ravel())
+            cols.append(np.tile(dofs, (1, 12)).ravel())
+            vals.append(np.broadcast_to(matrix.ravel(), (len(dofs), 144)).ravel())
+        coo = sp.coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n_dof, self.n_dof)
+        )
+        return coo.tocsr()
+
+    # -- partition ----------------------------------------------------------------------------
+    def _partition(self) -> None:
+        spec = self.spec
+        left, right = 0, spec.deck_elements
+        left_dofs = [UY, UZ, RX]
+        right_dofs = [UY, UZ, RX]
+        if spec.longitudinal_restraint in ("left", "both"):
+            left_dofs = [UX] + left_dofs
+        if spec.longitudinal_restraint in ("right", "both"):
+            right_dofs = [UX] + right_dofs
+        foundations = [(left, left_dofs)]
+        foundations += [(int(base), list(range(DOFS_PER_NODE))) for base in self.pier_base_nodes]
+        foundations += [(right, right_dofs)]
+
+        support, labels, index = [], [], np.zeros((len(foundations), 2), int)
+        for k, (node, dofs) in enumerate(foundations):
+            for dof in dofs:
+                if dof == UY:
+                    index[k, 0] = len(support)
+                if dof == UZ:
+                    index[k, 1] = len(support)
+                support.append(DOFS_PER_NODE * node + dof)
+                labels.append((k, DOF_NAMES[dof]))
+        self.support_dofs = np.asarray(support, int)
+        self.support_labels = labels
+        self.foundation_support_index = index
+        is_free = np.ones(self.n_dof, bool)
+        is_free[self.support_dofs] = False
+        self.free_dofs = np.flatnonzero(is_free)
+        self.n_free = len(self.free_dofs)
+        self.n_support = len(self.support_dofs)
+
+        # Kbb, Mbb: rows and columns in free_dofs order; Kbs, Mbs: rows free_dofs, columns support_dofs.
+        K_csc, M_csc = self.K.tocsc(), self.M.tocsc()
+        self.Kbb = K_csc[self.free_dofs][:, self.free_dofs].tocsc()
+        self.Kbs = K_csc[self.free_dofs][:, self.support_dofs].tocsc()
+        self.Mbb = M_csc[self.free_dofs][:, self.free_dofs].tocsc()
+        self.Mbs = M_csc[self.free_dofs][:, self.support_dofs].tocsc()
+        self._Kbb_factor = spla.splu(self.Kbb)
+
+    # -- modes --------------------------------------------------------------------------------
+    def _extract_modes(self) -> None:
+        spec = self.spec
+        n_modes = spec.n_modes
+        self.n_modes = n_modes
+        if n_modes < self.n_free - 1:
+            # Shift-invert about 0 with the sparse LU of Kbb: the lowest modes converge first.
+            factor = self._Kbb_factor
+            inverse = spla.LinearOperator(self.Kbb.shape, matvec=factor.solve, dtype=float)
+            # a fixed start vector: ARPACK's random one would make two builds differ in rounding
+            start = np.random.default_rng(0).standard_normal(self.Kbb.shape[0])
+            eigenvalues, vectors = spla.eigsh(
+                self.Kbb, k=n_modes, M=self.Mbb, sigma=0.0, which="LM", OPinv=inverse, tol=1e-12, v0=start
+            )
+        else:  # eigsh needs k < n - 1: a full dense solve for (nearly) all modes of a tiny mesh
+            eigenvalues, vectors = scipy.linalg.eigh(self.Kbb.toarray(), self.Mbb.toarray())
+            eigenvalues, vectors = eigenvalues[:n_modes], vectors[:, :n_modes]
+        order = np.argsort(eigenvalues)
+        eigenvalues, vectors = eigenvalues[order], vectors[:, order]
+        # Re-normalise to Φᵀ·Mbb·Φ = I and fix the sign: the largest component is positive.
+        modal_mass = np.einsum("im,im->m", vectors, self.Mbb @ vectors)
+        vectors = vectors / np.sqrt(modal_mass)
+        largest = np.argmax(np.abs(vectors), axis=0)
+        vectors = vectors * np.sign(vectors[largest, np.arange(n_modes)])
+        self.omega = np.sqrt(np.clip(eigenvalues, 0.0, None))  # rad/s
+        self.mode_shapes = vectors
+
+        # C over the free DOFs (1/s on the mass-normalised modes): C = αM + βK.
+        C_bb = spec.rayleigh_alpha * self.Mbb + spec.rayleigh_beta * self.Kbb
+        self.modal_damping = np.einsum("im,im->m", vectors, C_bb @ vectors)
+        self.damping_ratio = self.modal_damping / (2.0 * self.omega)
+        self.mode_labels = self._label_modes()
+
+    def _label_modes(self) -> list[str]:
+        shapes = self.full_vector(self.mode_shapes)  # (n_dof, n_modes)
+        deck_nodes = np.arange(self.spec.deck_elements + 1)
+        energies = []
+        for dofs in MODE_DIRECTIONS.values():
+            index = (DOFS_PER_NODE * deck_nodes[:, None] + np.asarray(dofs)).ravel()
+            part = shapes[index]
+            energies.append(np.einsum("im,im->m", part, self._M_deck[index][:, index] @ part))
+        names = list(MODE_DIRECTIONS)
+        return [names[i] for i in np.argmax(np.vstack(energies), axis=0)]
+
+    # -- support motion -----------------------------------------------------------------------
+    def _support_response(self) -> None:
+        # Quasi-static field of the free DOFs per unit support displacement, from the full FE
+        # model (docs/model.md §8: a projection on the modes would miss much of it).
+        self.static_influence = -self._Kbb_factor.solve(self.Kbs.toarray())
+        # Eq. (17): modal load per unit support acceleration. The damping term −Φᵀ(Cbb·R + Cbs)·ẋs
+        # is neglected as in the paper; with Rayleigh damping and R = −Kbb⁻¹Kbs its β-part vanishes
+        # identically (Kbb·R + Kbs = 0) and only α·Φᵀ(Mbb·R + Mbs)·ẋs is dropped.
+        inertia = self.Mbb @ self.static_influence + self.Mbs.toarray()
+        self.earthquake_modal_load = -self.mode_shapes.T @ inertia
+        # Full-DOF fields used by the deck interpolation: modes (zero on the supports) and the
+        # quasi-static field [static_influence; I] including the prescribed support DOFs.
+        self._modes_full = self.full_vector(self.mode_shapes)
+        self._support_full = np.zeros((self.n_dof, self.n_support))
+        self._support_full[self.free_dofs] = self.static_influence
+        self._support_full[self.support_dofs, np.arange(self.n_support)] = 1.0
+
+    def full_vector(self, free_values: np.ndarray, support_values: np.ndarray | None = None) -> np.ndarray:
+        """Scatter free-DOF values (n_free, …) and optional support values (n_support, …) into the
+        global DOF numbering (n_dof, …); support DOFs default to 0. Units as given."""
+        free_values = np.asarray(free_values)
+        out = np.zeros((self.n_dof,) + free_values.shape[1:], dtype=free_values.dtype)
+        out[self.free_dofs] = free_values
+        if support_values is not None:
+            out[self.support_dofs] = support_values
+        return out
+
+    # -- deck interpolation -------------------------------------------------------------------
+    def _deck_weights(self, x) -> tuple[np.ndarray, np.ndarray, int]:
+        """Global DOF indices (nx, 3, 4) and weights (nx, 3, 4) that give (Yb, θb, Zb) at x (m,
+        array-like, flattened), per :data:`_DECK_DOF_OFFSETS`; InputError outside [0, L]."""
+        x = np.atleast_1d(np.asarray(x, float))
+        if x.ndim != 1:
+            x = x.ravel()
+        slack = 1e-9 * self.length
+        bad = ~np.isfinite(x) | (x < -slack) | (x > self.length + slack)
+        if bad.any():
+            raise InputError(
+                f"deck position x = {float(x[bad][0])!r} m: expected a finite number with 0 ≤ x ≤ {self.length:g} m"
+            )
+        x = np.clip(x, 0.0, self.length)
+        h = self.element_length
+        element = np.minimum((x / h).astype(int), self.spec.deck_elements - 1)
+        xi = (x - self.deck_x[element]) / h
+        nx = len(x)
+        dofs = DOFS_PER_NODE * element[:, None, None] + _DECK_DOF_OFFSETS
+        weights = np.zeros((nx, 3, 4))
+        n = beam.hermite(xi, h)  # (nx, 4)
+        weights[:, 0] = n
+        weights[:, 1, 0] = 1.0 - xi
+        weights[:, 1, 1] = xi
+        weights[:, 2] = n * _VERTICAL_SIGNS
+        return dofs, weights, nx
+
+    def _interpolate(self, full_field: np.ndarray, x) -> np.ndarray:
+        dofs, weights, _ = self._deck_weights(x)
+        return np.matmul(weights[:, :, None, :], full_field[dofs])[:, :, 0, :]
+
+    def deck_modal_values(self, x) -> np.ndarray:
+        """Deck (Yb m, θb rad, Zb m positive down) at positions x (m, 0 ≤ x ≤ L) per unit modal
+        coordinate: (nx, 3, n_modes). These are R' = Φᵀ·R of the Appendix, transposed."""
+        return self._interpolate(self._modes_full, x)
+
+    def deck_support_values(self, x) -> np.ndarray:
+        """Quasi-static deck (Yb m, θb rad, Zb m) at x (m) per unit support displacement (m or
+        rad): (nx, 3, n_support), interpolating [static_influence; I] so the prescribed support
+        DOFs at the deck ends enter the end elements (docs/model.md §3)."""
+        return self._interpolate(self._support_full, x)
+
+    def deck_dof_interpolation(self, x) -> sp.csr_matrix:
+        """Sparse (3·nx, n_dof) matrix W with ``(W @ u).reshape(nx, 3)`` = (Yb, θb, Zb) at x (m)
+        for a full global DOF vector u (m, rad); row 3i + c is component c at x[i]."""
+        dofs, weights, nx = self._deck_weights(x)
+        rows = np.broadcast_to(np.arange(3 * nx).reshape(nx, 3, 1), dofs.shape)
+        matrix = sp.coo_matrix((weights.ravel(), (rows.ravel(), dofs.ravel())), shape=(3 * nx, self.n_dof))
+        return matrix.tocsr()
+
+
+def build_bridge(spec: BridgeSpec | None = None) -> BridgeModel:
+    """Assemble, partition and reduce the bridge of ``spec`` (default: the paper's bridge)."""
+    return BridgeModel(spec)

@@ -1,0 +1,271 @@
+"""The time-dependent train–bridge system of Sect. 3 (Eq. 12, Appendix).
+
+State ``z = [q_1 … q_Nv, u]``: the 15 free coordinates of each vehicle (absolute, m and rad),
+then the bridge's modal coordinates ``u`` (√kg·m). With ``G_i(t)`` the modal contact projection
+of vehicle i (12 × n, zero rows for wheelsets off the bridge)::
+
+    M(t) = [Mvv_i          0                 ]   C, K alike with
+           [0      I + Σ G_iᵀ·Mdd_i·G_i       ]   Cvb_i = Cvd_i·G_i, Kvb_i = Kvd_i·G_i off the diagonal
+                                                  and diag(2ζω), diag(ω²) in the bridge block.
+
+Everything the modal deck does not carry reaches the wheelsets as a wheelset-space input
+``w_ext = T·d_ext + r`` (Eq. 11): the quasi-static seismic deck motion under on-bridge wheelsets,
+the free-field ground motion under wheelsets off the bridge, and the track irregularities ``r``.
+Its loads are ``−Kvw·w_ext − Cvw·ẇ_ext`` on the vehicle rows and ``Σ G_iᵀ·[Pr1_d Pr2_d Pr3_d]·
+[w_ext; ẇ_ext; ẅ_ext]`` on the bridge rows (the paper's P_r1, P_r2, P_r3), plus the Eq. (17)
+modal load of the support accelerations. Gravity is the deterministic load ``[fg_v; Σ G_iᵀ·fg_d]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbsym.solve.model.bridge import BridgeModel
+from tbsym.solve.model.coupling import CouplingEvaluator
+from tbsym.solve.model.train import Train
+from tbsym.vehicle_schema import (
+    DECK_POINT_COORDINATES,
+    FREE_COORDINATES,
+    N_CONTACT,
+    N_DECK_POINT_COORDINATES,
+    N_FREE,
+    N_WHEEL_FORCES,
+    N_WHEELSET_COORDINATES,
+    N_WHEELSETS,
+)
+
+GROUND_MODELS = ("moving", "rigid")
+# deck-point components a wheelset off the bridge takes from the ground's lateral and vertical motion
+YB, ZB = DECK_POINT_COORDINATES.index("Yb"), DECK_POINT_COORDINATES.index("Zb")
+
+
+@dataclass
+class Contact:
+    """Where the wheelsets are at one time and how they see the deck."""
+
+    x: np.ndarray  # (Nv, 4) wheelset positions, m from the bridge's left end
+    on_bridge: np.ndarray  # (Nv, 4) bool
+    G: np.ndarray  # (Nv, 12, n_modes) modal deck values under the wheelsets, zero off the bridge
+    S: np.ndarray  # (Nv, 12, N, 2) quasi-static deck values per unit foundation (uy, uz), zero off
+    ground_lag: np.ndarray  # (Nv, 4) s, lag of the free-field motion at off-bridge wheelsets
+
+
+@dataclass
+class CoupledMatrices:
+    """M, C, K of the coupled system at one time plus the bridge-row load matrices."""
+
+    M: np.ndarray  # (n_dof, n_dof)
+    C: np.ndarray
+    K: np.ndarray
+    Pb: np.ndarray  # (Nv, n_modes, 36) bridge loads per unit [w; ẇ; ẅ] of each vehicle
+    fgb: np.ndarray  # (n_modes,) gravity on the bridge modes, N·√kg⁻¹…
+
+
+class TrainBridgeSystem:
+    """Coupled train–bridge matrices and loads at any time.
+
+    ``ground`` = "moving" (default): wheelsets off the bridge ride on ground that moves with the
+    free-field earthquake at their own position, lag max(x, 0)/ve (docs/model.md §3, continuous with the
+    abutments); "rigid": the paper's rigid ground off the bridge.
+    """
+
+    def __init__(self, bridge: BridgeModel, train: Train, ground: str = "moving"):
+        if ground not in GROUND_MODELS:
+            raise ValueError(f"ground = {ground!r}: allowed {', '.join(GROUND_MODELS)}")
+        self.bridge = bridge
+        self.train = train
+        self.ground = ground
+        self.n_vehicles = train.n_vehicles
+        self.n_modes = bridge.n_modes
+        self.n_vehicle_dof = N_FREE * self.n_vehicles
+        self.n_dof = self.n_vehicle_dof + self.n_modes
+        self.bridge_slice = slice(self.n_vehicle_dof, self.n_dof)
+        matrices = [v.matrices for v in train.vehicles]
+        self._p = np.array([v.p for v in train.vehicles]).T  # (28, Nv)
+        # Constant parts. DOF order: vehicle 1 (15), …, vehicle Nv (15), bridge modes (n).
+        M0 = np.zeros((self.n_dof, self.n_dof))
+        C0 = np.zeros_like(M0)
+        K0 = np.zeros_like(M0)
+        for i, m in enumerate(matrices):
+            block = self.vehicle_slice(i)
+            M0[block, block], C0[block, block], K0[block, block] = m.Mvv, m.Cvv, m.Kvv
+        b = self.bridge_slice
+        M0[b, b] = np.eye(self.n_modes)
+        C0[b, b] = np.diag(bridge.modal_damping)
+        K0[b, b] = np.diag(bridge.omega**2)
+        self._M0, self._C0, self._K0 = M0, C0, K0
+        # Wheelset-space input loads on the vehicle rows: −Kvw, −Cvw per vehicle (Nv, 15, 12).
+        self.Kvw = np.array([m.Kvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
+        self.Cvw = np.array([m.Cvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
+        self.T = np.array([m.T for m in matrices]).reshape(
+            self.n_vehicles, N_WHEELSET_COORDINATES, N_DECK_POINT_COORDINATES)
+        # Wheel forces f = f0 − Fstate·[q; q̇] − Fwheelset·[w; ẇ; ẅ] per vehicle (16 rows each).
+        shape16 = (self.n_vehicles, N_WHEEL_FORCES)
+        self.wheel_q = np.array([m.Fq for m in matrices]).reshape(*shape16, N_FREE)
+        self.wheel_qd = np.array([m.Fqd for m in matrices]).reshape(*shape16, N_FREE)
+        self.wheel_w = np.array([np.hstack([m.Fw, m.Fwd, m.Fwdd]) for m in matrices]).reshape(*shape16, 3 * N_CONTACT)
+        self.wheel_static = np.array([m.f0 for m in matrices]).reshape(shape16)
+        self.fg_v = np.concatenate([m.fg_v for m in matrices]) if matrices else np.zeros(0)
+        eq = bridge.foundation_support_index  # (N, 2)
+        self.n_foundations = eq.shape[0]
+        self._eq_modal_load = bridge.earthquake_modal_load[:, eq]  # (n, N, 2)
+        self._coupling = CouplingEvaluator(self._p, self.n_modes) if self.n_vehicles else None
+
+    def vehicle_slice(self, i: int) -> slice:
+        """State indices of vehicle i's 15 free coordinates."""
+        return slice(N_FREE * i, N_FREE * (i + 1))
+
+    def dof_name(self, dof: int) -> str:
+        """A readable name of state index ``dof``: a vehicle coordinate or a bridge mode."""
+        if dof < 0:
+            return "a load coefficient"
+        if dof < self.n_vehicle_dof:
+            vehicle, k = divmod(dof, N_FREE)
+            return f"vehicle {vehicle + 1} ({self.train.vehicles[vehicle].name}) {FREE_COORDINATES[k]}"
+        return f"bridge mode {dof - self.n_vehicle_dof + 1}"
+
+    # -- kinematics ------------------------------------------------------------------------
+    def contact(self, t: float, ve: float = np.inf) -> Contact:
+        """Wheelset positions and deck projections at time t (s); ve the apparent wave velocity (m/s)."""
+        nv = self.n_vehicles
+        x = self.train.wheelset_x(t)  # (Nv, 4)
+        L = self.bridge.length
+        on = (x >= 0.0) & (x <= L)
+        points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
+        G = np.zeros((*points, self.n_modes))
+        S = np.zeros((*points, self.n_foundations, 2))
+        if on.any():
+            xs = x[on]
+            G[on] = self.bridge.deck_modal_values(xs)
+            eq = self.bridge.foundation_support_index
+            S[on] = self.bridge.deck_support_values(xs)[:, :, eq]
+        lag = np.where(x > L, x, 0.0) / ve if np.isfinite(ve) else np.zeros_like(x)
+        return Contact(x, on, G.reshape(nv, N_CONTACT, self.n_modes),
+                       S.reshape(nv, N_CONTACT, self.n_foundations, 2), lag)
+
+    # -- matrices --------------------------------------------------------------------------
+    def matrices(self, contact: Contact) -> CoupledMatrices:
+        """Coupled M, C, K and bridge-row load matrices for a :class:`Contact` state.
+
+        The arrays are new on every call (the engine compares them with the previous step's)."""
+        M, C, K = self._M0.copy(), self._C0.copy(), self._K0.copy()
+        n, nv, b = self.n_modes, self.n_vehicles, self.bridge_slice
+        if nv == 0:
+            return CoupledMatrices(M, C, K, np.zeros((0, n, 3 * N_CONTACT)), np.zeros(n))
+        blocks = self._coupling.evaluate(contact.G)
+        # vehicle–bridge blocks: (15, n·Nv) with vehicle-major columns -> rows of each vehicle
+        Kvb = blocks["Kvb"].reshape(N_FREE, nv, n).transpose(1, 0, 2).reshape(self.n_vehicle_dof, n)
+        Cvb = blocks["Cvb"].reshape(N_FREE, nv, n).transpose(1, 0, 2).reshape(self.n_vehicle_dof, n)
+        vehicles = slice(0, self.n_vehicle_dof)
+        K[vehicles, b] = Kvb
+        K[b, vehicles] = Kvb.T
+        C[vehicles, b] = Cvb
+        C[b, vehicles] = Cvb.T
+        M[b, b] += blocks["Mbb"]
+        C[b, b] += blocks["Cbb"]
+        K[b, b] += blocks["Kbb"]
+        Pb = blocks["Pb"].reshape(n, nv, 3 * N_CONTACT).transpose(1, 0, 2).copy()
+        return CoupledMatrices(M, C, K, Pb, blocks["fgb"].ravel().copy())
+
+    # -- loads -----------------------------------------------------------------------------
+    def gravity_load(self, matrices: CoupledMatrices) -> np.ndarray:
+        """Gravity load (n_dof,) in N and N·m on the vehicles, modal force on the bridge."""
+        return np.concatenate([self.fg_v, matrices.fgb])
+
+    def ground_load_rows(self, contact: Contact, matrices: CoupledMatrices):
+        """Load rows per unit ground displacement, velocity and acceleration at every ground point.
+
+        Ground points: the N foundations (uy, uz each; their accelerations also drive the
+        Eq. (17) modal load), then one virtual point per wheelset past the bridge, whose free-field
+        motion lags by ``contact.ground_lag`` (returned as ``lags`` (P,), s). Wheelsets on the
+        bridge see the quasi-static deck field; wheelsets before it ride the left abutment's
+        motion (lag 0). With rigid ground off the bridge those rows are zero.
+
+        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``lags``.
+        """
+        W, lags = self.wheelset_ground_map(contact)
+        n_ground, n, n_found = W.shape[-1], self.n_modes, self.n_foundations
+        rows_u = np.zeros((self.n_dof, n_ground))
+        rows_v = np.zeros_like(rows_u)
+        rows_a = np.zeros_like(rows_u)
+        b = self.bridge_slice
+        if self.n_vehicles:
+            rows_u[: self.n_vehicle_dof] = -np.matmul(self.Kvw, W).reshape(-1, n_ground)
+            rows_v[: self.n_vehicle_dof] = -np.matmul(self.Cvw, W).reshape(-1, n_ground)
+            Pb = matrices.Pb  # (Nv, n, 36) per unit [w; ẇ; ẅ]
+            rows_u[b] = np.einsum("vnj,vjg->ng", Pb[:, :, :N_CONTACT], W)
+            rows_v[b] = np.einsum("vnj,vjg->ng", Pb[:, :, N_CONTACT : 2 * N_CONTACT], W)
+            rows_a[b] = np.einsum("vnj,vjg->ng", Pb[:, :, 2 * N_CONTACT :], W)
+        rows_a[b, : 2 * n_found] += self._eq_modal_load.reshape(n, -1)
+        return rows_u, rows_v, rows_a, lags
+
+    def wheelset_ground_map(self, contact: Contact) -> tuple[np.ndarray, np.ndarray]:
+        """Wheelset-space motion per unit motion of every ground point, ``W`` (Nv, 12, 2N + 2P)
+        (m/m, rad/m; Eq. 11 ``w = T·d``), and the lags (P,) s of the virtual points past the
+        bridge (see :meth:`ground_load_rows`)."""
+        nv, n_found = self.n_vehicles, self.n_foundations
+        points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
+        S = contact.S.reshape(*points, n_found, 2)
+        lags = np.zeros(0)
+        extra = np.zeros((*points, 0))
+        if self.ground == "moving" and nv:
+            S = S.copy()
+            before = contact.x < 0.0
+            S[before, YB, 0, 0] = 1.0  # Yb ← uy of the left abutment (lag 0)
+            S[before, ZB, 0, 1] = 1.0  # Zb ← uz
+            beyond = np.argwhere(contact.x > self.bridge.length)
+            lags = contact.ground_lag[beyond[:, 0], beyond[:, 1]]
+            extra = np.zeros((*points, len(beyond), 2))
+            for p, (i, l) in enumerate(beyond):
+                extra[i, l, YB, p, 0] = 1.0
+                extra[i, l, ZB, p, 1] = 1.0
+            extra = extra.reshape(*points, -1)
+        deck = np.concatenate([S.reshape(*points, 2 * n_found), extra], axis=-1)
+        W = np.einsum("vab,vlbg->vlag", self.T, deck).reshape(nv, N_CONTACT, deck.shape[-1])
+        return W, lags
+
+    # -- wheel–rail forces ---------------------------------------------------------------
+    def wheel_force_rows(self, contact: Contact, vehicle: int, weights: np.ndarray):
+        """Rows of the random part of ``weights · f`` (f the 16 wheel forces of ``vehicle``, N;
+        ``weights`` (k, 16)) at a contact state, over the coupled state and the wheelset input.
+
+        Returns ``rows_u, rows_v, rows_a`` (k, n_dof) on the state (vehicle coordinates, bridge
+        modes, through ``w = T·G·u`` under the wheelsets) and ``rows_w`` (k, 36) on the external
+        wheelset input ``[w_ext; ẇ_ext; ẅ_ext]`` of that vehicle (ground and irregularities). The
+        static part is ``weights · wheel_static[vehicle]``."""
+        k = weights.shape[0]
+        rows = [np.zeros((k, self.n_dof)) for _ in range(3)]
+        own = self.vehicle_slice(vehicle)
+        rows[0][:, own] = -weights @ self.wheel_q[vehicle]
+        rows[1][:, own] = -weights @ self.wheel_qd[vehicle]
+        rows_w = -weights @ self.wheel_w[vehicle]  # (k, 36)
+        T = self.T[vehicle]
+        G = contact.G[vehicle].reshape(N_WHEELSETS, N_DECK_POINT_COORDINATES, -1)
+        TG = np.einsum("ab,lbn->lan", T, G).reshape(N_CONTACT, -1)
+        for block in range(3):
+            rows[block][:, self.bridge_slice] = rows_w[:, block * N_CONTACT:(block + 1) * N_CONTACT] @ TG
+        return rows[0], rows[1], rows[2], rows_w
+
+    def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd) -> np.ndarray:
+        """Load (n_dof, k) of wheelset-space irregularities r, ṙ, r̈ (Nv, 12, k; m, rad, rates):
+        ``−Kvw·r − Cvw·ṙ`` on the vehicles, ``Σ G_iᵀ·[Pr1_d Pr2_d Pr3_d]·[r; ṙ; r̈]`` on the bridge."""
+        k = r.shape[-1]
+        F = np.zeros((self.n_dof, k), dtype=np.result_type(r, rd, rdd))
+        if self.n_vehicles == 0:
+            return F
+        F[: self.n_vehicle_dof] = -(np.matmul(self.Kvw, r) + np.matmul(self.Cvw, rd)).reshape(-1, k)
+        stacked = np.concatenate([r, rd, rdd], axis=1).reshape(-1, k)  # (Nv·36, k)
+        Pb = matrices.Pb.transpose(1, 0, 2).reshape(self.n_modes, -1)  # (n, Nv·36)
+        F[self.bridge_slice] = real_times(Pb, stacked)
+        return F
+
+
+def real_times(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A @ B`` for real A and real or complex B, as one real gemm (complex B viewed as floats)."""
+    A = np.ascontiguousarray(A, dtype=float)
+    if not np.iscomplexobj(B):
+        return A @ B
+    B = np.ascontiguousarray(B, dtype=np.complex128)
+    return (A @ B.view(np.float64)).view(np.complex128)

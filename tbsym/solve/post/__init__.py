@@ -1,0 +1,1 @@
+"""Post-processing of a result: extremes and first passage, ride comfort, the running-safety assessment."""

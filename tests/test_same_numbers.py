@@ -1,0 +1,59 @@
+"""The restructuring changed no number: a small case's PEM variances, PSDs and gravity mean
+against values stored before it (``tests/data/pem_1736d9f_*.npz``, computed by commit 1736d9f,
+the last one before the layered package, from the ``CASE`` below on a 2-core AMD EPYC).
+
+Double precision must agree to 1e-9 of each output's peak, the default single-precision engine
+product to 1e-5 (its rounding depends on the CPU's BLAS kernels, not on the code's layout)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.methods.runner import run_pem_case
+
+DATA = Path(__file__).resolve().parent / "data"
+CASE = {
+    "case": {"name": "regression"},
+    "bridge": {"n_modes": 12},
+    "train": {"vehicles": ["locomotive", "coach"], "speed_kmh": 200.0, "lead_in": 10.0},
+    "excitation": {"earthquake": {"apparent_velocity": 800.0, "band": [1.0, 40.0], "coherence": 0.3},
+                   "irregularity": {"band": [0.1, 0.9]}},
+    "analysis": {"dt": 0.01, "duration": 1.5, "psd_times": [0.75]},
+    "grid": {"n_base": 8, "points_per_halfwidth": 0.5},
+    "outputs": {"names": ["locomotive.lateral_acceleration", "locomotive.vertical_acceleration",
+                          "vehicle2.roll_displacement", "bridge_midpoint.lateral_displacement",
+                          "bridge_midpoint.vertical_acceleration", "vehicle1.w11L.vertical_force",
+                          "vehicle2.w22R.lateral_force"]},
+    "assessment": {"enabled": False},
+}
+
+
+def relative_to_peak(actual: np.ndarray, expected: np.ndarray, output_axis: int) -> float:
+    """max |actual − expected| over max |expected|, per output, the worst output."""
+    moved_actual = np.moveaxis(actual, output_axis, 0).reshape(actual.shape[output_axis], -1)
+    moved_expected = np.moveaxis(expected, output_axis, 0).reshape(expected.shape[output_axis], -1)
+    peak = np.abs(moved_expected).max(axis=1)
+    return float((np.abs(moved_actual - moved_expected).max(axis=1) / peak).max())
+
+
+@pytest.mark.parametrize("precision, tolerance", [("double", 1e-9), ("single", 1e-5)])
+def test_pem_numbers_are_those_before_the_restructuring(precision, tolerance):
+    stored = np.load(DATA / f"pem_1736d9f_{precision}.npz")
+    data = {**CASE, "analysis": {**CASE["analysis"], "precision": precision}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        response = run_pem_case(case_from_dict(data, "regression.toml"))
+    assert list(response.outputs) == list(stored["outputs"]) and list(response.sources) == list(stored["sources"])
+    np.testing.assert_array_equal(response.time, stored["time"])
+    np.testing.assert_array_equal(response.omega, stored["omega"])
+    np.testing.assert_array_equal(response.psd_time, stored["psd_time"])
+    assert relative_to_peak(response.variance, stored["variance"], 1) <= tolerance
+    assert relative_to_peak(response.psd, stored["psd"], 1) <= tolerance
+    assert relative_to_peak(response.mean, stored["mean"], 0) <= tolerance
+    # the check can fail: the stored numbers are not trivially equal to a perturbed run
+    assert relative_to_peak(1.001 * response.variance, stored["variance"], 1) > tolerance
