@@ -3,7 +3,7 @@
 The paper's model (China-Star train, 11 vehicles × 15 DOFs, 60 bridge modes: 225 DOFs) with the
 whole train on the bridge, so that the coupling changes at every step. The columns are PEM
 columns as ``tbsym run`` builds them (half pseudo-earthquake, half pseudo-irregularity;
-:class:`~tbsym.solve.methods.pseudo.PseudoProblem`), for 1, 100 and 2000 complex columns. Printed, in ms
+:class:`~tbsym.solve.methods.problem.TrainBridgeProblem`), for 1, 100 and 2000 complex columns. Printed, in ms
 per step (median over the steps, robust to other processes on the shared cores):
 
 * contact + matrices: wheelset positions, modal projections, the generated CasADi coupling;
@@ -28,8 +28,9 @@ import numpy as np
 from tbsym.solve.model.bridge import build_bridge
 from tbsym.solve.model.coupled import TrainBridgeSystem
 from tbsym.solve.engine.engine import newmark
-from tbsym.solve.excitation.inputs import PseudoEarthquake, PseudoIrregularity
-from tbsym.solve.methods.pseudo import PseudoProblem
+from tbsym.solve.excitation.pseudo_inputs import PseudoEarthquake, PseudoIrregularity
+from tbsym.solve.methods.problem import TrainBridgeProblem
+from tbsym.solve.model.output_evaluator import OutputEvaluator
 from tbsym.solve.model.response import parse_output
 from tbsym.solve.model.train import Train
 
@@ -54,21 +55,22 @@ def pseudo_columns(bridge, train, n_columns: int, rng):
         amplitude=rng.standard_normal((2, k_e)),
         foundation_lag=bridge.foundation_x / VE,
         modulation=lambda t: np.minimum((np.clip(t, 0.0, None) / 0.8) ** 2, 1.0),
+        apparent_velocity=VE,
     )
-    irregularity = None
+    inputs = [earthquake]
     if k_r:
-        irregularity = PseudoIrregularity(
+        inputs.append(PseudoIrregularity(
             omega=np.linspace(2.0, 120.0, k_r),
             component=np.arange(k_r) % 3,
             amplitude=1e-3 * np.abs(rng.standard_normal(k_r)),
             wheelset_lag=train.wheelset_lag,
-        )
-    return earthquake, irregularity
+        ))
+    return inputs
 
 
-def assembly_times(system, earthquake, irregularity, times):
+def assembly_times(system, inputs, times):
     """Median per-step times (s) of contact + matrices and of the loads at fresh times."""
-    problem = PseudoProblem(system, earthquake, irregularity, ve=VE)
+    problem = TrainBridgeProblem(system, inputs, gravity=True)
     matrices, loads = [], []
     for t in times:
         start = time.perf_counter()
@@ -81,12 +83,18 @@ def assembly_times(system, earthquake, irregularity, times):
     return float(np.median(matrices)), float(np.median(loads))
 
 
-def step_time(system, earthquake, irregularity, times, outputs):
-    """Median interval (s) between steps of a whole newmark run (assembly included)."""
-    problem = PseudoProblem(system, earthquake, irregularity, ve=VE)
+def step_time(system, inputs, times, outputs):
+    """Median interval (s) between steps of a whole newmark run (assembly and the outputs' input
+    terms included)."""
+    problem = TrainBridgeProblem(system, inputs, gravity=True)
+    evaluator = OutputEvaluator(system, outputs)
     stamps = []
-    newmark(problem, times, outputs=problem.output_matrices(outputs),
-            observe_outputs=lambda step, t, y: stamps.append(time.perf_counter()))
+
+    def observe(step, t, y):
+        problem.input_outputs(evaluator, t)
+        stamps.append(time.perf_counter())
+
+    newmark(problem, times, outputs=problem.output_rows(evaluator), observe_outputs=observe)
     return float(np.median(np.diff(stamps[1:])))
 
 
@@ -106,9 +114,9 @@ def main():
           f"{'engine alone':>13} {'assembly/step':>14} {'matrices/step':>14}")
     rng = np.random.default_rng(0)
     for n_columns in (1, 100, 2000):
-        earthquake, irregularity = pseudo_columns(bridge, train, n_columns, rng)
-        t_matrices, t_loads = assembly_times(system, earthquake, irregularity, times)
-        t_step = step_time(system, earthquake, irregularity, times, outputs)
+        inputs = pseudo_columns(bridge, train, n_columns, rng)
+        t_matrices, t_loads = assembly_times(system, inputs, times)
+        t_step = step_time(system, inputs, times, outputs)
         assembly = t_matrices + t_loads
         print(f"{n_columns:>8} {t_matrices * 1e3:>14.3f} ms {t_loads * 1e3:>6.3f} ms {assembly * 1e3:>6.3f} ms "
               f"{t_step * 1e3:>6.3f} ms {(t_step - assembly) * 1e3:>10.3f} ms {assembly / t_step:>13.1%} "

@@ -40,6 +40,7 @@ import numpy as np
 from tbsym.solve.methods import montecarlo as mc
 from tbsym.solve.methods import montecarlo_chunks as chunks
 from tbsym.solve.methods.montecarlo_statistics import samples_for_half_width
+from tbsym.solve.excitation.inputs import GroundInput
 from tbsym.solve.config.case import load_case
 from tbsym.solve.methods.runner import run_pem_case
 
@@ -56,11 +57,9 @@ def curve_difference(sd_a: np.ndarray, sd_b: np.ndarray) -> np.ndarray:
     return np.max(np.abs(sd_a - sd_b), axis=-1) / np.max(sd_b, axis=-1)
 
 
-class ExactFoundations:
+class ExactFoundations(GroundInput):
     """Earthquake samples evaluated exactly at the foundations' own lags on the time grid (for the
     interpolation measurement; only valid while nothing else reads the ground: rigid ground)."""
-
-    irregularity = None
 
     def __init__(self, t, samples, lags, width):
         self.t0, self.dt = float(t[0]), float(t[1] - t[0])
@@ -73,11 +72,12 @@ class ExactFoundations:
             padded[..., : values.shape[0]] = values.transpose(3, 1, 2, 0)
             self.histories.append(padded)
 
-    def ground_motion(self, t, lags):
-        if not np.array_equal(np.asarray(lags), self.lags):
-            raise ValueError("ExactFoundations only knows the foundations")
+    def foundation_motion(self, t):
         step = int(round((t - self.t0) / self.dt))
         return tuple(h[step] for h in self.histories)
+
+    def beyond_motion(self, t, x):
+        raise ValueError("ExactFoundations only knows the foundations (rigid ground)")
 
 
 def measure_interpolation(case, seed: int) -> None:
@@ -92,7 +92,7 @@ def measure_interpolation(case, seed: int) -> None:
     lags = rigid.earthquake.lags(bridge.foundation_x)
     cubic = chunks.chunk_inputs(plan, seed, 0, count, width)
     exact_samples = rigid.earthquake.sample(t, bridge.foundation_x, count, seed)
-    interpolated = [np.array([q[:, :, :count] for q in cubic.input_sets[0].ground_motion(time, lags)])
+    interpolated = [np.array([q[:, :, :count] for q in cubic.input_sets[0].at_lags(time, lags)])
                     for time in t]  # per step: (3, N, 2, count)
     interpolated = np.array(interpolated)  # (nt, 3, N, 2, count)
     print(f"  Δt = {t[1] - t[0]:.5g} s, top of the band 80 rad/s: ωΔt = {80 * (t[1] - t[0]):.3f}; "

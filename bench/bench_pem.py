@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from tbsym.solve.methods.analysis import earthquake_source, irregularity_source, pem
+from tbsym.solve.methods.analysis import pem
 from tbsym.solve.config.case import case_from_dict, load_case
 from tbsym.solve.engine.frequency import FrequencyGrid
 from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
@@ -34,17 +34,13 @@ def paper_way(case, n_subset: int) -> tuple[float, int]:
     t = time_axis(model, max(g.omega[-1] for g in grids.values()))
     total_runs = 0
     seconds = 0.0
-    for name, grid in grids.items():
+    for source, grid in zip(model.sources, grids.values()):
         pick = np.linspace(0, grid.size - 1, n_subset).astype(int)
         elapsed = 0.0
         for k in pick:
             single = FrequencyGrid(grid.omega[k : k + 1], grid.weights[k : k + 1])
-            if name == "earthquake":
-                source = earthquake_source(case.earthquake, model.bridge, single)
-            else:
-                source = irregularity_source(case.irregularity, model.train, single, case.steady_start)
             start = time.perf_counter()
-            pem(model.system, [source], model.outputs, t, psd_times(case, t)[:1], ve=case.earthquake.apparent_velocity)
+            pem(model.system, [source], [single], model.outputs, t, psd_times(case, t)[:1])
             elapsed += time.perf_counter() - start
         seconds += elapsed / n_subset * grid.size
         total_runs += grid.size

@@ -111,7 +111,7 @@ def load_case(path: str | os.PathLike | None = None) -> "Case":
 
 
 def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike | None = None, *,
-        overwrite: bool = False, progress: bool = False) -> "RandomResponse":
+        overwrite: bool = False, progress: bool = False, sources=None) -> "RandomResponse":
     """The pseudo-excitation (PEM) analysis of ``case``, as ``tbsym run`` makes it.
 
     ``case``: a :class:`Case`, a case file's path, or ``None`` for the Sect. 6.1 case.
@@ -122,7 +122,9 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     ``psd.png`` and, unless the case disables it, ``assessment.json``: running safety and ride
     comfort). It must be new or empty or, with ``overwrite``, an earlier tbsym result (replaced
     as a whole); it is checked before computing and written in one step. ``progress``: a
-    progress bar on a terminal. Raises :class:`InputError` on bad input; a coarse time step is
+    progress bar on a terminal. ``sources``: the random sources
+    (:class:`~tbsym.solve.excitation.sources.RandomSource`; default those the case names), for
+    a source of your own. Raises :class:`InputError` on bad input; a coarse time step is
     reported with a :class:`UserWarning`.
 
     A tiny case (one locomotive, ten bridge modes, coarse bands, 0.2 s; ride comfort assessed,
@@ -156,7 +158,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
         check_output_directory(out, overwrite, field="out")  # fails now, not after computing
     case = _as_case(case)
     with step_progress("PEM", enabled=progress) as bar:
-        response = run_pem_case(case, progress=bar)
+        response = run_pem_case(case, progress=bar, sources=sources)
     if out is not None:
         from tbsym.solve.post.assessment_files import write_assessed_results
 
@@ -166,7 +168,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
 
 def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, seed: int,
                     out: str | os.PathLike | None = None, *, chunk_size: int | None = None,
-                    overwrite: bool = False, progress: bool = False) -> "RandomResponse":
+                    overwrite: bool = False, progress: bool = False, sources=None) -> "RandomResponse":
     """The Monte Carlo analysis of ``case`` on the same engine, as ``tbsym mc`` makes it.
 
     ``case`` as in :func:`run` (``None``: Sect. 6.1). ``n_samples`` (≥ 2) seeded samples of
@@ -176,7 +178,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     ensemble variance (unit²) per source and combined, the gravity mean (unit), 95 %
     chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every sample's maximum and
     minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
-    ``progress`` as in :func:`run` (no ``psd.png``; the running-safety events of
+    ``progress`` and ``sources`` as in :func:`run` (no ``psd.png``; the running-safety events of
     ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
 
     >>> import tbsym
@@ -200,7 +202,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
         check_output_directory(out, overwrite, field="out")
     case = _as_case(case)
     with step_progress("Monte Carlo", enabled=progress) as bar:
-        response = run_mc_case(case, n_samples, seed, chunk_size, bar)
+        response = run_mc_case(case, n_samples, seed, chunk_size, bar, sources=sources)
     if out is not None:
         from tbsym.solve.post.assessment_files import write_assessed_results
 

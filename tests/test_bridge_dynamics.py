@@ -19,7 +19,8 @@ from tbsym.solve.model.coupled import TrainBridgeSystem
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.linear_system import ConstantSystem, OutputMatrices
 from tbsym.solve.excitation.inputs import GroundHistory
-from tbsym.solve.model.response import TrainBridgeProblem, parse_output
+from tbsym.solve.methods.problem import TrainBridgeProblem
+from tbsym.solve.model.response import parse_output
 from tbsym.solve.model.train import Train
 
 VERTICAL = 2  # component index of Zb in deck_*_values
@@ -192,7 +193,7 @@ def split_response(dt, alpha=PAPER_ALPHA):
     record_dt = dt / 2  # GroundHistory interpolates (cubic) at t − x_k/ve
     record = ground_motion(np.arange(0.0, DURATION + 2.0, record_dt))[..., None]  # (3, 2, nt, 1)
     system = TrainBridgeSystem(bridge, Train((), 50.0))  # an empty train: the bridge alone
-    problem = TrainBridgeProblem(system, [GroundHistory(record_dt, *record)], ve=WAVE_VELOCITY, dtype=float)
+    problem = TrainBridgeProblem(system, [GroundHistory(record_dt, *record, bridge.foundation_x, WAVE_VELOCITY)])
     points = {"bridge_midpoint": {"x": L / 2}}
     outputs = [parse_output(name, points, 0, L) for name in OUTPUT_NAMES]
     total, quasi = [], []

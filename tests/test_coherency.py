@@ -14,7 +14,7 @@ from tbsym.solve.excitation.coherency import Site, SpatialGroundMotion
 from tbsym.solve.excitation.coherency_models import HarichandranVanmarcke, LucoWong, WavePassage, coherency_from_dict
 from tbsym.solve.excitation.ground_motion import GroundMotion
 from tbsym.solve.excitation.modulation import Unmodulated
-from tbsym.solve.excitation.inputs import PseudoEarthquake
+from tbsym.solve.excitation.pseudo_inputs import PseudoEarthquake
 from tbsym.solve.excitation.spectra import CloughPenzien
 
 FOUNDATIONS = np.array([0.0, 40.0, 104.0, 168.0, 232.0, 296.0, 360.0, 400.0])  # m, the paper's bridge
@@ -363,11 +363,11 @@ def test_pem_and_monte_carlo_agree_for_an_incoherent_differential_input():
     steps = np.array([300, 600, 900, 1200])
     squares = history[steps] ** 2
     error = squares.std(axis=1, ddof=1) / math.sqrt(n)
-    pem_variance = result.variance[0, steps]
+    pem_variance = result.total_variance()[0, steps]
     assert np.all(np.abs(squares.mean(axis=1) - pem_variance) < 5 * error)
     # the incoherent, soft-site difference is larger than the coherent one: the check has teeth
     coherent = pem_modulated(
         ConstantSystem(M, C, K), pattern, SpatialGroundMotion(motion, x).psd_matrix,
         lambda s: spatial.modulation(s - lags), grid, t, OutputMatrices(u_rows=np.array([[1.0]])),
     )
-    assert np.all(np.abs(squares.mean(axis=1) - coherent.variance[0, steps]) > 4 * error)
+    assert np.all(np.abs(squares.mean(axis=1) - coherent.total_variance()[0, steps]) > 4 * error)

@@ -18,8 +18,9 @@ from tbsym.solve.model.coupled import TrainBridgeSystem
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.linear_system import ConstantSystem
 from tbsym.solve.engine.newmark_stability import NonFiniteStateError
-from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
-from tbsym.solve.model.response import Output, TrainBridgeProblem
+from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, ProfileTable
+from tbsym.solve.methods.problem import TrainBridgeProblem
+from tbsym.solve.model.response import Output
 from tbsym.solve.model.train import Train
 from tbsym.solve.model.vehicle import load_vehicle
 from tbsym.vehicle_schema import N_CONTACT, N_FREE
@@ -162,7 +163,7 @@ def test_gravity_mean_of_a_very_slow_crossing_is_the_static_deflection(loco, coa
     outputs = [Output("mid", "vertical", 0, x=20.0), Output("car", "vertical", 0, vehicle=0)]
     t = np.arange(0.0, train.time_to_clear(bridge.length) + 1.0, 0.02)
     mean = mean_response(system, outputs, t)
-    problem = TrainBridgeProblem(system, [NoInput()], gravity=True)
+    problem = TrainBridgeProblem(system, [], gravity=True)
     every = slice(None, None, 10)
     static = np.zeros((len(outputs), t[every].size))
     for k, time in enumerate(t[every]):
@@ -389,12 +390,13 @@ def abutment_crossing(paper, loco, ground):
     components = [gaussian_cosine(record_t, amplitude, entries.mean(), 0.5, 2 * np.pi)
                   for amplitude in (0.05, 0.03)]  # lateral, vertical (m)
     assert max(np.abs(c[k][0]) for c in components for k in range(3)) < 1e-9  # quiet at t = 0
-    history = GroundHistory(record_dt, *(np.stack([c[k] for c in components])[:, :, None] for k in range(3)))
+    history = GroundHistory(record_dt, *(np.stack([c[k] for c in components])[:, :, None] for k in range(3)),
+                            paper.foundation_x, 1000.0)
     system = TrainBridgeSystem(paper, train, ground)
     outputs = [Output(f"{b}.{d}", d, 2, vehicle=0, body=b) for b in ("c", "t1") for d in ("lateral", "vertical")]
     dt = 0.004
     t = np.arange(0.0, 3.6, dt)
-    return run_outputs(TrainBridgeProblem(system, [history], ve=1000.0), outputs, t), t, entries, dt
+    return run_outputs(TrainBridgeProblem(system, [history]), outputs, t), t, entries, dt
 
 
 def near(t, times, steps, dt):
@@ -437,14 +439,14 @@ def test_train_speed_must_be_positive_and_finite(loco, speed):
 @pytest.mark.parametrize("step", [0.0, -0.01])
 def test_engine_rejects_a_non_positive_time_step(paper, loco, step):
     system = TrainBridgeSystem(paper, Train((loco,), speed=50.0))
-    problem = TrainBridgeProblem(system, [NoInput()], gravity=True)
+    problem = TrainBridgeProblem(system, [], gravity=True)
     with pytest.raises(InputError, match="dt|step"):
         newmark(problem, np.arange(5) * step)
 
 
 def test_an_unstable_coupled_run_stops_naming_the_time_and_the_dof(paper, loco):
     train = Train((loco,), speed=50.0, lead_in=0.0)
-    problem = TrainBridgeProblem(TrainBridgeSystem(paper, train), [NoInput()], gravity=True)
+    problem = TrainBridgeProblem(TrainBridgeSystem(paper, train), [], gravity=True)
     t = np.arange(400) * 0.2  # β ≈ 0 is only conditionally stable: ω·Δt ≫ 2 for the stiff modes
     reached = []
     with pytest.raises(NonFiniteStateError, match=r"t = [0-9.]+ s") as raised:

@@ -165,9 +165,9 @@ def modulated_sdof():
         ConstantSystem(M, C, K), np.array([[-1.0]]), lambda w: motion.psd_matrix(w)[:, :1, :1],
         motion.modulation, grid, t, displacement_and_velocity, psd_times=t,
     )
-    psd = np.moveaxis(result.psd, 0, -1)  # (n_out, nω, nt)
+    psd = result.total_psd()  # (n_out, nω, nt)
     moments = SpectralMoments.from_psd(grid, psd[:1], derivative_psd=psd[1:], frequency_axis=1)
-    np.testing.assert_allclose(moments.lambda0, result.variance[:1], rtol=1e-12)
+    np.testing.assert_allclose(moments.lambda0, result.total_variance()[:1], rtol=1e-12)
 
     n = 2000
     ground = motion.sample(t, np.array([0.0]), n, seed=3, quantities=("acceleration",)).acceleration[:, 0, 0]

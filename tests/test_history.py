@@ -27,7 +27,7 @@ from tbsym.solve.methods.history import (
     run_history,
 )
 from tbsym.solve.excitation.inputs import GroundHistory
-from tbsym.solve.model.response import TrainBridgeProblem
+from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import build_model
 
 SPEED = 50.0  # m/s
@@ -166,8 +166,9 @@ def test_recorded_ground_motion_run_equals_an_independent_run_with_the_analytic_
     model = build_model(case, assessment=False)
     h = 0.0005
     tg = np.arange(0.0, 2.2, h)
-    exact = GroundHistory(h, *(x[:, :, None] for x in analytic_ground(tg)))
-    problem = TrainBridgeProblem(model.system, [exact], ve=case.earthquake.apparent_velocity)
+    exact = GroundHistory(h, *(x[:, :, None] for x in analytic_ground(tg)), model.bridge.foundation_x,
+                          case.earthquake.apparent_velocity)
+    problem = TrainBridgeProblem(model.system, [exact])
     dynamic = np.zeros((len(OUTPUTS), result.time.size))
 
     def observe(step, t, u, v, a):

@@ -156,3 +156,32 @@ def test_a_lower_layer_never_imports_a_higher_one(graph):
             elif theirs is not None and theirs > mine:
                 upward.append(f"{name} -> {other}")
     assert upward == []
+
+
+def test_the_methods_know_no_source_by_name():
+    """The engine, the methods (PEM, Monte Carlo, histories), post-processing and studies iterate
+    over sources: none compares with, indexes by or looks up a source's name (a source is added
+    in excitation/sources.py and config/sources.py)."""
+    names = {"earthquake", "irregularity"}
+
+    def is_name(node) -> bool:
+        return isinstance(node, ast.Constant) and node.value in names
+
+    branching = []
+    for layer in ("engine", "methods", "post", "study"):
+        for path in sorted((ROOT / "tbsym" / "solve" / layer).glob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                hit = (isinstance(node, ast.Compare) and any(map(is_name, [node.left, *node.comparators]))
+                       or isinstance(node, ast.Subscript) and is_name(node.slice)
+                       or isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                       and node.func.attr == "get" and node.args and is_name(node.args[0]))
+                if hit:
+                    branching.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not branching, branching
+
+
+def test_every_source_a_case_may_name_has_a_builder():
+    from tbsym.solve.config.sources import SOURCE_BUILDERS
+    from tbsym.solve.model.defaults import SOURCES
+
+    assert tuple(SOURCE_BUILDERS) == SOURCES

@@ -88,14 +88,14 @@ def test_sdof_white_noise_steady_state_start_gives_the_stationary_variance_and_p
                            steady_state_start=True, psd_times=[0.0, 1.5])
     displacement = np.pi * level / (2.0 * zeta * omega0**3)
     velocity = np.pi * level / (2.0 * zeta * omega0)
-    assert np.max(np.abs(result.variance[0] / displacement - 1.0)) < 0.01
-    assert np.max(np.abs(result.variance[1] / velocity - 1.0)) < 0.01
+    assert np.max(np.abs(result.total_variance()[0] / displacement - 1.0)) < 0.01
+    assert np.max(np.abs(result.total_variance()[1] / velocity - 1.0)) < 0.01
     # S_uu(ω, t) = |H(ω)|²·S0 at the nodes, at both requested times (Newmark's own steady state
     # differs from the exact one by O((ωΔt)²), visible only far out in the tail).
     exact = level / np.abs(omega0**2 - grid.omega**2 + 2j * zeta * omega0 * grid.omega) ** 2
-    np.testing.assert_allclose(result.psd[:, 0, :], np.broadcast_to(exact, (2, grid.size)), rtol=0.01,
+    np.testing.assert_allclose(result.total_psd()[0].T, np.broadcast_to(exact, (2, grid.size)), rtol=0.01,
                                atol=1e-4 * exact.max())
-    np.testing.assert_allclose(result.psd_times, [0.0, 1.5])
+    np.testing.assert_allclose(result.psd_time, [0.0, 1.5])
 
 
 def caughey_stumpf_error(zeta, n_base, points, top=60.0, steps_per_period=500):
@@ -113,7 +113,7 @@ def caughey_stumpf_error(zeta, n_base, points, top=60.0, steps_per_period=500):
     grid = refined_grid((0.0, top * omega0), [omega0], [zeta], n_base=n_base, points_per_halfwidth=points)
     result = pem_modulated(sdof(omega0, zeta), [[1.0]], white(level), None, grid, t, DISPLACEMENT)
     shown = exact > 0.1 * stationary
-    return result.variance[0, 0], np.max(np.abs(result.variance[0, shown] / exact[shown] - 1.0))
+    return result.total_variance()[0, 0], np.max(np.abs(result.total_variance()[0, shown] / exact[shown] - 1.0))
 
 
 @pytest.mark.slow
@@ -217,7 +217,7 @@ def test_modulated_kanai_tajimi_on_a_time_varying_2dof_system_matches_the_lyapun
     frequencies = np.sqrt(np.linalg.eigvals(np.linalg.solve(case["M"], case["stiffness"](0.0))).real)
     grid = refined_grid((0.0, 400.0), frequencies, 0.04, n_base=400, points_per_halfwidth=4.0)
     result = pem_modulated(system, case["pattern"], case["spectrum"], case["envelope"], grid, t, outputs)
-    for name, computed, reference in zip(("u1", "u2", "v1", "v2", "a1", "a2"), result.variance, exact):
+    for name, computed, reference in zip(("u1", "u2", "v1", "v2", "a1", "a2"), result.total_variance(), exact):
         shown = reference > 0.05 * reference.max()
         error = np.max(np.abs(computed[shown] / reference[shown] - 1.0))
         assert error < 0.01, (name, error)
@@ -263,9 +263,9 @@ def test_variances_of_independent_sources_add():
         for i, spectrum in enumerate((first, second))
     ]
     together = pem_modulated(system, patterns, both, envelope, grid, t, outputs, psd_times=[3.0])
-    np.testing.assert_allclose(together.variance, alone[0].variance + alone[1].variance, rtol=1e-9, atol=1e-30)
+    np.testing.assert_allclose(together.total_variance(), alone[0].total_variance() + alone[1].total_variance(), rtol=1e-9, atol=1e-30)
     np.testing.assert_allclose(together.psd, alone[0].psd + alone[1].psd, rtol=1e-9, atol=1e-30)
-    assert together.variance[:, -1].min() > 0.0
+    assert together.total_variance()[:, -1].min() > 0.0
 
 
 def test_a_zero_intensity_source_contributes_zero():
@@ -280,10 +280,10 @@ def test_a_zero_intensity_source_contributes_zero():
                                outputs, steady_state_start=True)
     silent_added = pem_modulated(system, patterns, with_silent_second, None, grid, t, outputs,
                                  steady_state_start=True)
-    np.testing.assert_allclose(silent_added.variance, first_only.variance, rtol=1e-12)
-    assert silent_added.n_columns == first_only.n_columns == grid.size
+    np.testing.assert_allclose(silent_added.total_variance(), first_only.total_variance(), rtol=1e-12)
+    assert silent_added.attrs["n_columns"] == first_only.attrs["n_columns"] == grid.size
     silent = pem_modulated(system, patterns, lambda w: np.zeros((w.size, 2, 2)), None, grid, t, outputs)
-    assert silent.n_columns == 0 and np.all(silent.variance == 0.0)
+    assert silent.attrs["n_columns"] == 0 and np.all(silent.total_variance() == 0.0)
 
 
 def test_correlated_components_and_callable_outputs():
@@ -303,12 +303,12 @@ def test_correlated_components_and_callable_outputs():
     for w, weight, S in zip(grid.omega, grid.weights, spectra):
         H = np.linalg.solve(K - w * w * M + 1j * w * C, patterns)
         expected += 2.0 * weight * np.real(np.diag(H @ S @ H.conj().T))
-    np.testing.assert_allclose(result.variance[:3], np.broadcast_to(expected[:, None], (3, t.size)), rtol=1e-3)
+    np.testing.assert_allclose(result.total_variance()[:3], np.broadcast_to(expected[:, None], (3, t.size)), rtol=1e-3)
 
     rows = outputs.u_rows[:3]
     by_callback = pem_modulated(system, patterns, correlated, None, grid, t,
                                 lambda time, u, v, a: rows @ u, steady_state_start=True)
-    np.testing.assert_allclose(by_callback.variance, result.variance[:3], rtol=1e-10)
+    np.testing.assert_allclose(by_callback.total_variance(), result.total_variance()[:3], rtol=1e-10)
 
 
 def test_accumulator_gives_the_same_result_when_columns_arrive_in_pieces():
@@ -323,9 +323,11 @@ def test_accumulator_gives_the_same_result_when_columns_arrive_in_pieces():
     pieces.add(1, y[:, :8], columns=slice(0, 8))
     pieces.add(1, y[:, 8:], columns=np.arange(8, 20))
     np.testing.assert_allclose(pieces.variance, whole.variance, rtol=1e-13)
-    np.testing.assert_allclose(pieces.psd, whole.psd, rtol=1e-13)
+    np.testing.assert_allclose(pieces.psd_of(0), whole.psd_of(0), rtol=1e-13)
+    np.testing.assert_allclose(pieces.psd_of(1), whole.psd_of(1), rtol=1e-13)
     # Variance = 2·Σ w·PSD, per group.
-    np.testing.assert_allclose(whole.variance[:, :, 1], 2.0 * whole.psd[:, 0] @ grid.weights, rtol=1e-13)
+    for g in range(2):
+        np.testing.assert_allclose(whole.variance[g, :, 1], 2.0 * whole.psd_of(g)[:, :, 0] @ grid.weights, rtol=1e-13)
     manual = sum(2.0 * grid.weights[column_frequency[j]] * np.abs(y[:, j]) ** 2 for j in range(20))
     np.testing.assert_allclose(whole.variance[:, :, 1].sum(axis=0), manual, rtol=1e-13)
 
@@ -357,7 +359,7 @@ def test_default_refined_grid_is_converged_to_one_percent_on_a_lightly_damped_sy
 
     def evaluate_sd(grid):
         return pem_modulated(system, pattern, white(1.0), None, grid, t, OutputMatrices(u_rows=np.eye(3)),
-                             steady_state_start=True).sd
+                             steady_state_start=True).total_sd()
 
     def factory(level):
         return refined_grid(band, frequencies, zeta) if level == "default" else refined_grid(
@@ -375,7 +377,7 @@ def test_default_refined_grid_is_converged_to_one_percent_on_a_lightly_damped_sy
     long_t = np.arange(0.0, 8.0, 0.002)
     sd_double, sd_single = (
         pem_modulated(system, pattern, white(1.0), None, refined_grid(band, frequencies, zeta), long_t,
-                      OutputMatrices(u_rows=np.eye(3)), steady_state_start=True, precision=precision).sd
+                      OutputMatrices(u_rows=np.eye(3)), steady_state_start=True, precision=precision).total_sd()
         for precision in ("double", "single")
     )
     assert np.max(np.abs(sd_single / sd_double - 1.0)) < 1e-4

@@ -1,19 +1,26 @@
-"""What drives the train–bridge system, one load column at a time.
+"""What drives the train–bridge system, one load column at a time: the input-set interface.
 
-Every analysis (the gravity mean, pseudo excitations, Monte Carlo samples, a recorded ground
-motion) is a set of ``n_columns`` load columns on the same engine. An input set offers, at time
-t (s), either or both of
+Every analysis (pseudo excitations, Monte Carlo samples, a recorded ground motion, a measured
+track profile) is a set of ``n_columns`` load columns on the same engine. An :class:`InputSet`
+gives, at the :class:`~tbsym.solve.model.coupled.StepState` of a time t (s):
 
-* ``ground_motion(t, lags)``: free-field ground displacement, velocity and acceleration at ground
-  points lagging the left abutment by ``lags`` (s, any shape): ``(*lags.shape, 2, k)`` each,
-  lateral y and vertical z (m, m/s, m/s²). The wave-passage lag of a foundation at x is x/ve.
-  The foundations themselves use ``foundation_motion(t)`` ((N, 2, k) each) when the set has it
-  (spatially varying input), else ``ground_motion`` at their lags;
-* ``irregularity(t, x)``: the irregularities (ry m, rθ rad, rz m) under the wheelsets at
-  positions ``x`` (Nv, 4; m) and their first and second time derivatives, (Nv, 12, k) each,
-  wheelset-major like the wheelset coordinates ``w``;
+* ``loads(step)``: its load columns (n_dof, n_columns) (N, N·m; modal force on the bridge);
+* ``support_motion(step)``: the foundations' displacement, velocity and acceleration, each
+  (2N, n_columns), rows foundation-major (uy, uz) (m, m/s, m/s²), or None for an input that
+  moves no foundation: the deck outputs add their quasi-static field;
+* ``wheelset_input(step)``: ``[w; ẇ; ẅ]`` (Nv, 36, n_columns), the wheelset motion the modal
+  deck does not carry (ground, quasi-static deck, irregularities; m, rad and their rates), or
+  None: the wheel–rail forces feed it straight through.
 
-and sets the other to ``None``.
+Two families share their physics here: a :class:`GroundInput` gives the free-field motion of its
+ground points (the foundations, then the ground under every wheelset past the bridge), and the
+loads, support motion and wheelset input follow; a :class:`TrackInput` gives the irregularities
+(ry m, rθ rad, rz m) under every wheelset and their first and second time derivatives, (Nv, 12, k)
+each, wheelset-major like the wheelset coordinates ``w``. A new kind of input (a force on the
+deck, a wind load) implements :class:`InputSet` directly.
+
+Values are cached per step (the problem asks each input set for loads, support motion and
+wheelset input of the same step).
 """
 
 from __future__ import annotations
@@ -23,92 +30,103 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
+from tbsym.solve.model.coupled import StepState, real_times
+from tbsym.vehicle_schema import N_CONTACT
 
 
-@dataclass
-class PseudoEarthquake:
-    """Pseudo ground accelerations of Eq. (27) for the columns (ω_k, pseudo excitation m).
+class InputSet:
+    """Load columns of one input; see the module notes. ``dtype`` float, or complex for pseudo
+    excitations."""
 
-    ``omega`` (k,) rad/s; ``foundation_amplitude`` (N, 2, k) complex: foundation f accelerates
-    ``foundation_amplitude[f]·g_e(t − t_f)·e^{iωt}`` (lateral, vertical; m/s²·√(s/rad));
-    ``foundation_lag`` (N,) s, the lags t_f of the modulation; ``modulation`` the callable g_e(t).
-    Ground beyond the right abutment at lag τ repeats the last foundation's motion delayed by
-    τ − t_N (the wave passes on). Velocity and displacement are the acceleration divided by iω and
-    −ω² (Eq. 29: derivatives of g_e neglected, as in the paper).
-    """
+    n_columns: int = 1
+    dtype = np.dtype(float)
 
-    omega: np.ndarray
-    foundation_amplitude: np.ndarray
-    foundation_lag: np.ndarray
-    modulation: object
+    def loads(self, step: StepState) -> np.ndarray:
+        raise NotImplementedError
 
-    @classmethod
-    def wave_passage(cls, omega, amplitude, foundation_lag, modulation) -> "PseudoEarthquake":
-        """Coherent input with wave passage: ``amplitude`` (2, k) = sqrt(λ_m)·q_m of Eq. (20),
-        foundation f lagging by t_f (s): ``amplitude·e^{−iωt_f}``."""
-        lag = np.asarray(foundation_lag, dtype=float)
-        phase = np.exp(-1j * np.asarray(omega)[None, :] * lag[:, None])  # (N, k)
-        return cls(np.asarray(omega), phase[:, None, :] * np.asarray(amplitude)[None], lag, modulation)
+    def support_motion(self, step: StepState):
+        return None
 
-    @property
-    def n_columns(self) -> int:
-        return self.omega.size
+    def wheelset_input(self, step: StepState):
+        return None
 
-    def _motion(self, t: float, envelope, amplitude):
-        acceleration = envelope[..., None, None] * amplitude * np.exp(1j * self.omega * t)
-        return acceleration / (-(self.omega**2)), acceleration / (1j * self.omega), acceleration
+
+class _StepCache:
+    """One value per step, computed on first use."""
+
+    def __init__(self):
+        self._step = None
+        self._value = None
+
+    def get(self, step: StepState, compute):
+        if self._step is not step:
+            self._value, self._step = compute(step), step
+        return self._value
+
+
+class GroundInput(InputSet):
+    """Free-field ground motion: the foundations move, and so does the ground under the wheelsets
+    past the bridge. Subclasses give :meth:`foundation_motion` and :meth:`beyond_motion`."""
 
     def foundation_motion(self, t: float):
-        """Foundation (disp, vel, acc), (N, 2, k) each (m, m/s, m/s²)."""
-        return self._motion(t, self.modulation(t - self.foundation_lag), self.foundation_amplitude)
+        """Foundation (disp, vel, acc) at t (s), (N, 2, k) each (m, m/s, m/s²)."""
+        raise NotImplementedError
 
-    def ground_motion(self, t: float, lags):
-        """Free field beyond the right abutment at lags ≥ t_N (s): (*lags.shape, 2, k) each."""
-        lags = np.asarray(lags, dtype=float)
-        delay = (lags - self.foundation_lag[-1])[..., None, None]
-        amplitude = self.foundation_amplitude[-1] * np.exp(-1j * self.omega * delay)
-        envelope = self.modulation(t - lags.ravel()).reshape(lags.shape)
-        return self._motion(t, envelope, amplitude)
+    def beyond_motion(self, t: float, x: np.ndarray):
+        """Free field (disp, vel, acc) at the positions ``x`` (P,) m past the bridge, (P, 2, k) each."""
+        raise NotImplementedError
 
-    irregularity = None
+    def ground_points(self, step: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(disp, vel, acc) at the foundations then the points past the bridge, (2N + 2P, k) each."""
+        if not hasattr(self, "_points"):
+            self._points = _StepCache()
+        return self._points.get(step, self._ground_points)
+
+    def _ground_points(self, step: StepState):
+        motion = [part.reshape(-1, self.n_columns) for part in self.foundation_motion(step.t)]
+        beyond = step.beyond_x
+        if beyond.size:
+            free = self.beyond_motion(step.t, beyond)
+            motion = [np.vstack([m, f.reshape(-1, self.n_columns)]) for m, f in zip(motion, free)]
+        return tuple(motion)
+
+    def loads(self, step: StepState) -> np.ndarray:
+        rows_u, rows_v, rows_a, _ = step.ground_rows
+        # one gemm: the rows per unit ground displacement, velocity and acceleration together
+        return real_times(np.hstack([rows_u, rows_v, rows_a]), np.vstack(self.ground_points(step)))
+
+    def support_motion(self, step: StepState):
+        rows = 2 * step.system.n_foundations
+        return tuple(part[:rows] for part in self.ground_points(step))
+
+    def wheelset_input(self, step: StepState):
+        W = step.wheelset_map[0]
+        return np.concatenate([_wheelset_times(W, part) for part in self.ground_points(step)], axis=1)
 
 
-@dataclass
-class PseudoIrregularity:
-    """Pseudo irregularities of Eqs. (32–33) for the columns (ω_k, component m).
+def _wheelset_times(W: np.ndarray, ground: np.ndarray) -> np.ndarray:
+    """(Nv, 12, k) wheelset motion of real W (Nv, 12, G) times ground-point motion (G, k)."""
+    nv, rows, g = W.shape
+    return real_times(W.reshape(nv * rows, g), ground).reshape(nv, rows, -1)
 
-    ``omega`` (k,) rad/s; ``component`` (k,) in 0, 1, 2 = ry, rθ, rz; ``amplitude`` (k,)
-    = sqrt(S_m(ω)) (m·√(s/rad) or rad·√(s/rad)); ``wheelset_lag`` (Nv, 4) s behind the first
-    wheelset. Wheelset q reads ``amplitude·exp(iω(t − t_q))`` in its own component; rate and
-    acceleration are that times iω and −ω².
-    """
 
-    omega: np.ndarray
-    component: np.ndarray
-    amplitude: np.ndarray
-    wheelset_lag: np.ndarray
+class TrackInput(InputSet):
+    """Track irregularities under the wheelsets; subclasses give :meth:`track`."""
 
-    @property
-    def n_columns(self) -> int:
-        return self.omega.size
+    def track(self, step: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(r, ṙ, r̈) under every wheelset at the step, (Nv, 12, k) each (m, rad; per s, per s²)."""
+        raise NotImplementedError
 
-    def selector(self) -> np.ndarray:
-        """(Nv, 12, k): each column's amplitude in its own component of every wheelset."""
-        nv, k = self.wheelset_lag.shape[0], self.omega.size
-        selector = np.zeros((nv, N_WHEELSETS, N_WHEELSET_COORDINATES, k))
-        selector[:, :, self.component, np.arange(k)] = self.amplitude
-        return selector.reshape(nv, N_CONTACT, k)
+    def _cached_track(self, step: StepState):
+        if not hasattr(self, "_track"):
+            self._track = _StepCache()
+        return self._track.get(step, self.track)
 
-    def lag(self) -> np.ndarray:
-        """(Nv, 12) lag of every wheelset coordinate (s)."""
-        return np.repeat(self.wheelset_lag, N_WHEELSET_COORDINATES, axis=1)
+    def loads(self, step: StepState) -> np.ndarray:
+        return step.system.irregularity_load(step.matrices, *self._cached_track(step))
 
-    ground_motion = None
-
-    def irregularity(self, t: float, x=None):
-        r = self.selector() * np.exp(1j * self.omega * (t - self.lag()[..., None]))
-        return r, r * (1j * self.omega), r * (-(self.omega**2))
+    def wheelset_input(self, step: StepState):
+        return np.concatenate(self._cached_track(step), axis=1)
 
 
 def cubic_weights(u: np.ndarray) -> np.ndarray:
@@ -121,26 +139,37 @@ def cubic_weights(u: np.ndarray) -> np.ndarray:
     ], axis=-1)
 
 
+def lags_of(x, apparent_velocity: float) -> np.ndarray:
+    """Wave-passage lags x/ve (s) of positions x (m) for the apparent velocity ve (m/s; inf: none)."""
+    x = np.asarray(x, dtype=float)
+    return x / apparent_velocity if np.isfinite(apparent_velocity) else np.zeros_like(x)
+
+
 @dataclass
-class GroundHistory:
+class GroundHistory(GroundInput):
     """Ground motion at the left abutment as time histories, propagated with the wave-passage lag.
 
     ``dt`` (s) the record's step from t = 0; ``displacement``, ``velocity``, ``acceleration``
-    (2, nt, k): lateral and vertical, m, m/s, m/s², for k columns (samples). Before t = 0 the
-    ground is at rest; after the record it keeps its last values (pad the record with quiet).
-    Values between record samples come from four-point cubic interpolation.
+    (2, nt, k): lateral and vertical, m, m/s, m/s², for k columns (samples); ``foundation_x``
+    (N,) m the foundations' positions and ``apparent_velocity`` ve (m/s): a ground point at x
+    reads the record at t − x/ve. Before t = 0 the ground is at rest; after the record it keeps
+    its last values (pad the record with quiet). Values between record samples come from
+    four-point cubic interpolation.
     """
 
     dt: float
     displacement: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    foundation_x: np.ndarray
+    apparent_velocity: float = np.inf
 
     @property
     def n_columns(self) -> int:
         return self.acceleration.shape[-1]
 
-    def ground_motion(self, t: float, lags):
+    def at_lags(self, t: float, lags):
+        """(disp, vel, acc) at ground points lagging by ``lags`` (s, any shape): (*lags.shape, 2, k)."""
         lags = np.asarray(lags, dtype=float)
         times = (t - lags).ravel()
         nt = self.acceleration.shape[1]
@@ -156,11 +185,15 @@ class GroundHistory:
             out.append(values.reshape(*lags.shape, 2, -1))
         return tuple(out)
 
-    irregularity = None
+    def foundation_motion(self, t: float):
+        return self.at_lags(t, lags_of(self.foundation_x, self.apparent_velocity))
+
+    def beyond_motion(self, t: float, x: np.ndarray):
+        return self.at_lags(t, lags_of(x, self.apparent_velocity))
 
 
 @dataclass
-class IrregularityProfiles:
+class IrregularityProfiles(TrackInput):
     """Track irregularity profiles read by every wheelset at its own position.
 
     ``profiles`` has ``evaluate(x, derivative) -> (k, 3, *x.shape)`` (m or rad per m^derivative),
@@ -175,14 +208,16 @@ class IrregularityProfiles:
     def n_columns(self) -> int:
         return self.profiles.n_samples
 
-    ground_motion = None
-
-    def irregularity(self, t: float, x):
+    def at(self, x: np.ndarray):
+        """(r, ṙ, r̈) (Nv, 12, k) under wheelsets at positions ``x`` (Nv, 4) m."""
         out = []
         for order in range(3):
             values = self.profiles.evaluate(x, derivative=order) * self.speed**order  # (k, 3, Nv, 4)
             out.append(np.moveaxis(values, (0, 1), (-1, -2)).reshape(x.shape[0], N_CONTACT, -1))
         return tuple(out)
+
+    def track(self, step: StepState):
+        return self.at(step.contact.x)
 
 
 class ProfileTable:
@@ -208,11 +243,3 @@ class ProfileTable:
         inside = (x >= self.x_range[0]) & (x <= self.x_range[1])
         values = self._spline(np.clip(x, *self.x_range), derivative)  # (3, *x.shape)
         return np.where(inside, values, 0.0)[None]
-
-
-class NoInput:
-    """One column with no excitation (the gravity run)."""
-
-    n_columns = 1
-    ground_motion = None
-    irregularity = None

@@ -215,10 +215,30 @@ class RandomResponse:
         """The sources followed by "combined", the ``source`` coordinate of the dataset."""
         return (*self.sources, COMBINED)
 
+    def total_variance(self) -> np.ndarray:
+        """(n_output, nt) variance of the combined source (all sources together), unit²."""
+        return self.variance.sum(axis=0) if self.combined_variance is None else self.combined_variance
+
+    def total_sd(self) -> np.ndarray:
+        """(n_output, nt) SD of the combined source, unit."""
+        return np.sqrt(self.total_variance())
+
+    def max_sd(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per output: the largest SD of the combined source over time (unit) and when (s)."""
+        variance = self.total_variance()
+        index = np.argmax(variance, axis=1)
+        return np.sqrt(variance[np.arange(variance.shape[0]), index]), self.time[index]
+
+    def total_psd(self) -> np.ndarray:
+        """(n_output, nω, ntp) PSD of the combined source (Eq. 41: the sum over the independent
+        sources), unit² per rad/s; only for a method that keeps PSDs."""
+        if self.psd is None:
+            raise ValueError("RandomResponse: this result keeps no PSD")
+        return self.psd.sum(axis=0)
+
     def all_variances(self) -> np.ndarray:
         """(n_source + 1, n_output, nt) variance per source and, last, combined; unit²."""
-        combined = self.variance.sum(axis=0) if self.combined_variance is None else self.combined_variance
-        return np.concatenate([self.variance, combined[np.newaxis]], axis=0)
+        return np.concatenate([self.variance, self.total_variance()[np.newaxis]], axis=0)
 
 
 def _check(condition: bool, message: str) -> None:

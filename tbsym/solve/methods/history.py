@@ -43,9 +43,10 @@ from tbsym.errors import InputError, positive_finite
 from tbsym.solve.config.case import STEP_PER_RADIAN, Case
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.io.files import staged_directory
-from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, NoInput, ProfileTable
+from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, ProfileTable
 from tbsym.solve.excitation.records import STEP_TOLERANCE, GroundRecord, read_columns, read_ground_motion, strictly_increasing
-from tbsym.solve.model.response import TrainBridgeProblem
+from tbsym.solve.methods.problem import TrainBridgeProblem
+from tbsym.solve.model.output_evaluator import OutputEvaluator
 
 IRREGULARITY_COLUMNS = ("x", "ry", "rtheta", "rz")
 IRREGULARITY_UNITS = {"x": "m", "ry": "m", "rtheta": "rad", "rz": "m"}
@@ -68,9 +69,12 @@ def read_irregularity(path) -> ProfileTable:
     return ProfileTable(data["x"], np.vstack([data["ry"], data["rtheta"], data["rz"]]), where=str(path))
 
 
-def integrate_record(record: GroundRecord, until: float, baseline: str = "constant") -> GroundHistory:
+def integrate_record(record: GroundRecord, until: float, baseline: str = "constant", *,
+                     foundation_x=(0.0,), apparent_velocity: float = np.inf) -> GroundHistory:
     """Ground displacement, velocity and acceleration of ``record`` up to ``until`` (s), as a
-    one-column :class:`~tbsym.solve.excitation.inputs.GroundHistory` (m, m/s, m/s²).
+    one-column :class:`~tbsym.solve.excitation.inputs.GroundHistory` (m, m/s, m/s²) of the left
+    abutment, read by the foundations at ``foundation_x`` (m) with the lag x/ve
+    (``apparent_velocity`` m/s).
 
     Acceleration piecewise linear between samples: ``v_{n+1} = v_n + h(a_n + a_{n+1})/2``,
     ``d_{n+1} = d_n + h·v_n + h²(2a_n + a_{n+1})/6``, from rest at t = 0. ``baseline`` "constant"
@@ -93,22 +97,13 @@ def integrate_record(record: GroundRecord, until: float, baseline: str = "consta
     acceleration = np.concatenate([a, np.zeros((2, n_pad))], axis=1)
     velocity = np.concatenate([velocity, np.repeat(velocity[:, -1:], n_pad, axis=1)], axis=1)
     displacement = np.concatenate([displacement, displacement[:, -1:] + velocity[:, -1:] * later], axis=1)
-    return GroundHistory(h, displacement[:, :, None], velocity[:, :, None], acceleration[:, :, None])
+    return GroundHistory(h, displacement[:, :, None], velocity[:, :, None], acceleration[:, :, None],
+                         np.asarray(foundation_x, dtype=float), float(apparent_velocity))
 
 
 # --------------------------------------------------------------------------------------------
 # The run
 # --------------------------------------------------------------------------------------------
-
-
-class RecordedInputs:
-    """One load column: a ground history and/or irregularity profiles acting together."""
-
-    n_columns = 1
-
-    def __init__(self, ground: GroundHistory | None, track: IrregularityProfiles | None):
-        self.ground_motion = ground.ground_motion if ground is not None else None
-        self.irregularity = track.irregularity if track is not None else None
 
 
 @dataclass
@@ -197,52 +192,66 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
         else read_ground_motion(ground_motion)
     profile = irregularity if isinstance(irregularity, ProfileTable) or irregularity is None \
         else read_irregularity(irregularity)
-    step, omega_max = analysis_step(case, record, profile is not None, dt)
+    step_size, omega_max = analysis_step(case, record, profile is not None, dt)
     # the step as the user knows it, for a refusal by time_axis (the model's case carries it as dt)
     step_source = None if (dt if dt is not None else case.dt) is not None else (
-        f"the analysis step Δt = {step:g} s (the largest multiple of the record's step {record.dt:g} s "
+        f"the analysis step Δt = {step_size:g} s (the largest multiple of the record's step {record.dt:g} s "
         "not above 0.5/ω_max of the excitation bands)" if record is not None else
-        f"the default step Δt = {step:.4g} s (0.5/ω_max of the excitation bands)")
-    model = build_model(replace(case, dt=step), assessment=False)  # outputs as named
+        f"the default step Δt = {step_size:.4g} s (0.5/ω_max of the excitation bands)")
+    model = build_model(replace(case, dt=step_size), assessment=False)  # outputs as named
     t = time_axis(model, omega_max, step_source)  # warns if the step is coarse for ω_max
     system, train = model.system, model.train
     profile_source = str(irregularity) if not isinstance(irregularity, ProfileTable) else "<memory>"
     if profile is not None:
         _check_route(profile, train, float(t[-1]), profile_source)
 
-    ground = integrate_record(record, float(t[-1]), baseline) if record is not None else None
+    ve = case.earthquake.apparent_velocity
+    inputs = []
+    if record is not None:
+        inputs.append(integrate_record(record, float(t[-1]), baseline, foundation_x=system.bridge.foundation_x,
+                                       apparent_velocity=ve))
     # without vehicles an irregularity loads nothing
     track = IrregularityProfiles(profile, train.speed) if profile is not None and train.n_vehicles else None
-    ve = case.earthquake.apparent_velocity
-    # column 0: gravity alone; column 1: gravity and the inputs
-    problem = TrainBridgeProblem(system, [NoInput(), RecordedInputs(ground, track)], ve=ve, gravity=True)
-
-    # Start in static equilibrium under gravity (and the irregularity's displacement under the
-    # wheelsets at t = 0); the ground starts at rest.
-    contact, matrices = problem.at(float(t[0]))
-    static_load = np.repeat(system.gravity_load(matrices)[:, None], 2, axis=1)
     if track is not None:
-        r, _, _ = track.irregularity(float(t[0]), contact.x)
-        static_load[:, 1:] += system.irregularity_load(matrices, r, 0 * r, 0 * r)
-    u0 = np.linalg.solve(matrices.K, static_load)
+        inputs.append(track)
+    # a column per input, then gravity alone: the total is the mean plus the inputs' responses
+    problem = TrainBridgeProblem(system, inputs, gravity=True)
+    evaluator = OutputEvaluator(system, model.outputs)
+    t0 = float(t[0])
+    problem.start(t0)
+    # Start in static equilibrium under gravity and under the irregularity's displacement under
+    # the wheelsets at t = 0; the ground starts at rest.
+    u0 = np.zeros((system.n_dof, problem.n_columns))
+    if track is not None:
+        state = problem.at(t0)
+        r = track.at(state.contact.x)[0]
+        u0[:, problem.column_slices[-1]] = np.linalg.solve(
+            state.matrices.K, system.irregularity_load(state.matrices, r, 0 * r, 0 * r))
 
     outputs = model.outputs
-    values = np.zeros((len(outputs), 2, t.size))
+    response = np.zeros((len(outputs), t.size))
+    gravity = np.zeros((len(outputs), t.size))
 
-    def observe(k, time, u, v, a):
-        values[:, :, k] = problem.evaluate(outputs, time, u, v, a)
+    def observe(k, time, y):
+        extra = problem.input_outputs(evaluator, time)
+        if extra is not None:
+            y = y + extra
+        mean = y[:, problem.gravity_column] + problem.mean_offset(evaluator, time)
+        gravity[:, k] = mean
+        response[:, k] = mean + y[:, : problem.n_input_columns].sum(axis=1)
         if progress is not None:
             progress(k, t.size)
 
-    with integration_guard(model, float(step)):  # names the DOF (TrainBridgeSystem.dof_name) and the likely cause
-        newmark(problem, t, u0, None, observe, gamma=case.newmark_gamma, beta=case.newmark_beta)
+    with integration_guard(model, float(step_size)):  # names the DOF (TrainBridgeSystem.dof_name) and the likely cause
+        newmark(problem, t, u0, None, outputs=problem.output_rows(evaluator), observe_outputs=observe,
+                gamma=case.newmark_gamma, beta=case.newmark_beta)
     attrs = {
         "tbsym_version": __version__,
         "case_name": case.name,
         "case_toml": case.text,
         "ground_motion": record.source if record is not None else "",
         "irregularity": profile_source if profile is not None else "",
-        "dt_s": float(step),
+        "dt_s": float(step_size),
         "record_dt_s": float(record.dt) if record is not None else 0.0,
         "baseline": baseline if record is not None else "",
         "integration": "acceleration piecewise linear between record samples (trapezoidal velocity)",
@@ -254,7 +263,7 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
     }
     return HistoryResult(
         time=t, outputs=tuple(o.name for o in outputs), units=tuple(o.unit for o in outputs),
-        response=values[:, 1], gravity=values[:, 0], attrs=attrs,
+        response=response, gravity=gravity, attrs=attrs,
     )
 
 

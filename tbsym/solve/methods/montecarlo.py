@@ -4,12 +4,12 @@ The check of the pseudo-excitation method that the paper makes in Sect. 6.1 (Fig
 excitations drawn from the same processes PEM describes, each integrated by the same Newmark engine
 on the same model, time axis (the Δt of the case's PEM run), Newmark parameters and precision, and
 outputs, and the ensemble SD of every output set against PEM's. The gravity mean rides along as
-one more column, as in PEM (:class:`~tbsym.solve.methods.montecarlo_chunks.ChunkProblem`).
+one more column, as in PEM (:class:`~tbsym.solve.methods.problem.TrainBridgeProblem`).
 
 The run (:func:`run_mc_case`, :func:`run_mc_checkpoints`): N seeded samples of each source, cut
 into chunks integrated one at a time (:mod:`tbsym.solve.methods.montecarlo_chunks`: the plan, chunk size
 and run width, and "Reproducibility and memory": the same seed gives the same numbers bit for bit
-whatever the chunk size), their inputs the samples of :mod:`tbsym.solve.methods.montecarlo_samples`,
+whatever the chunk size), their inputs the samples of :mod:`tbsym.solve.excitation.samples`,
 accumulated sample by sample in sample order into the ensemble statistics of
 :mod:`tbsym.solve.methods.montecarlo_statistics` (SD about the known zero mean, chi-square bands, every
 sample's extremes), and returned as a :class:`~tbsym.solve.io.results.RandomResponse`.
@@ -55,19 +55,22 @@ def _check_count(name: str, value, minimum: int) -> int:
 
 
 def run_mc_case(case: Case, n_samples: int, seed: int, chunk_size: int | None = None, progress=None, *,
-                memory_budget: int = MEMORY_BUDGET_BYTES, plan: McPlan | None = None) -> RandomResponse:
+                memory_budget: int = MEMORY_BUDGET_BYTES, plan: McPlan | None = None,
+                sources: list | None = None) -> RandomResponse:
     """Monte Carlo analysis of ``case`` with ``n_samples`` seeded samples of each source.
 
     ``seed`` (integer ≥ 0) fixes the samples: sample i depends on (seed, i) only, and the numbers
     do not depend on ``chunk_size`` (samples integrated together; default the largest that fits
     ``memory_budget``, bytes). ``progress(step, n_steps)`` is called every engine step over all
-    chunks. ``plan``: a :func:`plan_case` of the same case to reuse. Returns a
+    chunks. ``plan``: a :func:`plan_case` of the same case to reuse; ``sources``: the random
+    sources (:class:`~tbsym.solve.excitation.sources.RandomSource`, default those the case
+    names). Returns a
     :class:`RandomResponse` (method "monte_carlo"): variances per source and combined (unit²), the
     gravity mean (unit), 95 % chi-square bands of the SDs, and every sample's maximum and minimum
     over time of mean + response per source and combined (unit; ``sample_max``/``sample_min``).
     InputError for N < 2, a negative seed, a chunk size < 1 or too large for the free memory.
     """
-    plan = plan_case(case) if plan is None else plan  # refuses a step Newmark cannot integrate
+    plan = plan_case(case, sources) if plan is None else plan  # refuses a step Newmark cannot integrate
     with integration_guard(plan.model, float(plan.time[1] - plan.time[0])):  # a blow-up: one line
         return run_mc_checkpoints(case, [n_samples], seed, chunk_size, progress, memory_budget=memory_budget,
                                   plan=plan)[n_samples]
@@ -147,12 +150,9 @@ def _response(plan: McPlan, sums: EnsembleSums, mean, seed, chunk, width, n_chun
         "steady_start": bool(case.steady_start),
         "precision": case.precision,
     }
-    if "earthquake" in plan.sources:
-        attrs["n_lines_earthquake"] = plan.n_earthquake_lines
-        # as PEM's attribute; a fully coherent spatial table samples the wave-passage input
-        attrs["earthquake_input"] = ("spatially varying (2N x 2N)" if case.spatial_earthquake else "wave passage")
-    if "irregularity" in plan.sources:
-        attrs["n_lines_irregularity"] = plan.n_irregularity_lines
+    for source, sampler in zip(model.sources, plan.samplers):
+        attrs.update(source.attrs())
+        attrs.update(sampler.attrs())
     return RandomResponse(
         time=plan.time,
         sources=plan.sources,

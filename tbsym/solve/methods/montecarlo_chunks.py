@@ -2,7 +2,8 @@
 
 A chunk of samples is one run of the batched Newmark engine on the model and time axis of the
 case's PEM run (:class:`McPlan`), its input sets the seeded samples of
-:mod:`tbsym.solve.methods.montecarlo_samples` and the gravity mean one more column (:class:`ChunkProblem`).
+:mod:`tbsym.solve.excitation.samples` (drawn by each source's sampler) and the gravity mean one
+more column (:class:`~tbsym.solve.methods.problem.TrainBridgeProblem`).
 
 Columns and sources
 -------------------
@@ -69,20 +70,13 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.config.case import Case
+from tbsym.solve.config.sources import case_sources
 from tbsym.solve.engine.engine import newmark
-from tbsym.solve.excitation.ground_motion import DEFAULT_EARTHQUAKE_LINES
 from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
-from tbsym.solve.excitation.modulation import Unmodulated
-from tbsym.solve.methods.montecarlo_samples import (
-    LaggedGroundSamples,
-    SampledIrregularity,
-    SpatialGroundSamples,
-    sampled_spatial_motion,
-)
-from tbsym.solve.model.response import TrainBridgeProblem, constant_output_rows, fill_wheel_rows, wheel_groups
+from tbsym.solve.excitation.sources import RandomSource, SourceSampler
+from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import Model, build_model, frequency_grids, time_axis
-from tbsym.solve.excitation.track_irregularity import DEFAULT_IRREGULARITY_LINES
-from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
+from tbsym.solve.model.output_evaluator import OutputEvaluator
 
 #: Working memory a chunk may use by default (bytes): sets the automatic chunk size.
 MEMORY_BUDGET_BYTES = 2 << 30
@@ -111,18 +105,19 @@ def run_width(n_samples: int) -> int:
 @dataclass
 class McPlan:
     """What every chunk of a Monte Carlo run shares: the model of the case, PEM's time axis (s),
-    the sources (in the case's order), the wheelset positions' range over the run (m) and the
-    steady-start gains (or None: irregularity columns start from rest)."""
+    the sources (in the model's order), their samplers and, for each steady-start sampler, the
+    steady-start gains (:func:`steady_gains`; None where the samples start from rest)."""
 
     case: Case
     model: Model
     time: np.ndarray
-    sources: tuple[str, ...]
-    x_range: tuple[float, float]
-    lead_steps: int = 2
-    steady_gains: np.ndarray | None = None
-    n_earthquake_lines: int = DEFAULT_EARTHQUAKE_LINES
-    n_irregularity_lines: int = DEFAULT_IRREGULARITY_LINES
+    samplers: list[SourceSampler]
+    steady_gains: list[np.ndarray | None]
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The names of the sources, in order."""
+        return tuple(source.name for source in self.model.sources)
 
     @property
     def n_steps(self) -> int:
@@ -130,72 +125,55 @@ class McPlan:
 
     def bytes_per_sample(self) -> int:
         """Estimated memory (bytes) of one sample of a chunk: its inputs and output histories."""
-        nt = self.time.size
-        total = len(self.sources) * len(self.model.outputs) * nt * 8  # output histories
-        if "earthquake" in self.sources:
-            spatial = sampled_spatial_motion(self.case)
-            processes = 1 if spatial is None else spatial.n_foundations  # one x, or one per foundation
-            total += 2 * 3 * 2 * processes * (nt + self.lead_steps) * 8  # the samples and their time-major copy
-        if "irregularity" in self.sources:
-            step = self.case.irregularity.sample(1, 0, n_frequencies=self.n_irregularity_lines).grid_step
-            n_nodes = int((self.x_range[1] - self.x_range[0]) / step) + 8
-            total += 5 * 3 * 8 * n_nodes  # interpolation tables of orders 0…4, 3 components
-            total += 2 * 3 * self.n_irregularity_lines * 8  # line coefficients (steady start)
-        return int(total)
+        histories = len(self.samplers) * len(self.model.outputs) * self.time.size * 8
+        return int(histories + sum(sampler.bytes_per_sample() for sampler in self.samplers))
+
+    def with_case(self, case: Case) -> "McPlan":
+        """This plan's model and time axis with the sources of ``case``, a case of the same
+        model (another intensity or spectrum): no second model build, whose rounding would differ."""
+        return _plan(case, replace(self.model, case=case, sources=case_sources(case)), self.time)
 
     def bytes_per_run(self, width: int) -> int:
         """Estimated memory (bytes) of an engine run ``width`` samples wide, besides the samples."""
-        columns = len(self.sources) * width
+        columns = len(self.samplers) * width
         n = self.model.system.n_dof
-        gains = 0 if self.steady_gains is None else self.steady_gains.nbytes
+        gains = sum(g.nbytes for g in self.steady_gains if g is not None)
         return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains)
 
 
-def plan_case(case: Case) -> McPlan:
-    """The model, the time axis (the Δt of the PEM run of ``case``) and the sources of a run."""
-    model = build_model(case)
+def plan_case(case: Case, sources: list[RandomSource] | None = None) -> McPlan:
+    """The model, the time axis (the Δt of the PEM run of ``case``), the sources (default those
+    the case names) with their samplers and steady-start gains."""
+    model = build_model(case, sources=sources)
     grids = frequency_grids(model)
-    t = time_axis(model, max(grid.omega[-1] for grid in grids.values()))
-    x = model.train.wheelset_x(t)
-    x_range = (float(x.min()), float(x.max())) if x.size else (0.0, 0.0)
-    sources = tuple(case.sources)
-    ve = case.earthquake.apparent_velocity
-    # the earthquake histories start early enough for the largest lag (foundations, wheelsets past them)
-    largest_lag = max(model.bridge.length, x_range[1]) / ve if math.isfinite(ve) else 0.0
-    lead_steps = int(math.ceil(largest_lag / (t[1] - t[0]))) + 2
-    plan = McPlan(case, model, t, sources, x_range, lead_steps)
-    if "irregularity" in sources and case.steady_start and model.train.n_vehicles:
-        plan.steady_gains = irregularity_steady_gains(plan)
+    return _plan(case, model, time_axis(model, max(grid.omega[-1] for grid in grids.values())))
+
+
+def _plan(case: Case, model: Model, t: np.ndarray) -> McPlan:
+    samplers = [source.sampler(model.system, t) for source in model.sources]
+    plan = McPlan(case, model, t, samplers, [None] * len(samplers))
+    plan.steady_gains = [steady_gains(plan, sampler.steady_lines) if sampler.steady_lines is not None else None
+                         for sampler in samplers]
     return plan
 
 
-def irregularity_steady_gains(plan: McPlan) -> np.ndarray:
-    """Steady state at t0 of the system frozen there, per unit spectral line and component.
+def steady_gains(plan: McPlan, lines) -> np.ndarray:
+    """Steady state at t0 of the system frozen there, per unit spectral line of a sampler.
 
-    Column ``c·n_lines + n`` answers the profile ``r_c(x) = e^{iΩ_n x}`` in component c (ry, rθ,
-    rz) under every wheelset (Ω_n the sample lines, rad/m; ω_n = Ω_n·V), with the average-
-    acceleration scheme the steady state of the discrete recurrence (PEM's start). Returns the real
-    (2·n_dof, 2·3·n_lines) block ``[[Re U, Im U], [Re V, Im V]]`` of the displacement U (m or rad
-    per unit profile) and velocity V = iω·U, so that a sample with line coefficients z = A − iB
-    starts at ``[u0; v0] = gains @ [A; B]``.
+    ``lines``: the sampler's :attr:`~tbsym.solve.excitation.sources.SourceSampler.steady_lines`,
+    complex unit-line columns U_j with frequencies ω_j (rad/s); with the average-acceleration
+    scheme the steady state of the discrete recurrence (PEM's start). Returns the real
+    (2·n_dof, 2L) block ``[[Re U, Im U], [Re V, Im V]]`` of the displacement U (per unit line)
+    and velocity V = iω̃·U, so that a sample with line coefficients z = A − iB starts at
+    ``[u0; v0] = gains @ [A; B]``.
     """
-    case, system = plan.case, plan.model.system
-    contact = system.contact(float(plan.time[0]), case.earthquake.apparent_velocity)
-    matrices = system.matrices(contact)
-    M, C, K = matrices.M, matrices.C, matrices.K
-    Omega = case.irregularity.spectral_lines(plan.n_irregularity_lines)[0]  # (nf,) rad/m
-    nv, nf = system.n_vehicles, Omega.size
-    phase = np.exp(1j * Omega[None, None, :] * contact.x[..., None])  # (Nv, 4, nf)
-    # (vehicle, wheelset, component read, component of the line, line)
-    nc = N_WHEELSET_COORDINATES  # the irregularity components (ry, rθ, rz) are wheelset coordinates
-    r = np.zeros((nv, N_WHEELSETS, nc, nc, nf), dtype=complex)
-    for c in range(nc):
-        r[:, :, c, c, :] = phase
-    r = r.reshape(nv, N_CONTACT, nc * nf)
-    omega = np.tile(Omega * case.speed, nc)  # rad/s, per column
-    F = system.irregularity_load(matrices, r, r * (1j * omega), r * (-(omega**2)))
-    # the steady state of the Newmark recurrence itself, as PEM's columns start
-    omega = discrete_frequency(omega, float(plan.time[1] - plan.time[0]), case.newmark_gamma, case.newmark_beta)
+    case = plan.case
+    problem = TrainBridgeProblem(plan.model.system, [lines])
+    t0 = float(plan.time[0])
+    F = problem.loads(t0)
+    M, C, K = problem.matrices(t0)
+    omega = discrete_frequency(lines.omega, float(plan.time[1] - plan.time[0]), case.newmark_gamma,
+                               case.newmark_beta)
     U = harmonic_steady_state(M, C, K, F, omega)[0]  # block by block where the system splits
     V = U * (1j * omega)
     return np.block([[U.real, U.imag], [V.real, V.imag]])
@@ -233,123 +211,52 @@ def chunk_ranges(n_samples: int, chunk: int, width: int) -> list[tuple[int, int]
 def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) -> ChunkInputs:
     """Samples ``first … first + count − 1`` of every source, each source padded to ``width``
     with sample i in column ``i mod width`` of its source's block (the chunk must not wrap)."""
-    case, t = plan.case, plan.time
     n = plan.model.system.n_dof
     offset = first % width
     if offset + count > width:
         raise ValueError(f"chunk_inputs: samples {first}…{first + count - 1} wrap the run width {width}")
     input_sets, columns = [], {}
-    u0 = np.zeros((n, width * len(plan.sources)))
+    u0 = np.zeros((n, width * len(plan.samplers)))
     v0 = np.zeros_like(u0)
-    for index, source in enumerate(plan.sources):
+    for index, (name, sampler, gains) in enumerate(zip(plan.sources, plan.samplers, plan.steady_gains)):
         start = index * width
-        columns[source] = slice(start + offset, start + offset + count)
-        if source == "earthquake":
-            # the unmodulated process of the same samples, from the largest lag before t0 on
-            dt = float(t[1] - t[0])
-            times = t[0] + dt * np.arange(-plan.lead_steps, t.size)
-            spatial = sampled_spatial_motion(case)
-            if spatial is not None:  # one process per foundation, from the full 2N × 2N matrix
-                samples = spatial.stationary().sample(times, count, seed, first, plan.n_earthquake_lines)
-                histories = [np.ascontiguousarray(samples[q].transpose(1, 3, 2, 0))  # (N, nt, 2, count)
-                             for q in ("displacement", "velocity", "acceleration")]
-                del samples
-                input_sets.append(SpatialGroundSamples(times[0], dt, histories, spatial.lags(),
-                                                       spatial.modulation, width, offset))
-                continue
-            stationary = replace(case.earthquake, modulation=Unmodulated())
-            samples = stationary.sample(times, [0.0], count, seed, first, plan.n_earthquake_lines)
-            histories = [np.ascontiguousarray(samples[q][:, 0].transpose(2, 1, 0))  # (nt, 2, count)
-                         for q in ("displacement", "velocity", "acceleration")]
-            del samples
-            input_sets.append(LaggedGroundSamples(times[0], dt, histories, case.earthquake.modulation, width,
-                                                  offset))
-            continue
-        profiles = case.irregularity.sample(count, seed, first, plan.n_irregularity_lines)
-        profiles.prepare(*plan.x_range)
-        input_sets.append(SampledIrregularity(profiles, case.speed, width, offset))
-        if plan.steady_gains is not None:
-            series = profiles.series  # rows 3s + c: sample s, component c; columns: lines
-            coefficients = np.zeros((plan.steady_gains.shape[1], width))
-            half = coefficients.shape[0] // 2
-            live = slice(offset, offset + count)
-            coefficients[:half, live] = series.cos_amplitude.reshape(count, -1).T
-            coefficients[half:, live] = series.sin_amplitude.reshape(count, -1).T
-            state = plan.steady_gains @ coefficients  # fixed width: see the module notes
+        columns[name] = slice(start + offset, start + offset + count)
+        inputs = sampler.inputs(seed, first, count, width, offset)
+        input_sets.append(inputs)
+        if gains is not None:
+            state = gains @ sampler.line_coefficients(inputs, width)  # fixed width: see the module notes
             u0[:, start : start + width] = state[:n]
             v0[:, start : start + width] = state[n:]
     return ChunkInputs(input_sets, u0, v0, columns, count)
 
 
-class ChunkProblem:
-    """Engine problem of a chunk: the samples' :class:`~tbsym.solve.model.response.TrainBridgeProblem`
-    and one last column under gravity alone, whose response is the deterministic mean.
-
-    As PEM's gravity column, it is integrated about the static state ``u_s`` at t0 (load
-    ``F_g(t) − K(t)·u_s``: small numbers, accurate in single precision too); the mean of an output
-    is its value at ``u_s`` plus the column's response. Riding along costs one column instead of a
-    separate run (which costs as much per step as the coupled matrices and their factorisation).
-    """
-
-    def __init__(self, problem: TrainBridgeProblem, outputs):
-        self.problem = problem
-        self.system = problem.system
-        self.n_dof = problem.n_dof
-        self.n_columns = problem.n_columns + 1
-        self.outputs = list(outputs)
-        self.rows = constant_output_rows(self.system, self.outputs)  # (3, n_out, n_dof)
-        self.groups = wheel_groups(self.outputs)
-        self.reference = None
-
-    def start(self, t0: float) -> None:
-        """The static state under gravity at t0 (the reference of the gravity column)."""
-        _, matrices = self.problem.at(t0)
-        self.reference = np.linalg.solve(matrices.K, self.system.gravity_load(matrices))
-
-    def matrices(self, t: float):
-        return self.problem.matrices(t)
-
-    def loads(self, t: float) -> np.ndarray:
-        _, matrices = self.problem.at(t)
-        gravity = self.system.gravity_load(matrices) - matrices.K @ self.reference
-        return np.hstack([self.problem.loads(t), gravity[:, None]])
-
-    def evaluate(self, t: float, u, v, a) -> tuple[np.ndarray, np.ndarray]:
-        """Outputs of the samples (n_out, columns) and the mean (n_out,) at t (s)."""
-        k = self.problem.n_columns
-        y = self.problem.evaluate(self.outputs, t, u[:, :k], v[:, :k], a[:, :k])
-        rows, static = self.rows, 0.0
-        if self.groups:  # wheel-force rows follow the contact; their static part rides along
-            rows = self.rows.copy()
-            static = fill_wheel_rows(self.system, self.problem.at(t)[0], self.groups, rows)
-        mean = rows[0] @ (u[:, k] + self.reference) + rows[1] @ v[:, k] + rows[2] @ a[:, k] + static
-        return y, mean
-
-
 def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int = 0,
               total_steps: int | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Integrate one chunk: per source the outputs (count, n_out, nt) of its samples, and the
-    gravity mean (n_out, nt), in the outputs' units."""
+    """Integrate one chunk with the gravity column: per source the outputs (count, n_out, nt) of
+    its samples, and the gravity mean (n_out, nt), in the outputs' units."""
     case, t, outputs = plan.case, plan.time, plan.model.outputs
-    problem = ChunkProblem(TrainBridgeProblem(plan.model.system, inputs.input_sets,
-                                              ve=case.earthquake.apparent_velocity, dtype=float), outputs)
+    problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True)
+    evaluator = OutputEvaluator(plan.model.system, outputs)
     problem.start(float(t[0]))
     histories = {source: np.empty((inputs.count, len(outputs), t.size)) for source in inputs.columns}
     mean = np.empty((len(outputs), t.size))
     total = t.size if total_steps is None else total_steps
+    gravity = problem.gravity_column
 
-    def observe(step, time, u, v, a):
-        y, mean[:, step] = problem.evaluate(time, u, v, a)
+    def observe(step, time, y):
+        extra = problem.input_outputs(evaluator, time)
+        mean[:, step] = y[:, gravity] + problem.mean_offset(evaluator, time)
         for source, columns in inputs.columns.items():
-            histories[source][:, :, step] = y[:, columns].T
+            values = y[:, columns] if extra is None else y[:, columns] + extra[:, columns]
+            histories[source][:, :, step] = values.T
         if progress is not None:
             progress(step_offset + step, total)
 
     n = problem.n_dof
     u0 = np.hstack([inputs.u0, np.zeros((n, 1))])
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
-    newmark(problem, t, u0, v0, observe, gamma=case.newmark_gamma, beta=case.newmark_beta,
-            precision=case.precision)
+    newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
+            gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision)
     return histories, mean
 
 

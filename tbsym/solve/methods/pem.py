@@ -39,7 +39,6 @@ Units: t in s, ω in rad/s, PSDs two-sided (unit²·s/rad), variances unit².
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
@@ -50,10 +49,12 @@ from tbsym.solve.engine.engine import newmark, validate_time_grid
 from tbsym.solve.engine.harmonic import harmonic_steady_state
 from tbsym.solve.engine.linear_system import FactoredLoad, OutputMatrices
 from tbsym.solve.engine.frequency import FrequencyGrid
+from tbsym.solve.io.results import RandomResponse
 
 __all__ = [
-    "PEMResult",
     "PseudoResponseAccumulator",
+    "pem_response",
+    "union_psd",
     "pseudo_excitation_amplitudes",
     "psd_steps_for",
     "sample_psd_matrix",
@@ -116,65 +117,27 @@ def pseudo_excitation_amplitudes(
     return keep_node.astype(int), np.ascontiguousarray(amplitudes, dtype=np.complex128)
 
 
-@dataclass(frozen=True)
-class PEMResult:
-    """Time-dependent PSDs and variances of the outputs.
-
-    time: (nt,) s. omega, weights: the frequency grid (rad/s).
-    variance: (n_out, nt) σ²(t) in output unit², all groups combined;
-    variance_by_group: (n_groups, n_out, nt).
-    psd_times: (n_psd,) s, the grid times nearest to those requested;
-    psd: (n_psd, n_out, nω) S_yy(ω_k, t) two-sided (unit²·s/rad), combined;
-    psd_by_group: (n_groups, n_psd, n_out, nω).
-    group_names: names of the groups (sources). n_columns: pseudo excitations run.
-    """
-
-    time: np.ndarray
-    omega: np.ndarray
-    weights: np.ndarray
-    variance_by_group: np.ndarray
-    psd_times: np.ndarray
-    psd_by_group: np.ndarray
-    group_names: tuple = ("total",)
-    n_columns: int = 0
-    variance: np.ndarray = field(init=False)
-    psd: np.ndarray = field(init=False)
-
-    def __post_init__(self):
-        object.__setattr__(self, "variance", self.variance_by_group.sum(axis=0))
-        object.__setattr__(self, "psd", self.psd_by_group.sum(axis=0))
-
-    @property
-    def sd(self) -> np.ndarray:
-        """(n_out, nt) standard deviation σ(t), output unit."""
-        return np.sqrt(self.variance)
-
-    def max_sd(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per output: the maximum of σ(t) (output unit) and the time it occurs (s)."""
-        index = np.argmax(self.variance, axis=1)
-        return np.sqrt(self.variance[np.arange(self.variance.shape[0]), index]), self.time[index]
-
-
 class PseudoResponseAccumulator:
-    """Accumulates |ỹ|² of pseudo output columns into S_yy(ω_k, t) and σ²(t).
+    """The one PEM reducer: accumulates |ỹ|² of pseudo output columns into S_yy(ω_k, t) and σ²(t).
 
-    grid: the :class:`FrequencyGrid` (weights w_k). column_frequency: (ncols,)
-    node index k of every pseudo-excitation column. column_group: (ncols,)
-    group (source) index per column, default all 0; n_groups defaults to
-    ``max + 1``. n_outputs, n_steps: output rows and time steps. psd_steps:
-    step indices at which S_yy(ω, t) is kept. column_scale: optional (ncols,)
-    factor c_j on |y_j|² (default 1), e.g. for columns that stand for several
-    equal pseudo excitations.
+    grid: the :class:`FrequencyGrid` (weights w_k) of every group, or a sequence of one grid
+    per group (sources on their own bands). column_frequency: (ncols,) node index k of every
+    pseudo-excitation column in its group's grid. column_group: (ncols,) group (source) index
+    per column, default all 0; n_groups defaults to ``max + 1`` (or the number of grids).
+    n_outputs, n_steps: output rows and time steps. psd_steps: step indices at which
+    S_yy(ω, t) is kept. column_scale: optional (ncols,) factor c_j on |y_j|² (default 1), e.g.
+    for columns that stand for several equal pseudo excitations.
 
     ``add(step, y, columns)`` adds ``σ²_g(t) += 2·Σ_j c_j·w_{k(j)}·|y_j|²`` for the columns
     of group g, and at psd steps ``S_g(ω_k) += Σ_{j: k(j)=k} c_j·|y_j|²``; ``columns``
     (slice or index array, default all) says which global columns ``y``
-    holds, so the columns may come from several engine runs.
+    holds, so the columns may come from several engine runs. :meth:`variance_of` and
+    :meth:`psd_of` give a group's σ² (n_out, nt) and S (n_out, nω_g, n_psd).
     """
 
     def __init__(
         self,
-        grid: FrequencyGrid,
+        grid,
         column_frequency,
         n_outputs: int,
         n_steps: int,
@@ -185,18 +148,23 @@ class PseudoResponseAccumulator:
         group_names: Sequence[str] | None = None,
         column_scale=None,
     ):
-        self.grid = grid
         self.column_frequency = np.asarray(column_frequency, dtype=int)
         ncols = self.column_frequency.size
-        if ncols and (self.column_frequency.min() < 0 or self.column_frequency.max() >= grid.size):
-            raise InputError(f"column_frequency: indices must lie in [0, {grid.size}) for this grid")
         group = np.zeros(ncols, dtype=int) if column_group is None else np.asarray(column_group, dtype=int)
         if group.shape != (ncols,):
             raise InputError(f"column_group shape {group.shape}: expected ({ncols},)")
+        grids = None if isinstance(grid, FrequencyGrid) else list(grid)
         if n_groups is None:
-            n_groups = int(group.max()) + 1 if ncols else 1
+            n_groups = len(grids) if grids is not None else (int(group.max()) + 1 if ncols else 1)
         if ncols and (group.min() < 0 or group.max() >= n_groups):
             raise InputError(f"column_group: indices must lie in [0, {n_groups})")
+        self.grids = grids if grids is not None else [grid] * int(n_groups)
+        if len(self.grids) != n_groups:
+            raise InputError(f"grid: {len(self.grids)} grids for {n_groups} groups")
+        self.grid = self.grids[0]
+        sizes = np.array([g.size for g in self.grids])
+        if ncols and np.any((self.column_frequency < 0) | (self.column_frequency >= sizes[group])):
+            raise InputError("column_frequency: indices must lie in [0, n_nodes) of their group's grid")
         self.n_groups = int(n_groups)
         self.group_names = tuple(group_names) if group_names is not None else tuple(
             f"group{g}" for g in range(self.n_groups)
@@ -210,15 +178,19 @@ class PseudoResponseAccumulator:
         scale = np.ones(ncols) if column_scale is None else np.asarray(column_scale, dtype=float)
         if scale.shape != (ncols,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
             raise InputError(f"column_scale: expected ({ncols},) finite values ≥ 0")
-        # Column j -> (group, node) with factor c_j, and the variance weights 2·c_j·w_k per group.
-        slot = group * grid.size + self.column_frequency
-        self._to_psd = sparse.csr_matrix(
-            (scale, (np.arange(ncols), slot)), shape=(ncols, self.n_groups * grid.size)
-        )
+        # Column j -> (group, node) with factor c_j, and the variance weights 2·c_j·w_k per group;
+        # the groups' nodes lie one after another on one axis.
+        self._node_offset = np.concatenate([[0], np.cumsum(sizes)])
+        slot = self._node_offset[group] + self.column_frequency
+        self._to_psd = sparse.csr_matrix((scale, (np.arange(ncols), slot)), shape=(ncols, int(self._node_offset[-1])))
+        weights = np.zeros(ncols)
+        for g, grid_g in enumerate(self.grids):
+            mine = group == g
+            weights[mine] = grid_g.weights[self.column_frequency[mine]]
         self._to_variance = np.zeros((ncols, self.n_groups))
-        self._to_variance[np.arange(ncols), group] = 2.0 * scale * grid.weights[self.column_frequency]
+        self._to_variance[np.arange(ncols), group] = 2.0 * scale * weights
         self.variance = np.zeros((self.n_groups, self.n_outputs, self.n_steps))
-        self.psd = np.zeros((self.n_groups, self.psd_steps.size, self.n_outputs, grid.size))
+        self._psd = np.zeros((self.psd_steps.size, self.n_outputs, int(self._node_offset[-1])))
 
     def add(self, step: int, y: np.ndarray, columns=None) -> None:
         """Accumulate the pseudo outputs ``y`` (n_out × len(columns)) of ``step``."""
@@ -231,23 +203,58 @@ class PseudoResponseAccumulator:
         slot = self._psd_slot.get(int(step))
         if slot is not None:
             to_psd = self._to_psd if columns is None else self._to_psd[columns]
-            # (n_out × ncols) @ (ncols × groups·nω), via the sparse transpose product.
-            spectra = (to_psd.T @ power.T).T.reshape(self.n_outputs, self.n_groups, self.grid.size)
-            self.psd[:, slot] += np.swapaxes(spectra, 0, 1)
+            # (n_out × ncols) @ (ncols × nodes of all groups), via the sparse transpose product
+            self._psd[slot] += (to_psd.T @ power.T).T
 
-    def result(self, time: np.ndarray, n_columns: int | None = None) -> PEMResult:
-        """The accumulated :class:`PEMResult` on ``time`` (s)."""
-        time = np.asarray(time, dtype=float)
-        return PEMResult(
-            time=time,
-            omega=self.grid.omega,
-            weights=self.grid.weights,
-            variance_by_group=self.variance,
-            psd_times=time[self.psd_steps] if self.psd_steps.size else np.zeros(0),
-            psd_by_group=self.psd,
-            group_names=self.group_names,
-            n_columns=self.column_frequency.size if n_columns is None else n_columns,
-        )
+    def variance_of(self, group: int) -> np.ndarray:
+        """(n_out, nt) σ²(t) of one group (unit²)."""
+        return self.variance[group]
+
+    def psd_of(self, group: int) -> np.ndarray:
+        """(n_out, nω_g, n_psd) S_yy(ω_k, t) of one group on its own grid (unit²·s/rad)."""
+        nodes = slice(int(self._node_offset[group]), int(self._node_offset[group + 1]))
+        return np.moveaxis(self._psd[:, :, nodes], 0, -1)
+
+
+def union_psd(nodes: dict[str, np.ndarray], psd: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """PSDs of every source on the union of the sources' grid nodes (``nodes[name]``, rad/s),
+    (n_source, n_out, nω, ntp): exact on a source's own nodes, linearly interpolated between them,
+    zero outside its band. ``psd[name]`` (n_out, n_nodes, ntp) on the source's own nodes."""
+    omega = np.unique(np.concatenate(list(nodes.values())))
+    out = []
+    for name, own in nodes.items():
+        values = psd[name]
+        if own.size == omega.size and np.array_equal(own, omega):
+            out.append(values)
+            continue
+        inside = (omega >= own[0]) & (omega <= own[-1])
+        moved = np.moveaxis(values, 1, -1)  # (n_out, ntp, n_nodes)
+        flat = moved.reshape(-1, own.size)
+        interp = np.array([np.interp(omega, own, row) for row in flat]).reshape(*moved.shape[:-1], omega.size)
+        interp[..., ~inside] = 0.0
+        out.append(np.moveaxis(interp, -1, 1))
+    return omega, np.array(out)
+
+
+def pem_response(accumulator: PseudoResponseAccumulator, time: np.ndarray, outputs: Sequence[str],
+                 units: Sequence[str], mean: np.ndarray | None = None, **fields) -> RandomResponse:
+    """The :class:`~tbsym.solve.io.results.RandomResponse` (method "pem") of an accumulated run on
+    ``time`` (s): a source per group, its variances, and its PSDs on the union of the groups'
+    grids (:func:`union_psd`) at the kept steps; ``mean`` (n_out, nt) the deterministic mean
+    (zero if None); ``fields`` the response's other fields (``case_text``, ``attrs``, …)."""
+    time = np.asarray(time, dtype=float)
+    names = accumulator.group_names
+    psd_fields = {}
+    if accumulator.psd_steps.size:
+        omega, psd = union_psd({name: g.omega for name, g in zip(names, accumulator.grids)},
+                               {name: accumulator.psd_of(i) for i, name in enumerate(names)})
+        psd_fields = {"omega": omega, "psd_time": time[accumulator.psd_steps], "psd": psd}
+    return RandomResponse(
+        time=time, sources=names, outputs=tuple(outputs), units=tuple(units),
+        variance=accumulator.variance,
+        mean=np.zeros((len(outputs), time.size)) if mean is None else mean,
+        method="pem", **psd_fields, **fields,
+    )
 
 
 def psd_steps_for(t: np.ndarray, psd_times) -> np.ndarray:
@@ -259,7 +266,13 @@ def psd_steps_for(t: np.ndarray, psd_times) -> np.ndarray:
         raise InputError(
             f"psd_times {requested.tolist()}: expected finite times within [{t[0]:.6g}, {t[-1]:.6g}] s"
         )
-    return np.clip(np.rint((requested - t[0]) / dt).astype(int), 0, t.size - 1)
+    return nearest_steps(t, requested)
+
+
+def nearest_steps(t: np.ndarray, times) -> np.ndarray:
+    """Indices of the uniform grid times ``t`` (s) nearest to ``times`` (s), clipped to the grid."""
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    return np.clip(np.rint((np.asarray(times, dtype=float) - t[0]) / dt).astype(int), 0, t.size - 1)
 
 
 class _ModulatedPseudoLoads:
@@ -321,7 +334,8 @@ def pem_modulated(
     gamma: float = 0.5,
     beta: float = 0.25,
     precision: str = "double",
-) -> PEMResult:
+    output_names: Sequence[str] | None = None,
+) -> RandomResponse:
     """PEM for ``f(t) = B(t)·g(t)·x(t)`` on a linear (time-varying) system, from rest or steady state.
 
     system: anything with ``n_dof`` and ``matrices(t) -> (M, C, K)`` (kg, N·s/m,
@@ -344,8 +358,10 @@ def pem_modulated(
     psd_times: times (s) at which S_yy(ω, t) is returned.
     gamma, beta, precision: passed to :func:`~tbsym.solve.engine.engine.newmark`
         ("single" halves the cost of the per-step product for many columns).
+    output_names: names of the output rows (default y0, y1, …; units are not known here).
 
-    Returns a :class:`PEMResult` (one group, named "total").
+    Returns a :class:`~tbsym.solve.io.results.RandomResponse` (method "pem", one source named
+    "total"; zero mean): ``total_variance()`` (n_out, nt), ``psd`` (1, n_out, nω, n_psd).
     """
     t, _ = validate_time_grid(t_grid)
     n = int(system.n_dof)
@@ -367,7 +383,7 @@ def pem_modulated(
     elif stacked_outputs:
         output_rows = OutputMatrices.from_stacked(outputs, n)
     n_out = output_rows.n_outputs() if stacked_outputs else None
-    steps = psd_steps_for(t, psd_times) if np.size(psd_times) else np.zeros(0, dtype=int)
+    steps = np.unique(psd_steps_for(t, psd_times)) if np.size(psd_times) else np.zeros(0, dtype=int)
 
     if column_frequency.size == 0:
         if n_out is None:
@@ -375,7 +391,7 @@ def pem_modulated(
                              "give OutputMatrices to get zero results")
         accumulator = PseudoResponseAccumulator(grid, column_frequency, n_out, t.size, psd_steps=steps,
                                                 group_names=("total",))
-        return accumulator.result(t, 0)
+        return _modulated_response(accumulator, t, output_names)
 
     pseudo_system = _ModulatedPseudoLoads(system, load_patterns, modulation, amplitudes, column_omega, m)
     u0 = v0 = None
@@ -405,4 +421,13 @@ def pem_modulated(
             accumulators[0].add(step, y)
 
         newmark(pseudo_system, t, u0, v0, observe=observe, gamma=gamma, beta=beta, precision=precision)
-    return accumulators[0].result(t)
+    return _modulated_response(accumulators[0], t, output_names)
+
+
+def _modulated_response(accumulator: PseudoResponseAccumulator, t: np.ndarray, output_names) -> RandomResponse:
+    n_out = accumulator.n_outputs
+    names = tuple(output_names) if output_names is not None else tuple(f"y{i}" for i in range(n_out))
+    if len(names) != n_out:
+        raise InputError(f"output_names: {len(names)} names for {n_out} outputs")
+    return pem_response(accumulator, t, names, ("",) * n_out,
+                        attrs={"n_columns": int(accumulator.column_frequency.size)})

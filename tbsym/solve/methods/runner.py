@@ -19,14 +19,16 @@ import math
 import time as clock
 import warnings
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import block_diag, eigh, eigvalsh
 
 from tbsym import __version__
 from tbsym.errors import InputError
-from tbsym.solve.methods.analysis import earthquake_source, irregularity_source, pem
+from tbsym.solve.config.sources import case_sources
+from tbsym.solve.excitation.sources import RandomSource
+from tbsym.solve.methods.analysis import pem
 from tbsym.solve.model.bridge import BridgeModel, build_bridge
 from tbsym.solve.config.case import STEP_PER_RADIAN, Case
 from tbsym.solve.model.coupled import TrainBridgeSystem
@@ -35,6 +37,7 @@ from tbsym.solve.engine.newmark_stability import (NonFiniteStateError, bounded_d
 from tbsym.solve.engine.frequency import FrequencyGrid, refined_grid
 from tbsym.solve.model.response import Output, parse_output
 from tbsym.solve.io.results import RandomResponse
+from tbsym.solve.methods.pem import nearest_steps, union_psd
 from tbsym.solve.model.train import Train
 
 # Largest displacement (m) or rotation (rad) of any DOF a run may reach: a thousand times the
@@ -45,25 +48,30 @@ DISPLACEMENT_LIMIT = 1.0e3
 
 @dataclass
 class Model:
-    """The numeric model of a case."""
+    """The numeric model of a case and the random sources that drive it."""
 
     case: Case
     bridge: BridgeModel
     train: Train
     system: TrainBridgeSystem
     outputs: list[Output]
+    sources: list[RandomSource]
 
 
-def build_model(case: Case, assessment: bool = True) -> Model:
+def build_model(case: Case, assessment: bool = True, sources: list[RandomSource] | None = None) -> Model:
     """Bridge, train, coupled system and named outputs of ``case``: its own, then (``assessment``)
-    the wheel forces its running-safety assessment needs."""
+    the wheel forces its running-safety assessment needs; ``sources`` the random sources (default
+    those the case names, :func:`~tbsym.solve.config.sources.case_sources`)."""
     bridge = build_bridge(case.bridge)
     train = Train.from_names(case.vehicles, case.speed, case.lead_in)
     system = TrainBridgeSystem(bridge, train, case.ground)
     limit = case.assessment.derailment_limit
     outputs = [parse_output(name, case.points, train.n_vehicles, bridge.length, limit)
                for name in dict.fromkeys((*case.outputs, *(case.assessment.contact_outputs() if assessment else ())))]
-    return Model(case, bridge, train, system, outputs)
+    sources = case_sources(case) if sources is None else list(sources)
+    if len({source.name for source in sources}) != len(sources):
+        raise ValueError(f"sources: the names {[source.name for source in sources]} are not distinct")
+    return Model(case, bridge, train, system, outputs, sources)
 
 
 def vehicle_types(model: Model) -> list:
@@ -203,19 +211,15 @@ def integration_guard(model: Model, dt: float):
             ) from None
 
 
-def source_bands(case: Case) -> dict[str, tuple[float, float]]:
-    """The frequency band (rad/s) of every source of ``case``, in the case's source order."""
-    bands = {
-        "earthquake": lambda: case.earthquake.band,
-        "irregularity": lambda: case.irregularity.time_band(case.speed),
-    }
-    return {source: tuple(bands[source]()) for source in case.sources}
+def source_bands(sources: list[RandomSource]) -> dict[str, tuple[float, float]]:
+    """The frequency band (rad/s) of every source, in order."""
+    return {source.name: tuple(source.band()) for source in sources}
 
 
 def default_step(case: Case) -> float:
     """The time step (s) a case gets when it sets none: STEP_PER_RADIAN over the highest
     frequency of its sources' bands."""
-    return STEP_PER_RADIAN / max(high for _, high in source_bands(case).values())
+    return STEP_PER_RADIAN / max(high for _, high in source_bands(case_sources(case)).values())
 
 
 def frequency_grids(model: Model) -> dict[str, FrequencyGrid]:
@@ -223,7 +227,7 @@ def frequency_grids(model: Model) -> dict[str, FrequencyGrid]:
     case = model.case
     omega, zeta = natural_modes(model)
     grids = {}
-    for source, (low, high) in source_bands(case).items():
+    for source, (low, high) in source_bands(model.sources).items():
         inside = (omega > low) & (omega < high)
         grids[source] = refined_grid(
             (low, high), omega[inside], zeta[inside], n_base=case.n_base,
@@ -279,67 +283,35 @@ def psd_times(case: Case, t: np.ndarray) -> np.ndarray:
             f"{case.source}: analysis.psd_times = {list(case.psd_times)!r}: {outside[0]:g} s is outside the run; "
             f"expected times within 0 … {t[-1]:.6g} s (the run ends at {t[-1]:.6g} s: {end})"
         )
-    steps = np.rint((np.concatenate([t[:: case.psd_decimation], requested]) - t[0]) / dt).astype(int)
-    return t[np.unique(np.clip(steps, 0, t.size - 1))]
+    return t[np.unique(nearest_steps(t, np.concatenate([t[:: case.psd_decimation], requested])))]
 
 
-def union_psd(nodes: dict[str, np.ndarray], psd: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """PSDs of every source on the union of the sources' grid nodes (``nodes[name]``, rad/s),
-    (n_source, n_out, nω, ntp): exact on a source's own nodes, linearly interpolated between them,
-    zero outside its band."""
-    omega = np.unique(np.concatenate(list(nodes.values())))
-    out = []
-    for name, own in nodes.items():
-        values = psd[name]  # (n_out, n_nodes, ntp)
-        inside = (omega >= own[0]) & (omega <= own[-1])
-        moved = np.moveaxis(values, 1, -1)  # (n_out, ntp, n_nodes)
-        flat = moved.reshape(-1, own.size)
-        interp = np.array([np.interp(omega, own, row) for row in flat]).reshape(*moved.shape[:-1], omega.size)
-        interp[..., ~inside] = 0.0
-        out.append(np.moveaxis(interp, -1, 1))
-    return omega, np.array(out)
-
-
-def run_pem_case(case: Case, progress=None) -> RandomResponse:
-    """The pseudo-excitation analysis of ``case`` with its gravity mean, as a RandomResponse."""
+def run_pem_case(case: Case, progress=None, sources: list[RandomSource] | None = None) -> RandomResponse:
+    """The pseudo-excitation analysis of ``case`` with its gravity mean, as a RandomResponse;
+    ``sources`` the random sources (default those the case names)."""
     start = clock.perf_counter()
-    model = build_model(case)
+    model = build_model(case, sources=sources)
     grids = frequency_grids(model)
     omega_max = max(g.omega[-1] for g in grids.values())
     t = time_axis(model, omega_max)
-    sources = []
-    for name, grid in grids.items():
-        if name == "earthquake":
-            sources.append(earthquake_source(case.earthquake, model.bridge, grid, case.spatial_earthquake,
-                                             case.truncation))
-        else:
-            sources.append(irregularity_source(case.irregularity, model.train, grid, case.steady_start))
     with integration_guard(model, float(t[1] - t[0])):
-        run = pem(model.system, sources, model.outputs, t, psd_times(case, t),
-                  ve=case.earthquake.apparent_velocity, progress=progress, gamma=case.newmark_gamma,
-                  beta=case.newmark_beta, precision=case.precision)
-    mean = run.mean
-    omega, psd = union_psd({name: grid.omega for name, grid in grids.items()}, run.psd)
-    return RandomResponse(
-        time=t,
-        sources=tuple(grids),
-        outputs=tuple(o.name for o in model.outputs),
-        units=tuple(o.unit for o in model.outputs),
-        variance=np.array([run.variance[name] for name in grids]),
-        mean=mean,
-        method="pem",
-        omega=omega,
-        psd_time=run.psd_time,
-        psd=psd,
+        response = pem(model.system, model.sources, list(grids.values()), model.outputs, t, psd_times(case, t),
+                       progress=progress, gamma=case.newmark_gamma, beta=case.newmark_beta,
+                       precision=case.precision)
+    source_attrs = {}
+    for source in model.sources:
+        source_attrs.update(source.attrs())
+    return replace(
+        response,
         case_text=case.text,
         wall_time_s=clock.perf_counter() - start,
         attrs={
             "tbsym_version_run": __version__,
             "case_name": case.name,
-            "n_columns": run.n_columns,
+            "n_columns": response.attrs["n_columns"],
             "n_steps": int(t.size - 1),
             "dt_s": float(t[1] - t[0]),
-            "earthquake_input": "spatially varying (2N x 2N)" if case.spatial_earthquake else "wave passage",
+            **source_attrs,
             **{f"n_frequencies_{name}": grid.size for name, grid in grids.items()},
         },
     )

@@ -49,7 +49,6 @@ class Contact:
     on_bridge: np.ndarray  # (Nv, 4) bool
     G: np.ndarray  # (Nv, 12, n_modes) modal deck values under the wheelsets, zero off the bridge
     S: np.ndarray  # (Nv, 12, N, 2) quasi-static deck values per unit foundation (uy, uz), zero off
-    ground_lag: np.ndarray  # (Nv, 4) s, lag of the free-field motion at off-bridge wheelsets
 
 
 @dataclass
@@ -127,8 +126,8 @@ class TrainBridgeSystem:
         return f"bridge mode {dof - self.n_vehicle_dof + 1}"
 
     # -- kinematics ------------------------------------------------------------------------
-    def contact(self, t: float, ve: float = np.inf) -> Contact:
-        """Wheelset positions and deck projections at time t (s); ve the apparent wave velocity (m/s)."""
+    def contact(self, t: float) -> Contact:
+        """Wheelset positions and deck projections at time t (s)."""
         nv = self.n_vehicles
         x = self.train.wheelset_x(t)  # (Nv, 4)
         L = self.bridge.length
@@ -141,9 +140,8 @@ class TrainBridgeSystem:
             G[on] = self.bridge.deck_modal_values(xs)
             eq = self.bridge.foundation_support_index
             S[on] = self.bridge.deck_support_values(xs)[:, :, eq]
-        lag = np.where(x > L, x, 0.0) / ve if np.isfinite(ve) else np.zeros_like(x)
         return Contact(x, on, G.reshape(nv, N_CONTACT, self.n_modes),
-                       S.reshape(nv, N_CONTACT, self.n_foundations, 2), lag)
+                       S.reshape(nv, N_CONTACT, self.n_foundations, 2))
 
     # -- matrices --------------------------------------------------------------------------
     def matrices(self, contact: Contact) -> CoupledMatrices:
@@ -178,14 +176,15 @@ class TrainBridgeSystem:
         """Load rows per unit ground displacement, velocity and acceleration at every ground point.
 
         Ground points: the N foundations (uy, uz each; their accelerations also drive the
-        Eq. (17) modal load), then one virtual point per wheelset past the bridge, whose free-field
-        motion lags by ``contact.ground_lag`` (returned as ``lags`` (P,), s). Wheelsets on the
-        bridge see the quasi-static deck field; wheelsets before it ride the left abutment's
-        motion (lag 0). With rigid ground off the bridge those rows are zero.
+        Eq. (17) modal load), then one virtual point per wheelset past the bridge, at the
+        positions ``beyond`` (P,) m it returns: a ground-motion source gives the free field
+        there (for a travelling wave, lagging by x/ve). Wheelsets on the bridge see the
+        quasi-static deck field; wheelsets before it ride the left abutment's motion (lag 0).
+        With rigid ground off the bridge those rows are zero.
 
-        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``lags``.
+        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``beyond``.
         """
-        W, lags = self.wheelset_ground_map(contact)
+        W, beyond = self.wheelset_ground_map(contact)
         n_ground, n, n_found = W.shape[-1], self.n_modes, self.n_foundations
         rows_u = np.zeros((self.n_dof, n_ground))
         rows_v = np.zeros_like(rows_u)
@@ -199,16 +198,16 @@ class TrainBridgeSystem:
             rows_v[b] = np.einsum("vnj,vjg->ng", Pb[:, :, N_CONTACT : 2 * N_CONTACT], W)
             rows_a[b] = np.einsum("vnj,vjg->ng", Pb[:, :, 2 * N_CONTACT :], W)
         rows_a[b, : 2 * n_found] += self._eq_modal_load.reshape(n, -1)
-        return rows_u, rows_v, rows_a, lags
+        return rows_u, rows_v, rows_a, beyond
 
     def wheelset_ground_map(self, contact: Contact) -> tuple[np.ndarray, np.ndarray]:
         """Wheelset-space motion per unit motion of every ground point, ``W`` (Nv, 12, 2N + 2P)
-        (m/m, rad/m; Eq. 11 ``w = T·d``), and the lags (P,) s of the virtual points past the
-        bridge (see :meth:`ground_load_rows`)."""
+        (m/m, rad/m; Eq. 11 ``w = T·d``), and the positions (P,) m of the virtual points past
+        the bridge (see :meth:`ground_load_rows`)."""
         nv, n_found = self.n_vehicles, self.n_foundations
         points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
         S = contact.S.reshape(*points, n_found, 2)
-        lags = np.zeros(0)
+        beyond_x = np.zeros(0)
         extra = np.zeros((*points, 0))
         if self.ground == "moving" and nv:
             S = S.copy()
@@ -216,7 +215,7 @@ class TrainBridgeSystem:
             S[before, YB, 0, 0] = 1.0  # Yb ← uy of the left abutment (lag 0)
             S[before, ZB, 0, 1] = 1.0  # Zb ← uz
             beyond = np.argwhere(contact.x > self.bridge.length)
-            lags = contact.ground_lag[beyond[:, 0], beyond[:, 1]]
+            beyond_x = contact.x[beyond[:, 0], beyond[:, 1]]
             extra = np.zeros((*points, len(beyond), 2))
             for p, (i, l) in enumerate(beyond):
                 extra[i, l, YB, p, 0] = 1.0
@@ -224,7 +223,7 @@ class TrainBridgeSystem:
             extra = extra.reshape(*points, -1)
         deck = np.concatenate([S.reshape(*points, 2 * n_found), extra], axis=-1)
         W = np.einsum("vab,vlbg->vlag", self.T, deck).reshape(nv, N_CONTACT, deck.shape[-1])
-        return W, lags
+        return W, beyond_x
 
     # -- wheel–rail forces ---------------------------------------------------------------
     def wheel_force_rows(self, contact: Contact, vehicle: int, weights: np.ndarray):
@@ -260,6 +259,40 @@ class TrainBridgeSystem:
         Pb = matrices.Pb.transpose(1, 0, 2).reshape(self.n_modes, -1)  # (n, Nv·36)
         F[self.bridge_slice] = real_times(Pb, stacked)
         return F
+
+
+class StepState:
+    """The coupled system at one time t (s), as the input sets of a step see it: the contact
+    state, the coupled matrices and, formed once on first use, the ground-point load rows and
+    wheelset map (:meth:`TrainBridgeSystem.ground_load_rows`, :meth:`TrainBridgeSystem.wheelset_ground_map`)."""
+
+    def __init__(self, system: TrainBridgeSystem, t: float):
+        self.system = system
+        self.t = float(t)
+        self.contact = system.contact(self.t)
+        self.matrices = system.matrices(self.contact)
+        self._ground_rows = None
+        self._wheelset_map = None
+
+    @property
+    def ground_rows(self):
+        """``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and the positions (P,) m of the ground
+        points past the bridge."""
+        if self._ground_rows is None:
+            self._ground_rows = self.system.ground_load_rows(self.contact, self.matrices)
+        return self._ground_rows
+
+    @property
+    def wheelset_map(self):
+        """``W`` (Nv, 12, 2N + 2P) and the positions (P,) m of the ground points past the bridge."""
+        if self._wheelset_map is None:
+            self._wheelset_map = self.system.wheelset_ground_map(self.contact)
+        return self._wheelset_map
+
+    @property
+    def beyond_x(self) -> np.ndarray:
+        """(P,) m: positions of the wheelsets past the bridge that ride the free field."""
+        return self.wheelset_map[1]
 
 
 def real_times(A: np.ndarray, B: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Monte Carlo sample inputs: seeded earthquake and irregularity samples as engine input sets, padded to a run width.
 
-The input sets of one chunk of :mod:`tbsym.solve.methods.montecarlo_chunks`: each reads the samples of
-one source at the times and positions the engine asks for, c samples in columns ``offset …
+The input sets of one chunk of a Monte Carlo run (:mod:`tbsym.solve.methods.montecarlo_chunks`): each
+reads the samples of one source at the times and positions the engine asks for, c samples in columns ``offset …
 offset + c − 1`` of ``width`` columns, the others zero (padding), every value formed element-wise
 so that a column's values do not depend on the width (see "Reproducibility and memory" in
 :mod:`tbsym.solve.methods.montecarlo_chunks`).
@@ -46,17 +46,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.config.case import Case
-from tbsym.solve.excitation.inputs import cubic_weights
+from tbsym.solve.excitation.inputs import GroundInput, TrackInput, cubic_weights, lags_of
 from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
 
-class LaggedGroundSamples:
+class LaggedGroundSamples(GroundInput):
     """Earthquake samples of the left abutment read at any wave-passage lag, ``width`` columns.
 
     ``stationary``: the unmodulated displacement, velocity and acceleration x (m, m/s, m/s²) of c
     samples, each (nt, 2, c) (lateral, vertical) on the times ``t_first + j·dt`` (s);
-    ``modulation``: g_e. A ground point lagging by τ reads ``g_e(t − τ)·x(t − τ)`` with x from
+    ``modulation``: g_e; ``foundation_x`` (N,) m and ``apparent_velocity`` ve (m/s): a ground
+    point at x lags by τ = x/ve. A ground point lagging by τ reads ``g_e(t − τ)·x(t − τ)`` with x from
     four-point cubic (Lagrange) interpolation (:func:`tbsym.solve.excitation.inputs.cubic_weights`) and g_e
     exact: interpolating the smooth band-limited x rather than the product keeps the error at
     about 0.023·(ωΔt)⁴ of a harmonic's amplitude, where the kinks of g_e (at tb and tc) would make
@@ -64,9 +64,10 @@ class LaggedGroundSamples:
     element-wise products, so a column's values do not depend on how many columns there are.
     """
 
-    irregularity = None
-
-    def __init__(self, t_first: float, dt: float, stationary, modulation, width: int, offset: int = 0):
+    def __init__(self, t_first: float, dt: float, stationary, modulation, width: int, offset: int = 0, *,
+                 foundation_x, apparent_velocity: float):
+        self.foundation_x = np.asarray(foundation_x, dtype=float)
+        self.apparent_velocity = float(apparent_velocity)
         self.t_first = float(t_first)
         self.dt = float(dt)
         self.histories = tuple(stationary)
@@ -76,11 +77,18 @@ class LaggedGroundSamples:
         self.n_columns = int(width)
         self.offset = int(offset)
 
-    def ground_motion(self, t: float, lags):
+    def at_lags(self, t: float, lags):
+        """(disp, vel, acc) at ground points lagging by ``lags`` (s, any shape): (*lags.shape, 2, width)."""
         lags = np.asarray(lags, dtype=float)
         times = (t - lags).ravel()
         values = _modulated_reads(self, times, lambda history, index: history[index])
         return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
+
+    def foundation_motion(self, t: float):
+        return self.at_lags(t, lags_of(self.foundation_x, self.apparent_velocity))
+
+    def beyond_motion(self, t: float, x: np.ndarray):
+        return self.at_lags(t, lags_of(x, self.apparent_velocity))
 
 
 def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]:
@@ -105,22 +113,21 @@ def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]
     return tuple(out)
 
 
-class SpatialGroundSamples:
+class SpatialGroundSamples(GroundInput):
     """Spatially varying earthquake samples: each foundation reads its own process, ``width`` columns.
 
     ``stationary``: the un-delayed unmodulated displacement, velocity and acceleration x_f (m,
     m/s, m/s²) of c samples at the N foundations, each (N, nt, 2, c) on the times
     ``t_first + j·dt`` (s); ``foundation_lags`` (N,) the wave-passage delays t_f (s);
-    ``modulation``: g_e. Foundation f moves ``g_e(t − t_f)·x_f(t − t_f)``; ground past the right
-    abutment at lag τ reads ``g_e(t − τ)·x_N(t − τ)`` (the wave passes on, as in
+    ``modulation``: g_e; ``apparent_velocity`` ve (m/s). Foundation f moves
+    ``g_e(t − t_f)·x_f(t − t_f)``; ground past the right abutment at x, lag τ = x/ve, reads ``g_e(t − τ)·x_N(t − τ)`` (the wave passes on, as in
     :class:`~tbsym.solve.excitation.inputs.PseudoEarthquake`). Interpolation, padding and element-wise
     evaluation as :class:`LaggedGroundSamples`.
     """
 
-    irregularity = None
-
     def __init__(self, t_first: float, dt: float, stationary, foundation_lags, modulation, width: int,
-                 offset: int = 0):
+                 offset: int = 0, *, apparent_velocity: float):
+        self.apparent_velocity = float(apparent_velocity)
         self.t_first = float(t_first)
         self.dt = float(dt)
         self.histories = tuple(stationary)
@@ -141,23 +148,13 @@ class SpatialGroundSamples:
         """Foundation (disp, vel, acc) at t (s), (N, 2, width) each (m, m/s, m/s²)."""
         return self._read(t, np.arange(self.n_foundations), self.foundation_lags)
 
-    def ground_motion(self, t: float, lags):
-        """Free field past the right abutment at lags (s, any shape): (*lags.shape, 2, width) each."""
-        lags = np.asarray(lags, dtype=float)
-        flat = lags.ravel()
-        values = self._read(t, np.full(flat.size, self.n_foundations - 1), flat)
-        return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
+    def beyond_motion(self, t: float, x: np.ndarray):
+        """Free field past the right abutment at positions x (P,) m: (P, 2, width) each."""
+        lags = lags_of(x, self.apparent_velocity)
+        return self._read(t, np.full(lags.size, self.n_foundations - 1), lags)
 
 
-def sampled_spatial_motion(case: Case):
-    """The :class:`~tbsym.solve.excitation.coherency.SpatialGroundMotion` Monte Carlo samples for ``case``, or
-    None when its earthquake is the wave-passage input (no spatial table, or a fully coherent
-    one: γ ≡ 1 and one site, exactly :class:`~tbsym.solve.excitation.ground_motion.GroundMotion`)."""
-    spatial = case.spatial_earthquake
-    return None if spatial is None or spatial.is_fully_coherent else spatial
-
-
-class SampledIrregularity:
+class SampledIrregularity(TrackInput):
     """Irregularity profiles read by every wheelset at its own position, ``width`` columns.
 
     ``profiles`` (:class:`~tbsym.solve.excitation.track_irregularity.IrregularitySamples`, c samples) and the speed V
@@ -167,15 +164,14 @@ class SampledIrregularity:
     for the three orders instead of three (half the cost per step).
     """
 
-    ground_motion = None
-
     def __init__(self, profiles, speed: float, width: int, offset: int = 0):
         self.profiles = profiles
         self.speed = float(speed)
         self.n_columns = int(width)
         self.offset = int(offset)
 
-    def irregularity(self, t: float, x):
+    def track(self, step):
+        x = step.contact.x
         nv, count = x.shape[0], self.profiles.n_samples
         values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
         out = []
@@ -186,3 +182,29 @@ class SampledIrregularity:
             np.multiply(lined, self.speed**order, out=padded[:, :, self.offset : self.offset + count])
             out.append(padded)
         return tuple(out)
+
+
+class HarmonicLines(TrackInput):
+    """Unit spectral lines of a track profile: column ``c·n + j`` reads ``e^{iΩ_j x}`` in component
+    c (ry, rθ, rz) under every wheelset (Ω_j the lines, rad/m; ω_j = Ω_j·V, V the speed m/s), so
+    that a profile ``r_c(x) = Re Σ_j z_cj·e^{iΩ_j x}`` is ``Re Σ z·column``. The steady state of
+    a sample is built from the responses to these columns."""
+
+    dtype = np.dtype(complex)
+
+    def __init__(self, wavenumbers, speed: float):
+        self.wavenumbers = np.asarray(wavenumbers, dtype=float)
+        self.speed = float(speed)
+        self.omega = np.tile(self.wavenumbers * self.speed, N_WHEELSET_COORDINATES)  # rad/s, per column
+        self.n_columns = self.omega.size
+
+    def track(self, step):
+        x = step.contact.x
+        nv, nc, nf = x.shape[0], N_WHEELSET_COORDINATES, self.wavenumbers.size
+        phase = np.exp(1j * self.wavenumbers[None, None, :] * x[..., None])  # (Nv, 4, nf)
+        # (vehicle, wheelset, component read, component of the line, line)
+        r = np.zeros((nv, N_WHEELSETS, nc, nc, nf), dtype=complex)
+        for c in range(nc):
+            r[:, :, c, c, :] = phase
+        r = r.reshape(nv, N_CONTACT, nc * nf)
+        return r, r * (1j * self.omega), r * (-(self.omega**2))

@@ -1,0 +1,159 @@
+"""Pseudo excitations of the earthquake and the track irregularity as input sets (PEM, Sect. 4).
+
+Every pseudo excitation is harmonic, ``x̃(t) = X(t)·e^{iωt}``, with an amplitude ``X`` that
+varies only through the modulation g_e and the moving contact. Rates and accelerations are iω
+and −ω² times the displacement (Eqs. 29, 33: the derivatives of g_e neglected, as in the paper),
+and the loads are formed as ``phase(t) ⊙ (small real matrices @ constant complex blocks)``, with
+no per-step complex exponentials over wheelsets.
+
+* :class:`PseudoEarthquake`, column (ω, eigenpair m): foundation f accelerates
+  ``β_f·g_e(t − t_f)·e^{iωt}``; the deck under an on-bridge wheelset moves quasi-statically, a
+  wheelset past the bridge rides the free field of its own position (docs/model.md §3).
+* :class:`PseudoIrregularity`, column (ω, component m): wheelset q reads
+  ``sqrt(S_m(ω))·e^{iω(t − t_q)}`` in its own component.
+
+Units: ω in rad/s, amplitudes per √(rad/s) of the two-sided PSD (m·√(s/rad), rad·√(s/rad)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbsym.solve.excitation.inputs import GroundInput, TrackInput, lags_of
+from tbsym.solve.model.coupled import StepState, real_times
+from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
+
+
+@dataclass
+class PseudoEarthquake(GroundInput):
+    """Pseudo ground accelerations of Eq. (27) for the columns (ω_k, pseudo excitation m).
+
+    ``omega`` (k,) rad/s; ``foundation_amplitude`` (N, 2, k) complex: foundation f accelerates
+    ``foundation_amplitude[f]·g_e(t − t_f)·e^{iωt}`` (lateral, vertical; m/s²·√(s/rad));
+    ``foundation_lag`` (N,) s, the lags t_f of the modulation; ``modulation`` the callable g_e(t);
+    ``apparent_velocity`` ve (m/s): ground past the right abutment at x lags by τ = x/ve and
+    repeats the last foundation's motion delayed by τ − t_N (the wave passes on).
+    """
+
+    omega: np.ndarray
+    foundation_amplitude: np.ndarray
+    foundation_lag: np.ndarray
+    modulation: object
+    apparent_velocity: float = np.inf
+
+    dtype = np.dtype(complex)
+
+    @classmethod
+    def wave_passage(cls, omega, amplitude, foundation_lag, modulation,
+                     apparent_velocity: float = np.inf) -> "PseudoEarthquake":
+        """Coherent input with wave passage: ``amplitude`` (2, k) = sqrt(λ_m)·q_m of Eq. (20),
+        foundation f lagging by t_f (s): ``amplitude·e^{−iωt_f}``."""
+        lag = np.asarray(foundation_lag, dtype=float)
+        phase = np.exp(-1j * np.asarray(omega)[None, :] * lag[:, None])  # (N, k)
+        return cls(np.asarray(omega), phase[:, None, :] * np.asarray(amplitude)[None], lag, modulation,
+                   apparent_velocity)
+
+    @property
+    def n_columns(self) -> int:
+        return self.omega.size
+
+    def _motion(self, t: float, envelope, amplitude):
+        acceleration = envelope[..., None, None] * amplitude * np.exp(1j * self.omega * t)
+        return acceleration / (-(self.omega**2)), acceleration / (1j * self.omega), acceleration
+
+    def foundation_motion(self, t: float):
+        return self._motion(t, self.modulation(t - self.foundation_lag), self.foundation_amplitude)
+
+    def beyond_motion(self, t: float, x: np.ndarray):
+        lags = lags_of(x, self.apparent_velocity)
+        delay = (lags - self.foundation_lag[-1])[..., None, None]
+        amplitude = self.foundation_amplitude[-1] * np.exp(-1j * self.omega * delay)
+        return self._motion(t, self.modulation(t - lags), amplitude)
+
+    def _ground_points(self, step: StepState):
+        # the displacement once; velocity and acceleration are iω and −ω² times it (Eq. 29)
+        displacement = self.foundation_motion(step.t)[0].reshape(-1, self.n_columns)
+        beyond = step.beyond_x
+        if beyond.size:
+            free = self.beyond_motion(step.t, beyond)[0].reshape(-1, self.n_columns)
+            displacement = np.vstack([displacement, free])
+        w = self.omega
+        return displacement, displacement * (1j * w), displacement * (-(w**2))
+
+
+@dataclass
+class PseudoIrregularity(TrackInput):
+    """Pseudo irregularities of Eqs. (32–33) for the columns (ω_k, component m).
+
+    ``omega`` (k,) rad/s; ``component`` (k,) in 0, 1, 2 = ry, rθ, rz; ``amplitude`` (k,)
+    = sqrt(S_m(ω)) (m·√(s/rad) or rad·√(s/rad)); ``wheelset_lag`` (Nv, 4) s behind the first
+    wheelset. Wheelset q reads ``amplitude·exp(iω(t − t_q))`` in its own component; rate and
+    acceleration are that times iω and −ω².
+    """
+
+    omega: np.ndarray
+    component: np.ndarray
+    amplitude: np.ndarray
+    wheelset_lag: np.ndarray
+
+    dtype = np.dtype(complex)
+
+    @property
+    def n_columns(self) -> int:
+        return self.omega.size
+
+    def selector(self) -> np.ndarray:
+        """(Nv, 12, k): each column's amplitude in its own component of every wheelset."""
+        nv, k = self.wheelset_lag.shape[0], self.omega.size
+        selector = np.zeros((nv, N_WHEELSETS, N_WHEELSET_COORDINATES, k))
+        selector[:, :, self.component, np.arange(k)] = self.amplitude
+        return selector.reshape(nv, N_CONTACT, k)
+
+    def lag(self) -> np.ndarray:
+        """(Nv, 12) lag of every wheelset coordinate (s)."""
+        return np.repeat(self.wheelset_lag, N_WHEELSET_COORDINATES, axis=1)
+
+    def _prepare(self, system) -> None:
+        """The constant complex blocks of the factored loads (once per system)."""
+        if getattr(self, "_system", None) is system:
+            return
+        self._system = system
+        w = self.omega
+        self._r_hat = self.selector() * np.exp(-1j * w * self.lag()[..., None])  # (Nv, 12, k)
+        # vehicle rows: −(Kvw + iωCvw)·r̂
+        self._vehicle_load = -(np.matmul(system.Kvw, self._r_hat)
+                               + 1j * w * np.matmul(system.Cvw, self._r_hat)).reshape(system.n_vehicle_dof, -1)
+        # Bridge rows per component m: a column of component m excites only the rows of component
+        # m of every wheelset, in each of the blocks [r̂; iω·r̂; −ω²·r̂] that the bridge-row
+        # matrices Pb (36 columns per vehicle) act on: a third of the product.
+        self._groups = []
+        for m in range(N_WHEELSET_COORDINATES):
+            columns = np.flatnonzero(self.component == m)
+            if columns.size == 0:
+                continue
+            rows = np.array([block * N_CONTACT + N_WHEELSET_COORDINATES * wheel + m
+                             for block in range(3) for wheel in range(N_WHEELSETS)])
+            r = self._r_hat[:, N_WHEELSET_COORDINATES * np.arange(N_WHEELSETS) + m][:, :, columns]  # (Nv, 4, k_m)
+            wm = w[columns]
+            stack = np.concatenate([r, r * (1j * wm), r * (-(wm**2))], axis=1)  # (Nv, 12, k_m)
+            self._groups.append((columns, rows, np.ascontiguousarray(stack.reshape(-1, columns.size))))
+
+    def track(self, step: StepState):
+        self._prepare(step.system)
+        r = self._r_hat * np.exp(1j * self.omega * step.t)
+        return r, r * (1j * self.omega), r * (-(self.omega**2))
+
+    def loads(self, step: StepState) -> np.ndarray:
+        system = step.system
+        F = np.zeros((system.n_dof, self.n_columns), dtype=complex)
+        if system.n_vehicles == 0:
+            return F
+        self._prepare(system)
+        phase = np.exp(1j * self.omega * step.t)
+        np.multiply(self._vehicle_load, phase, out=F[: system.n_vehicle_dof])
+        for columns, rows, stack in self._groups:
+            Pb = step.matrices.Pb[:, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)  # (n, Nv·12)
+            F[system.bridge_slice, columns] = real_times(Pb, stack) * phase[columns]
+        return F

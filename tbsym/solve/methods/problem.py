@@ -1,0 +1,151 @@
+"""The one engine problem of every method: the coupled train–bridge system under input sets.
+
+:class:`TrainBridgeProblem` implements the engine's ``LinearSystem`` protocol: the coupled
+matrices once per time step (:class:`~tbsym.solve.model.coupled.StepState`), the columns of its
+input sets (:mod:`tbsym.solve.excitation.inputs`) side by side and, with ``gravity``, one last
+real column under gravity alone, whose response is the deterministic mean.
+
+The gravity column is integrated about the static state u_s at the start (:meth:`start`, the
+one gravity-reference solve): its load is ``F_g(t) − K(t)·u_s``, small numbers that stay accurate
+in single precision, and the mean is u_s plus its response. Riding along costs one column instead
+of a separate run.
+
+Outputs come from the one :class:`~tbsym.solve.model.output_evaluator.OutputEvaluator`:
+:meth:`output_rows` for the engine's product, :meth:`input_outputs` for the inputs' own terms,
+:meth:`mean_offset` for what the mean adds to the gravity column's outputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbsym.solve.engine.linear_system import OutputMatrices
+from tbsym.solve.model.coupled import StepState, TrainBridgeSystem
+from tbsym.solve.model.output_evaluator import OutputEvaluator
+
+
+def static_state(system: TrainBridgeSystem, step: StepState) -> np.ndarray:
+    """u_s (n_dof,): the static equilibrium under gravity at a step (m, rad; modal on the bridge)."""
+    return np.linalg.solve(step.matrices.K, system.gravity_load(step.matrices))
+
+
+class TrainBridgeProblem:
+    """Engine problem: ``system`` driven by the concatenated columns of ``input_sets``, then
+    (``gravity``) the gravity column (module notes). Loads are complex when an input set is."""
+
+    def __init__(self, system: TrainBridgeSystem, input_sets, gravity: bool = False):
+        self.system = system
+        self.n_dof = system.n_dof
+        self.input_sets = list(input_sets)
+        sizes = [s.n_columns for s in self.input_sets]
+        starts = np.cumsum([0] + sizes)
+        self.column_slices = [slice(int(a), int(a + n)) for a, n in zip(starts[:-1], sizes)]
+        self.n_input_columns = int(starts[-1])
+        self.gravity_column = self.n_input_columns if gravity else None
+        self.n_columns = self.n_input_columns + int(gravity)
+        self.dtype = np.result_type(float, *(getattr(s, "dtype", float) for s in self.input_sets))
+        self.reference = np.zeros(self.n_dof)  # u_s, set by start()
+        self._step: StepState | None = None
+        self._F = None
+
+    # -- the engine's protocol --------------------------------------------------------------
+    def at(self, t: float) -> StepState:
+        """The :class:`StepState` at t (s), formed once per time."""
+        if self._step is None or self._step.t != t:
+            self._step = StepState(self.system, t)
+        return self._step
+
+    def matrices(self, t: float):
+        m = self.at(t).matrices
+        return m.M, m.C, m.K
+
+    def start(self, t0: float) -> np.ndarray:
+        """Set and return the gravity column's reference u_s: static equilibrium at t0 (s)."""
+        self.reference = static_state(self.system, self.at(t0))
+        return self.reference
+
+    def loads(self, t: float) -> np.ndarray:
+        """Load columns (n_dof, n_columns) at t (s); the array is reused by the next call."""
+        step = self.at(t)
+        if self._F is None:
+            self._F = np.zeros((self.n_dof, self.n_columns), dtype=self.dtype)
+        F = self._F
+        for columns, inputs in zip(self.column_slices, self.input_sets):
+            F[:, columns] = inputs.loads(step)
+        if self.gravity_column is not None:
+            m = step.matrices
+            F[:, self.gravity_column] = self.system.gravity_load(m) - m.K @ self.reference
+        return F
+
+    # -- inputs as the outputs see them -----------------------------------------------------
+    def support_motion(self, t: float):
+        """Foundation (disp, vel, acc) of every column at t (s), (2N, n_columns) each (m, m/s,
+        m/s²), or None when no input set moves the foundations."""
+        step = self.at(t)
+        parts = [(columns, inputs.support_motion(step)) for columns, inputs in zip(self.column_slices, self.input_sets)]
+        parts = [(c, p) for c, p in parts if p is not None]
+        if not parts:
+            return None
+        rows = 2 * self.system.n_foundations
+        blocks = [np.zeros((rows, self.n_columns), dtype=self.dtype) for _ in range(3)]
+        for columns, motion in parts:
+            for block, part in zip(blocks, motion):
+                block[:, columns] = part
+        return blocks
+
+    def wheelset_input(self, t: float):
+        """``[w; ẇ; ẅ]`` (Nv, 36, n_columns) of every column at t (s), or None when no input set
+        moves the wheelsets by itself."""
+        step = self.at(t)
+        parts = [(columns, inputs.wheelset_input(step)) for columns, inputs in zip(self.column_slices, self.input_sets)]
+        parts = [(c, p) for c, p in parts if p is not None]
+        if not parts:
+            return None
+        out = np.zeros((self.system.n_vehicles, parts[0][1].shape[1], self.n_columns), dtype=self.dtype)
+        for columns, part in parts:
+            out[:, :, columns] = part
+        return out
+
+    # -- outputs ----------------------------------------------------------------------------
+    def output_rows(self, evaluator: OutputEvaluator):
+        """The engine's output rows: constant, or a function of t (s) when they follow the contact."""
+        def rows_at(t: float) -> OutputMatrices:
+            rows = evaluator.state_rows(self.at(t).contact)
+            return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2])
+
+        return rows_at if evaluator.time_varying else rows_at(0.0)
+
+    def input_outputs(self, evaluator: OutputEvaluator, t: float):
+        """(n_out, n_columns) what the inputs add to the outputs at t (s), or None (zero)."""
+        needs_support = evaluator.has_deck
+        needs_wheels = evaluator.has_wheels
+        if not (needs_support or needs_wheels):
+            return None
+        support = self.support_motion(t) if needs_support else None
+        wheelset = self.wheelset_input(t) if needs_wheels else None
+        return evaluator.input_part(self.at(t).contact, support, wheelset)
+
+    def mean_offset(self, evaluator: OutputEvaluator, t: float) -> np.ndarray:
+        """(n_out,) what the mean adds to the gravity column's outputs at t (s): the outputs of
+        the reference state u_s and the static wheel forces."""
+        contact = self.at(t).contact
+        return evaluator.state_rows(contact)[0] @ self.reference + evaluator.static(contact)
+
+    def evaluate(self, outputs, t: float, u, v, a) -> np.ndarray:
+        """:meth:`values` of a list of :class:`~tbsym.solve.model.response.Output` (its evaluator
+        kept for the next call with the same list)."""
+        if getattr(self, "_evaluated", (None,))[0] is not outputs:
+            self._evaluated = (outputs, OutputEvaluator(self.system, outputs))
+        return self.values(self._evaluated[1], t, u, v, a)
+
+    def values(self, evaluator: OutputEvaluator, t: float, u, v, a) -> np.ndarray:
+        """(n_out, n_columns) outputs from the full state at t (s); the gravity column's are the
+        mean (static part included)."""
+        contact = self.at(t).contact
+        y = evaluator.values(contact, u, v, a)
+        extra = self.input_outputs(evaluator, t)
+        if extra is not None:
+            y = y + extra
+        if self.gravity_column is not None:
+            y[:, self.gravity_column] += self.mean_offset(evaluator, t)
+        return y
