@@ -82,7 +82,7 @@ def test_bad_assessment_fields_are_listed_on_one_line():
     for fragment in (
         "assessment.vehicles: 3 is not a vehicle of the train; expected 1..2",
         "assessment.derailment_limit = nan: expected a finite number > 0",
-        "assessment.unloading_limit = 1.0: expected 0 < unloading_limit < 1",
+        "assessment.unloading_limit = 1.0: expected a number in (0, 1)",
         "assessment.colour: unknown key",
         "assessment.comfort = 'yes': expected true or false",
         "assessment.thresholds.tender.lateral_acceleration: unknown output",
@@ -93,7 +93,7 @@ def test_bad_assessment_fields_are_listed_on_one_line():
 
 @pytest.mark.parametrize("table, fragment", [
     ({"derailment_limit": 0}, "assessment.derailment_limit = 0: expected a finite number > 0"),
-    ({"unloading_limit": -0.1}, "assessment.unloading_limit = -0.1: expected a finite number > 0"),
+    ({"unloading_limit": -0.1}, "assessment.unloading_limit = -0.1: expected a number in (0, 1)"),
     ({"vehicles": [1, 1]}, "assessment.vehicles = [1, 1]: expected a list of distinct vehicle numbers"),
     ({"vehicles": 1}, "assessment.vehicles = 1: expected a list"),
     ({"thresholds": {"bridge_midpoint.vertical_displacement": -1}}, "= -1: expected a finite number > 0"),
@@ -108,7 +108,7 @@ def test_bad_assessment_field(table, fragment):
 
 
 def test_assessment_rejects_bad_values_when_built_directly():
-    for kwargs, fragment in (({"unloading_limit": 1.5}, "expected 0 < u < 1"),
+    for kwargs, fragment in (({"unloading_limit": 1.5}, "assessment.unloading_limit = 1.5: expected a number in (0, 1)"),
                              ({"derailment_limit": math.inf}, "derailment_limit = inf"),
                              ({"vehicles": (-1,)}, "vehicles = (-1,)"),
                              ({"thresholds": {"x": 0.0}}, "thresholds.x = 0.0")):

@@ -225,11 +225,11 @@ def test_good_earthquake_tables_still_pass():
          r"bridge\.rayleigh_alpha = 0, bridge\.rayleigh_beta = 0: expected a damped bridge, α ≥ 0 \(1/s\) and "
          r"β ≥ 0 \(s\) not both 0"),
         ({"rayleigh_alpha": 0.0, "rayleigh_beta": 0.0}, r"bridge\.rayleigh_alpha = 0\.0, bridge\.rayleigh_beta = 0\.0"),
-        ({"rayleigh_alpha": -0.01}, r"bridge\.rayleigh_alpha = -0\.01: expected a finite number ≥ 0"),
-        ({"rayleigh_beta": -1e-3}, r"bridge\.rayleigh_beta = -0\.001: expected a finite number ≥ 0"),
+        ({"rayleigh_alpha": -0.01}, r"bridge\.rayleigh_alpha = -0\.01: expected a finite number >= 0"),
+        ({"rayleigh_beta": -1e-3}, r"bridge\.rayleigh_beta = -0\.001: expected a finite number >= 0"),
         ({"rayleigh_beta": NAN}, r"bridge\.rayleigh_beta = nan: expected"),
         ({"rayleigh_alpha": "x"}, r"bridge\.rayleigh_alpha = 'x': expected"),
-        ({"n_modes": 0}, r"bridge\.n_modes = 0: expected an integer ≥ 1"),
+        ({"n_modes": 0}, r"bridge\.n_modes = 0: expected an integer >= 1"),
     ],
 )
 def test_bridge_damping_is_refused_at_validation(bridge, pattern):
@@ -259,10 +259,10 @@ def test_one_rayleigh_term_alone_is_damping_enough():
         ({"train": {"vehicles": []}, "assessment": {"vehicles": [1]}},
          "assessment.vehicles = [1]: the train is empty (train.vehicles = []); expected []"),
         ({"train": {"vehicles": ["locomotive"]}, "outputs": {"points": {"tail": {"vehicle": 1, "body": "t3"}}}},
-         "outputs.points.tail.body = 't3': allowed c (car body), t1, t2 (front, rear bogie)"),
-        ({"grid": {"n_base": 0}}, "grid.n_base = 0: expected an integer >= 2 and <= 100000"),
-        ({"grid": {"n_base": 10**6}}, "grid.n_base = 1000000: expected an integer >= 2 and <= 100000"),
-        ({"grid": {"points_per_halfwidth": 1e3}}, "grid.points_per_halfwidth = 1000.0: expected a finite number > 0 and <= 100"),
+         "outputs.points.tail.body = 't3': expected one of c (car body), t1, t2 (front, rear bogie)"),
+        ({"grid": {"n_base": 0}}, "grid.n_base = 0: expected an integer in [2, 100000]"),
+        ({"grid": {"n_base": 10**6}}, "grid.n_base = 1000000: expected an integer in [2, 100000]"),
+        ({"grid": {"points_per_halfwidth": 1e3}}, "grid.points_per_halfwidth = 1000.0: expected a number in (0, 100]"),
     ],
 )
 def test_case_fields_are_named(data, expected):

@@ -238,7 +238,7 @@ def test_expected_maximum_of_a_stationary_process_and_the_lower_extreme():
     [
         ({"threshold": float("nan")}, "threshold = nan: expected a finite number"),
         ({"threshold": float("inf")}, "threshold = inf: expected a finite number"),
-        ({"threshold": -1.0}, "expected a number > 0 for a double barrier"),
+        ({"threshold": -1.0}, "threshold = -1.0: expected a finite number > 0 for a double barrier"),
         ({"threshold": 1.0, "barrier": "both"}, "barrier = 'both'"),
         ({"threshold": 1.0, "method": "rice"}, "method = 'rice'"),
         ({"threshold": "high"}, "threshold = 'high'"),

@@ -77,7 +77,7 @@ def test_scale_multiplies_after_the_units_and_must_be_positive_and_finite(tmp_pa
     for bad in (0, -1.0, float("nan"), float("inf"), "x"):
         with pytest.raises(InputError, match=r"^scale = .*: expected a finite number > 0$"):
             read_ground_motion(path, scale=bad)
-    with pytest.raises(InputError, match=r"^units = 'mm/s2': allowed m/s2, g \(9\.80665 m/s²\), gal \(cm/s²\)$"):
+    with pytest.raises(InputError, match=r"^units = 'mm/s2': expected one of m/s2, g \(9\.80665 m/s²\), gal \(cm/s²\)$"):
         read_ground_motion(path, units="mm/s2")
 
 

@@ -125,7 +125,7 @@ def test_no_module_is_over_600_lines():
 
 # The layers of tbsym.solve, lowest first: a module may import its own layer and lower ones only.
 LAYERS = ("io", "model", "excitation", "engine", "config", "methods", "post", "study", "paper")
-BELOW_EVERY_LAYER = ("tbsym.errors", "tbsym.vehicle_schema", "tbsym.generated")
+BELOW_EVERY_LAYER = ("tbsym.errors", "tbsym.validation", "tbsym.vehicle_schema", "tbsym.generated")
 
 
 def layer_of(module: str) -> int | None:

@@ -227,7 +227,7 @@ def test_check_number_and_band_messages():
             check_band(bad)
     with pytest.raises(InputError, match=r"^case\.b: unknown key; allowed a$"):
         check_keys({"a": 1, "b": 2}, ("a",), "case")
-    with pytest.raises(InputError, match=r"^case\.b, case\.c: unknown keys; allowed a$"):
+    with pytest.raises(InputError, match=r"^case\.b: unknown key; allowed a; case\.c: unknown key; allowed a$"):
         check_keys({"a": 1, "b": 2, "c": 3}, ("a",), "case")
     with pytest.raises(InputError, match=r"^case = 3: expected a table$"):
         check_keys(3, ("a",), "case")

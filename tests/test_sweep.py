@@ -175,7 +175,7 @@ def test_bad_axes_raise_one_line_errors_naming_the_axis(axes, mode, message):
 def test_bad_sweep_files_raise_one_line_errors(tmp_path):
     with pytest.raises(InputError, match=r"base = 'no_such_case': no such case file.*sect61"):
         sweep_from_dict({"base": "no_such_case", "axes": {VELOCITY: [600]}}, "s.toml", tmp_path)
-    with pytest.raises(InputError, match=r"s.toml: runs: unknown key"):
+    with pytest.raises(InputError, match=r"s.toml: 1 invalid field\(s\): runs: unknown key"):
         sweep_from_dict({"runs": 3, "axes": {VELOCITY: [600]}}, "s.toml", tmp_path)
     with pytest.raises(InputError, match=r"figures\.psd_time = -1"):
         sweep_from_dict({"axes": {VELOCITY: [600]}, "figures": {"psd_time": -1}}, "s.toml", tmp_path)

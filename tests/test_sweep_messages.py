@@ -187,13 +187,13 @@ def test_a_broken_sweep_nc_is_one_line_naming_the_file_in_report_and_sweep(tmp_p
 
 
 def test_a_sweep_without_axes_says_which_table_is_missing(tmp_path, capsys):
-    with pytest.raises(InputError, match=r'^s\.toml: no \[axes\] table; expected one naming at least one case '
+    with pytest.raises(InputError, match=r'^s\.toml: 1 invalid field\(s\): no \[axes\] table; expected one naming at least one case '
                                          r'field and its values, e\.g\. \[axes\] "train\.speed_kmh" = \[100, 180'):
         sweep_from_dict({"base": BASE}, "s.toml")
     path = tmp_path / "s.toml"
     path.write_text(f'name = "s"\n{toml_text({"base": BASE})}')
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--serial"]) == 2
-    assert one_error_line(capsys).startswith(f"tbsym sweep: error: {path}: no [axes] table")
+    assert one_error_line(capsys).startswith(f"tbsym sweep: error: {path}: 1 invalid field(s): no [axes] table")
     assert not (tmp_path / "out").exists()
 
 

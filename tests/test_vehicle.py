@@ -94,11 +94,11 @@ def write_vehicle(tmp_path, edit):
     "edit, fragment",
     [
         (lambda s: s.replace("car_body_mass = { value = 40000", "car_body_mass = { value = -4"), "car_body_mass"),
-        (lambda s: s.replace("bogie_mass = { value = 2100, unit = \"kg\" }\n", ""), "missing parameters.bogie_mass"),
-        (lambda s: s + "colour = { value = 1, unit = \"m\" }\n", "unknown parameter 'colour'"),
-        (lambda s: s.replace('unit = "kN/m"', 'unit = "lb/in"', 1), "allowed MN/m, N/m, kN/m"),
+        (lambda s: s.replace("bogie_mass = { value = 2100, unit = \"kg\" }\n", ""), "parameters.bogie_mass: missing key"),
+        (lambda s: s + "colour = { value = 1, unit = \"m\" }\n", "parameters.colour: unknown key"),
+        (lambda s: s.replace('unit = "kN/m"', 'unit = "lb/in"', 1), "expected one of MN/m, N/m, kN/m"),
         (lambda s: s.replace("length = { value = 25.5", "length = { value = 0"), "length.value = 0"),
-        (lambda s: s + "[extra]\n", "unknown key 'extra'"),
+        (lambda s: s + "[extra]\n", "extra: unknown key; allowed name, description, parameters"),
     ],
 )
 def test_bad_vehicle_file_is_one_line_exit_2(tmp_path, capsys, edit, fragment):

@@ -27,7 +27,8 @@ Sections (every key optional; absent keys take the paper's Sect. 6.1 values, all
                                "OUTPUT" = level (the output's unit; dotted keys may be unquoted)
 
 Validation collects every offending field with its path and raises one :class:`InputError`
-listing them all.
+listing them all (:class:`tbsym.validation.Errors`); the fields of a vehicle file it reads are
+among them.
 
 ``Case.resolved`` is the case as a case file with every default filled in, in SI units (speed in
 m/s, vehicles as names or resolved paths, the built-in output points written out): reading it
@@ -43,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import Errors, InputError
 from tbsym.solve.model.assessment_spec import (
     ASSESSMENT_KEYS,
     CONTACT_KINDS,
@@ -69,6 +70,9 @@ from tbsym.vehicle_schema import BODIES, WHEELS
 CASES_DIR = Path(__file__).resolve().parents[2] / "data" / "cases"
 DEFAULT_CASE = CASES_DIR / "sect61.toml"
 GROUND = ("moving", "rigid")
+PRECISIONS = ("single", "double")
+POSITIVE = dict(minimum=0.0, include_minimum=False)  # the limits of a quantity > 0
+UNLOADING_LIMITS = dict(minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
 STEP_PER_RADIAN = 0.5  # Δt·ω_max above this draws a warning (Newmark period error ≈ (ωΔt)²/12)
 
 SECTION_KEYS = {
@@ -126,65 +130,6 @@ MAX_GRID_NODES = 100_000
 MAX_POINTS_PER_HALFWIDTH = 100.0
 
 
-class _Errors:
-    """Collects ``path = value: what is allowed`` messages."""
-
-    def __init__(self, where: str):
-        self.where = where
-        self.items: list[str] = []
-
-    def add(self, message: str) -> None:
-        self.items.append(message)
-
-    def number(self, table: dict, key: str, path: str, default, *, minimum=None, strict=True,
-               allow_inf=False, integer=False, maximum=None):
-        if key not in table:
-            return default
-        value = table[key]
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if integer:
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        if ok and not allow_inf and not math.isfinite(value):
-            ok = False
-        if ok and minimum is not None and (value <= minimum if strict else value < minimum):
-            ok = False
-        if ok and maximum is not None and value > maximum:
-            ok = False
-        if not ok:
-            kind = "an integer" if integer else "a finite number" if not allow_inf else "a number"
-            bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
-            if maximum is not None:
-                bound += f"{' and' if bound else ''} <= {maximum:g}"
-            self.add(f"{path}.{key} = {value!r}: expected {kind}{bound}")
-            return default
-        return value
-
-    def keys(self, table, allowed, path: str) -> dict:
-        if not isinstance(table, dict):
-            self.add(f"{path} = {table!r}: expected a table")
-            return {}
-        for key in table:
-            if key not in allowed:
-                if path:
-                    self.add(f"{path}.{key}: unknown key; allowed {', '.join(allowed)}")
-                else:
-                    self.add(f"{key}: unknown table; allowed {', '.join(allowed)}")
-        return table
-
-    def delegate(self, build, *args):
-        """``build(*args)``, or None with every field its InputError names (``error.problems``)."""
-        try:
-            return build(*args)
-        except InputError as error:
-            self.items.extend(getattr(error, "problems", (str(error),)))
-            return None
-
-    def raise_if_any(self) -> None:
-        if self.items:
-            lines = "; ".join(self.items)
-            raise InputError(f"{self.where}: {len(self.items)} invalid field(s): {lines}")
-
-
 def _default_points(n_vehicles: int, length: float) -> dict:
     points = {"bridge_midpoint": {"x": length / 2}}
     if n_vehicles:
@@ -206,15 +151,11 @@ def _flatten(table: dict, prefix: str = "") -> dict:
     return flat
 
 
-def _assessment(errors: _Errors, table, n_vehicles: int, outputs) -> Assessment:
+def _assessment(errors: Errors, table, n_vehicles: int, outputs) -> Assessment:
     """The ``[assessment]`` table: every bad field goes to ``errors``; defaults in its place."""
     table = errors.keys(table, ASSESSMENT_KEYS, "assessment")
-    flags = {}
-    for key in ("enabled", "comfort"):
-        flags[key] = table.get(key, DEFAULTS["assessment"][key])
-        if not isinstance(flags[key], bool):
-            errors.add(f"assessment.{key} = {flags[key]!r}: expected true or false")
-            flags[key] = DEFAULTS["assessment"][key]
+    flags = {key: errors.boolean(table, key, "assessment", DEFAULTS["assessment"][key])
+             for key in ("enabled", "comfort")}
     numbers = table.get("vehicles", list(DEFAULTS["assessment"]["vehicles"]) if n_vehicles else [])
     if not isinstance(numbers, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in numbers) \
             or len(set(numbers)) != len(numbers):
@@ -228,11 +169,8 @@ def _assessment(errors: _Errors, table, n_vehicles: int, outputs) -> Assessment:
         if not 1 <= number <= n_vehicles:
             errors.add(f"assessment.vehicles: {number} is not a vehicle of the train; expected 1..{n_vehicles}")
     vehicles = tuple(v - 1 for v in numbers if 1 <= v <= n_vehicles)
-    derailment = errors.number(table, "derailment_limit", "assessment", DEFAULT_DERAILMENT_LIMIT, minimum=0.0)
-    unloading = errors.number(table, "unloading_limit", "assessment", DEFAULT_UNLOADING_LIMIT, minimum=0.0)
-    if not unloading < 1.0:
-        errors.add(f"assessment.unloading_limit = {unloading!r}: expected 0 < unloading_limit < 1")
-        unloading = DEFAULT_UNLOADING_LIMIT
+    derailment = errors.number(table, "derailment_limit", "assessment", DEFAULT_DERAILMENT_LIMIT, **POSITIVE)
+    unloading = errors.number(table, "unloading_limit", "assessment", DEFAULT_UNLOADING_LIMIT, **UNLOADING_LIMITS)
     raw = table.get("thresholds", {})
     if not isinstance(raw, dict):
         errors.add(f"assessment.thresholds = {raw!r}: expected a table of \"output\" = level")
@@ -245,7 +183,7 @@ def _assessment(errors: _Errors, table, n_vehicles: int, outputs) -> Assessment:
                        f"({', '.join(outputs)}) or vehicleN.wheel.kind of an assessed vehicle "
                        f"(wheel {'/'.join(WHEELS)}, kind {'/'.join(CONTACT_KINDS)})")
             continue
-        value = errors.number({name: level}, name, "assessment.thresholds", None, minimum=0.0)
+        value = errors.number({name: level}, name, "assessment.thresholds", None, **POSITIVE)
         if value is not None:
             thresholds[name] = float(value)
     return Assessment(
@@ -267,7 +205,7 @@ def resolve_vehicle_entry(entry: str, base_dir: Path | None) -> str:
     return entry
 
 
-def _check_vehicles(errors: _Errors, written: list, vehicles: list) -> None:
+def _check_vehicles(errors: Errors, written: list, vehicles: list) -> None:
     """Read every distinct vehicle of the train now, so that a bad one stops the case before a run."""
     from tbsym.solve.model.vehicle import load_vehicle
 
@@ -277,8 +215,11 @@ def _check_vehicles(errors: _Errors, written: list, vehicles: list) -> None:
         try:
             load_vehicle(vehicle)
         except InputError as error:
-            message = str(error).removeprefix(f"vehicle {vehicle!r}: ")
-            errors.add(f"train.vehicles[{i}] = {entry!r}: {message}")
+            field = f"train.vehicles[{i}] = {entry!r}"
+            if error.where:  # the vehicle file's own fields, each one of this case's
+                errors.extend(error, f"{field}: {error.where}")
+            else:
+                errors.add(f"{field}: {str(error).removeprefix(f'vehicle {vehicle!r}: ')}")
 
 
 def _plain(value):
@@ -366,8 +307,8 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     held in memory, whose relative paths are found from the current folder).
     ``check_vehicles``: read the vehicle files now (their errors join the case's).
     """
-    errors = _Errors(where)
-    errors.keys(data, ("case", "bridge") + tuple(k for k in SECTION_KEYS if k != "case"), "")
+    errors = Errors(where)
+    errors.keys(data, ("case", "bridge") + tuple(k for k in SECTION_KEYS if k != "case"), "", what="table")
     meta = errors.keys(data.get("case", {}), SECTION_KEYS["case"], "case")
     bridge = errors.delegate(BridgeSpec.from_dict, data.get("bridge", {}), "bridge")
 
@@ -383,13 +324,11 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
         _check_vehicles(errors, written, vehicles)
     if "speed" in train and "speed_kmh" in train:
         errors.add("train: give speed (m/s) or speed_kmh, not both")
-    speed = errors.number(train, "speed", "train", DEFAULTS["train"]["speed"], minimum=0.0)
+    speed = errors.number(train, "speed", "train", DEFAULTS["train"]["speed"], **POSITIVE)
     if "speed_kmh" in train:
-        speed = errors.number(train, "speed_kmh", "train", DEFAULTS["train"]["speed"] * 3.6, minimum=0.0) / 3.6
-    lead_in = errors.number(train, "lead_in", "train", DEFAULTS["train"]["lead_in"], minimum=0.0, strict=False)
-    ground = train.get("ground", DEFAULTS["train"]["ground"])
-    if ground not in GROUND:
-        errors.add(f"train.ground = {ground!r}: allowed {', '.join(GROUND)}")
+        speed = errors.number(train, "speed_kmh", "train", DEFAULTS["train"]["speed"] * 3.6, **POSITIVE) / 3.6
+    lead_in = errors.number(train, "lead_in", "train", DEFAULTS["train"]["lead_in"], minimum=0.0)
+    ground = errors.choice(train, "ground", "train", DEFAULTS["train"]["ground"], GROUND)
 
     excitation = errors.keys(data.get("excitation", {}), SECTION_KEYS["excitation"], "excitation")
     sources = excitation.get("sources", list(DEFAULTS["excitation"]["sources"]))
@@ -415,42 +354,33 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     else:
         earthquake = errors.delegate(GroundMotion.from_dict, base_table, "excitation.earthquake")
     truncation = errors.number(earthquake_table, "truncation", "excitation.earthquake", TRUNCATION, minimum=0.0,
-                               strict=False)
-    if truncation is not None and not truncation < 1.0:
-        errors.add(f"excitation.earthquake.truncation = {truncation!r}: expected 0 <= truncation < 1")
+                               maximum=1.0, include_maximum=False)
     irregularity = errors.delegate(
         TrackIrregularity.from_dict, excitation.get("irregularity", {}), "excitation.irregularity"
     )
 
     analysis = errors.keys(data.get("analysis", {}), SECTION_KEYS["analysis"], "analysis")
-    dt = errors.number(analysis, "dt", "analysis", None, minimum=0.0)
-    duration = errors.number(analysis, "duration", "analysis", None, minimum=0.0)
+    dt = errors.number(analysis, "dt", "analysis", None, **POSITIVE)
+    duration = errors.number(analysis, "duration", "analysis", None, **POSITIVE)
     given = DEFAULTS["analysis"]
-    steady_start = analysis.get("steady_start", given["steady_start"])
-    if not isinstance(steady_start, bool):
-        errors.add(f"analysis.steady_start = {steady_start!r}: expected true or false")
-    gamma = errors.number(analysis, "newmark_gamma", "analysis", given["newmark_gamma"], minimum=0.0)
-    beta = errors.number(analysis, "newmark_beta", "analysis", given["newmark_beta"], minimum=0.0)
-    allow_growth = analysis.get("allow_negative_numerical_damping", given["allow_negative_numerical_damping"])
-    if not isinstance(allow_growth, bool):
-        errors.add(f"analysis.allow_negative_numerical_damping = {allow_growth!r}: expected true or false")
+    steady_start = errors.boolean(analysis, "steady_start", "analysis", given["steady_start"])
+    gamma = errors.number(analysis, "newmark_gamma", "analysis", given["newmark_gamma"], **POSITIVE)
+    beta = errors.number(analysis, "newmark_beta", "analysis", given["newmark_beta"], **POSITIVE)
+    allow_growth = errors.boolean(analysis, "allow_negative_numerical_damping", "analysis",
+                                  given["allow_negative_numerical_damping"])
     psd_times = analysis.get("psd_times", list(given["psd_times"]))
     if not isinstance(psd_times, list) or not all(
         isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0 for x in psd_times
     ):
         errors.add(f"analysis.psd_times = {psd_times!r}: expected a list of times >= 0 (s)")
         psd_times = []
-    decimation = errors.number(analysis, "psd_decimation", "analysis", given["psd_decimation"], minimum=1,
-                               strict=False, integer=True)
-    precision = analysis.get("precision", given["precision"])
-    if precision not in ("single", "double"):
-        errors.add(f"analysis.precision = {precision!r}: allowed single, double")
+    decimation = errors.integer(analysis, "psd_decimation", "analysis", given["psd_decimation"], 1)
+    precision = errors.choice(analysis, "precision", "analysis", given["precision"], PRECISIONS)
 
     grid = errors.keys(data.get("grid", {}), SECTION_KEYS["grid"], "grid")
-    n_base = errors.number(grid, "n_base", "grid", DEFAULTS["grid"]["n_base"], minimum=2, strict=False,
-                           integer=True, maximum=MAX_GRID_NODES)
+    n_base = errors.integer(grid, "n_base", "grid", DEFAULTS["grid"]["n_base"], 2, maximum=MAX_GRID_NODES)
     per_halfwidth = errors.number(grid, "points_per_halfwidth", "grid", DEFAULTS["grid"]["points_per_halfwidth"],
-                                  minimum=0.0, maximum=MAX_POINTS_PER_HALFWIDTH)
+                                  **POSITIVE, maximum=MAX_POINTS_PER_HALFWIDTH)
 
     outputs = errors.keys(data.get("outputs", {}), SECTION_KEYS["outputs"], "outputs")
     length = bridge.length if bridge is not None else BridgeSpec.paper().length
@@ -471,21 +401,17 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
             errors.add(f"{path} = {spec!r}: expected {{ vehicle = <1-based index> [, body = \"c\"] }} or {{ x = <m> }}")
             continue
         if "x" in spec:
-            x = errors.number(spec, "x", path, None, minimum=0.0, strict=False)
-            if x is not None and x > length:
-                errors.add(f"{path}.x = {x!r}: expected 0 <= x <= {length:g} m (the bridge length)")
-            elif x is not None:
+            x = errors.number(spec, "x", path, None, minimum=0.0, maximum=length, why="(m, the bridge length)")
+            if x is not None:
                 points[point] = {"x": float(x)}
         else:
-            vehicle = errors.number(spec, "vehicle", path, None, minimum=1, strict=False, integer=True)
-            body = spec.get("body", "c")
-            if body not in BODIES:
-                errors.add(f"{path}.body = {body!r}: allowed {BODIES[0]} (car body), {', '.join(BODIES[1:])} "
-                           "(front, rear bogie)")
+            vehicle = errors.integer(spec, "vehicle", path, None, 1)
+            body = errors.choice(spec, "body", path, None, BODIES,
+                                 shown=f"{BODIES[0]} (car body), {', '.join(BODIES[1:])} (front, rear bogie)")
             if vehicle is not None and vehicle > len(vehicles):
                 errors.add(f"{path}.vehicle = {vehicle}: the train has {len(vehicles)} vehicles")
-            elif vehicle is not None and body in BODIES:
-                points[point] = {"vehicle": vehicle - 1, "body": body}
+            elif vehicle is not None and (body is not None or "body" not in spec):
+                points[point] = {"vehicle": vehicle - 1, "body": body or "c"}
     from tbsym.solve.model.response import parse_output  # the one reader of output names
 
     if empty_train:

@@ -53,7 +53,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import InputError, check_band, check_integer, check_number
 
 __all__ = [
     "FrequencyGrid",
@@ -112,16 +112,6 @@ class FrequencyGrid:
         return 2.0 * psd @ self.weights
 
 
-def _check_band(band) -> tuple[float, float]:
-    try:
-        lo, hi = (float(x) for x in band)
-    except (TypeError, ValueError):
-        raise InputError(f"band = {band!r}: expected (ω_lo, ω_hi) in rad/s") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi):
-        raise InputError(f"band = ({lo!r}, {hi!r}) rad/s: expected finite 0 ≤ ω_lo < ω_hi")
-    return lo, hi
-
-
 def _unit_weights(n_nodes: int) -> np.ndarray:
     """Composite Simpson weights for unit spacing; a 3/8 panel closes an odd interval count."""
     n_intervals = n_nodes - 1
@@ -142,10 +132,8 @@ def _unit_weights(n_nodes: int) -> np.ndarray:
 
 def uniform_grid(band, n: int) -> FrequencyGrid:
     """``n`` equally spaced nodes over ``band = (ω_lo, ω_hi)`` (rad/s), composite Simpson weights."""
-    lo, hi = _check_band(band)
-    if int(n) != n or n < 2:
-        raise InputError(f"uniform_grid: n = {n!r}: expected an integer ≥ 2")
-    n = int(n)
+    lo, hi = check_band(band, "band", "uniform_grid")
+    n = check_integer("n", n, 2, "uniform_grid", accept_float=True)
     omega = np.linspace(lo, hi, n)
     return FrequencyGrid(omega, _unit_weights(n) * (hi - lo) / (n - 1))
 
@@ -172,7 +160,7 @@ def refined_grid(
     nodes at equal steps of its integral, Simpson weights in that coordinate
     (module docstring).
     """
-    lo, hi = _check_band(band)
+    lo, hi = check_band(band, "band", "refined_grid")
     centres = np.atleast_1d(np.asarray(natural_frequencies, dtype=float))
     if centres.ndim != 1:
         raise InputError(f"refined_grid: natural_frequencies shape {centres.shape}: expected a 1-D list (rad/s)")
@@ -183,11 +171,9 @@ def refined_grid(
         raise InputError(f"refined_grid: natural_frequencies = {centres.tolist()}: expected finite values > 0 rad/s")
     if not (np.all(np.isfinite(ratios)) and np.all(ratios > 0.0)):
         raise InputError(f"refined_grid: damping_ratios = {np.asarray(ratios).tolist()}: expected finite values > 0")
-    if int(n_base) != n_base or n_base < 2:
-        raise InputError(f"refined_grid: n_base = {n_base!r}: expected an integer ≥ 2")
-    points = float(points_per_halfwidth)
-    if not (np.isfinite(points) and points > 0.0):
-        raise InputError(f"refined_grid: points_per_halfwidth = {points_per_halfwidth!r}: expected a number > 0")
+    n_base = check_integer("n_base", n_base, 2, "refined_grid", accept_float=True)
+    points = check_number("points_per_halfwidth", points_per_halfwidth, "refined_grid", minimum=0.0,
+                          include_minimum=False)
 
     base_rate = n_base / (hi - lo)
     halfwidths = ratios * centres

@@ -57,12 +57,12 @@ from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from tbsym.errors import InputError
 from tbsym.solve.excitation.coherency_models import WavePassage, coherency_from_dict
 from tbsym.solve.excitation.ground_motion import DEFAULT_EARTHQUAKE_LINES, QUANTITIES, GroundMotion, GroundMotionSamples
 from tbsym.solve.excitation.modulation import Unmodulated
-from tbsym.solve.excitation.spectral_sampling import HarmonicSeries, sample_generator
-from tbsym.solve.excitation.spectra import CloughPenzien, Problems, cell_integrals, check_keys, check_number
+from tbsym.solve.excitation.spectral_sampling import HarmonicSeries, check_sampling, sample_generator
+from tbsym.solve.excitation.spectra import CloughPenzien, cell_integrals
+from tbsym.validation import Errors, InputError, check_integer, check_keys, check_number, check_table
 
 __all__ = [
     "SPATIAL_EARTHQUAKE_STREAM",
@@ -320,9 +320,8 @@ class SpatialGroundMotion:
     def spectral_lines(self, n_frequencies: int = DEFAULT_EARTHQUAKE_LINES):
         """Line midpoints ``omega (n,)`` (rad/s) over the band and the lagged PSD matrix integrated over
         each cell ``(n, 2N, 2N)`` (m²/s⁴, one side of the line); raises InputError if a cell is not PSD."""
-        if isinstance(n_frequencies, bool) or not isinstance(n_frequencies, (int, np.integer)) or n_frequencies < 2:
-            raise InputError(f"n_frequencies = {n_frequencies!r}: expected an integer >= 2")
-        edges = np.linspace(self.band[0], self.band[1], int(n_frequencies) + 1)
+        n_frequencies = check_integer("n_frequencies", n_frequencies, 2)
+        edges = np.linspace(self.band[0], self.band[1], n_frequencies + 1)
         omega = 0.5 * (edges[1:] + edges[:-1])
         cells = cell_integrals(self.lagged_psd_matrix, edges)
         return omega, cells
@@ -359,9 +358,7 @@ class SpatialGroundMotion:
             return self.base.sample(
                 t, self.foundation_x, n_samples, seed, first_sample, n_frequencies, quantities, tolerance
             )
-        for name, value, minimum in (("n_samples", n_samples, 1), ("seed", seed, 0), ("first_sample", first_sample, 0)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-                raise InputError(f"{name} = {value!r}: expected an integer >= {minimum}")
+        n_samples, seed, first_sample, n_frequencies = check_sampling(n_samples, seed, first_sample, n_frequencies)
         tolerance = check_number("tolerance", tolerance, minimum=1e-14, maximum=1e-1)
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or not np.all(np.isfinite(t)):
@@ -430,9 +427,8 @@ class SpatialGroundMotion:
           (unset ones are inherited); ``target_pga`` scaling of the base applies to the sites with
           the same factor, so a soft site keeps its amplification.
         """
-        if not isinstance(d, Mapping):
-            raise InputError(f"{where} = {d!r}: expected a table")
-        problems = Problems()
+        check_table(d, where)
+        problems = Errors()
         base_table = {k: v for k, v in d.items() if k not in SPATIAL_KEYS}
         base = problems.check(GroundMotion.from_dict, base_table, where)
         coherency = problems.check(coherency_from_dict, d.get("coherency", WavePassage.name), f"{where}.coherency")
@@ -466,7 +462,7 @@ def _sites_from_list(tables, base_table: Mapping, base: GroundMotion | None, n_f
         return sites
     spectral = _LATERAL_PARAMETER_KEYS + _VERTICAL_RATIO_KEYS + ("lateral", "vertical")
     inherited = {k: v for k, v in base_table.items() if k in spectral + ("band",)}
-    problems = Problems()
+    problems = Errors()
     owner: dict[int, int] = {}
     for i, table in enumerate(tables):
         here = f"{where}[{i}]"

@@ -20,29 +20,19 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tbsym.errors import InputError
 from tbsym.solve.model.defaults import EARTHQUAKE as _EARTHQUAKE
 from tbsym.solve.model.defaults import EQ9_COHERENCE
 from tbsym.solve.excitation.modulation import Modulation, Unmodulated
-from tbsym.solve.excitation.spectra import (
-    CloughPenzien,
-    Problems,
-    cell_integrals,
-    check_band,
-    check_keys,
-    check_number,
-    key_path,
-    two_sided_band_integral,
-)
+from tbsym.solve.excitation.spectra import CloughPenzien, cell_integrals, two_sided_band_integral
 from tbsym.solve.excitation.spectral_sampling import (
     BYTES_PER_BLOCK,
     EARTHQUAKE_STREAM,
     HarmonicSeries,
     band_lines,
-    check_integer,
     check_sampling,
     standard_normals,
 )
+from tbsym.validation import Errors, InputError, check_band, check_integer, check_number, check_table, key_path
 
 #: Harmonic lines of earthquake samples: Δω = 79/1024 ≈ 0.077 rad/s over [1, 80] rad/s,
 #: period 2π/Δω ≈ 81 s.
@@ -209,8 +199,9 @@ class GroundMotion:
         Every bad key is named by its path, ``where.key`` (``where.modulation.tb``,
         ``where.lateral.omega_g``), as written in the table; the InputError lists them all.
         """
-        check_keys(d, EARTHQUAKE_KEYS, where)
-        problems = Problems()
+        check_table(d, where)
+        problems = Errors()
+        problems.keys(d, EARTHQUAKE_KEYS, where)
         for table, keys in (("lateral", _PAPER_KEYS), ("vertical", _VERTICAL_RATIO_KEYS)):
             clash = [k for k in keys if k in d]
             if table in d and clash:

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tbsym.errors import InputError, positive_finite
+from tbsym.validation import InputError, positive_finite
 
 STANDARD_GRAVITY = 9.80665  # m/s², exact by definition (3rd CGPM, 1901)
 UNITS = {"m/s2": 1.0, "g": STANDARD_GRAVITY, "gal": 0.01}  # m/s² per unit
@@ -271,7 +271,7 @@ def canonical_units(units: str) -> str:
     """``m/s2``, ``g`` or ``gal`` for any accepted spelling; InputError otherwise."""
     key = str(units).strip().lower()
     if key not in UNIT_SPELLINGS:
-        raise InputError(f"units = {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)")
+        raise InputError(f"units = {units!r}: expected one of m/s2, g (9.80665 m/s²), gal (cm/s²)")
     return UNIT_SPELLINGS[key]
 
 

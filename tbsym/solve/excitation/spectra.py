@@ -13,7 +13,8 @@ two-sided (a **reading** of the paper, docs/model.md §7). Estimates per hertz (
 
 Contents:
 
-- conversions between conventions and a parameter checker shared by the excitation models;
+- conversions between conventions (the parameter checks the excitation models share are
+  :mod:`tbsym.validation`'s, imported from here by some of them);
 - :class:`CloughPenzien` (Eq. 43; Kanai–Tajimi is its special case without the filter);
 - track-irregularity spectra behind one interface (``one_sided(Ω)`` and ``psd(Ω)``, both
   ``(nΩ, 3)`` in the component order of :data:`TRACK_COMPONENTS`): the German high-speed
@@ -26,11 +27,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Callable
 
 import numpy as np
 
-from tbsym.errors import InputError
+# re-exported: coherency_models, modulation and older callers import these from here
+from tbsym.validation import (  # noqa: F401
+    Errors,
+    InputError,
+    check_band,
+    check_choice,
+    check_keys,
+    check_number,
+    check_table,
+    key_path,
+)
+
+#: The collector under the name coherency_models and modulation import it by.
+Problems = Errors
 
 # ---------------------------------------------------------------------------------------
 # Conventions
@@ -58,126 +72,6 @@ def per_hertz_to_per_radian(psd):
 def per_radian_to_per_hertz(psd):
     """Density per rad/s (or per rad/m) → density per Hz (or per cycle/m): multiply by 2π."""
     return np.asarray(psd) * (2.0 * math.pi)
-
-
-# ---------------------------------------------------------------------------------------
-# Parameter checks (one-line InputError naming the field, its value and what is allowed)
-# ---------------------------------------------------------------------------------------
-
-
-def _prefix(where: str) -> str:
-    return f"{where}: " if where else ""
-
-
-def key_path(where: str, key: str) -> str:
-    """The dotted path of ``key`` in the table at ``where`` (``excitation.earthquake.omega_gh``)."""
-    return f"{where}.{key}" if where else key
-
-
-class Problems:
-    """The one-line messages of every bad key of a table, raised together as one InputError.
-
-    The error keeps them apart in ``error.problems``, so that a case file can count and list
-    them with the rest of its invalid fields.
-    """
-
-    def __init__(self):
-        self.items: list[str] = []
-
-    def add(self, message: str) -> None:
-        self.items.append(message)
-
-    def check(self, function, *args, **kwargs):
-        """``function(*args, **kwargs)``, or None with its InputError's messages kept."""
-        try:
-            return function(*args, **kwargs)
-        except InputError as error:
-            self.items.extend(getattr(error, "problems", (str(error),)))
-            return None
-
-    def raise_if_any(self) -> None:
-        if self.items:
-            error = InputError("; ".join(self.items))
-            error.problems = tuple(self.items)
-            raise error
-
-
-def _allowed_range(minimum, maximum, include_minimum: bool, include_maximum: bool, allow_infinite: bool) -> str:
-    if minimum is not None and maximum is not None:
-        left = ("[" if include_minimum else "(") + f"{minimum:g}"
-        return f"a number in {left}, {maximum:g}" + ("]" if include_maximum else ")")
-    bounds = []
-    if minimum is not None:
-        bounds.append(f"{'>=' if include_minimum else '>'} {minimum:g}")
-    if maximum is not None:
-        bounds.append(f"{'<=' if include_maximum else '<'} {maximum:g}")
-    bound = "".join(f" {b}" for b in bounds)
-    return f"a number{bound} or inf" if allow_infinite else f"a finite number{bound}"
-
-
-def check_number(
-    name: str,
-    value,
-    where: str = "",
-    *,
-    minimum: float | None = None,
-    maximum: float | None = None,
-    include_minimum: bool = True,
-    include_maximum: bool = True,
-    allow_infinite: bool = False,
-) -> float:
-    """Return ``value`` as a float inside the stated range, else raise :class:`InputError`.
-
-    ``allow_infinite`` admits +inf (and the strings "inf", "+inf", "infinity"). The message
-    names ``name`` (give the key's full path), the value and the range.
-    """
-    allowed = _allowed_range(minimum, maximum, include_minimum, include_maximum, allow_infinite)
-    message = f"{_prefix(where)}{name} = {value!r}: expected {allowed}"
-    if isinstance(value, bool):
-        raise InputError(message)
-    if isinstance(value, str):
-        if not (allow_infinite and value.strip().lower() in ("inf", "+inf", "infinity")):
-            raise InputError(message)
-        value = math.inf
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InputError(message) from None
-    if math.isnan(number) or (math.isinf(number) and not (allow_infinite and number > 0)):
-        raise InputError(message)
-    if minimum is not None and (number < minimum or (number == minimum and not include_minimum)):
-        raise InputError(message)
-    if maximum is not None and (number > maximum or (number == maximum and not include_maximum)):
-        raise InputError(message)
-    return number
-
-
-def check_band(band, name: str = "band", where: str = "") -> tuple[float, float]:
-    """Return ``band`` as ``(low, high)`` with ``0 ≤ low < high < inf``, else raise InputError."""
-    message = f"{_prefix(where)}{name} = {band!r}: expected [low, high] with 0 <= low < high, both finite"
-    if isinstance(band, (str, bytes)) or not hasattr(band, "__len__") or len(band) != 2:
-        raise InputError(message)
-    try:
-        low, high = float(band[0]), float(band[1])
-    except (TypeError, ValueError):
-        raise InputError(message) from None
-    if any(isinstance(b, bool) for b in band) or not (math.isfinite(low) and math.isfinite(high)):
-        raise InputError(message)
-    if not (0.0 <= low < high):
-        raise InputError(message)
-    return low, high
-
-
-def check_keys(d, allowed, where: str) -> Mapping:
-    """Reject a non-table or unknown keys, naming them by their path and listing the allowed ones."""
-    if not isinstance(d, Mapping):
-        raise InputError(f"{where or 'table'} = {d!r}: expected a table")
-    unknown = [key for key in d if key not in allowed]
-    if unknown:
-        names = ", ".join(key_path(where, str(key)) for key in unknown)
-        plural = "s" if len(unknown) > 1 else ""
-        raise InputError(f"{names}: unknown key{plural}; allowed {', '.join(allowed)}")
-    return d
 
 
 # ---------------------------------------------------------------------------------------
@@ -260,20 +154,20 @@ class CloughPenzien:
     def from_dict(cls, d, where: str = "") -> "CloughPenzien":
         """From a table with keys S0 (m²/s³), omega_g (rad/s), zeta_g, omega_f (rad/s, default 0),
         zeta_f (default zeta_g); every bad key is named by its path ``where.key``."""
-        check_keys(d, tuple(CLOUGH_PENZIEN_LIMITS), where)
-        problems = Problems()
+        check_table(d, where)
+        problems = Errors()
+        problems.keys(d, tuple(CLOUGH_PENZIEN_LIMITS), where)
         for key in ("S0", "omega_g", "zeta_g"):
             if key not in d:
                 problems.add(f"{key_path(where, key)}: missing key; expected S0 (m²/s³), omega_g (rad/s) and zeta_g")
-        values = {key: problems.check(check_number, key_path(where, key), d[key], **limits)
-                  for key, limits in CLOUGH_PENZIEN_LIMITS.items() if key in d}
-        omega_g, omega_f = values.get("omega_g"), values.get("omega_f")
+        values = {key: problems.number(d, key, where, None, **limits) for key, limits in CLOUGH_PENZIEN_LIMITS.items()}
+        omega_g, omega_f = values["omega_g"], values["omega_f"]
         if omega_g is not None and omega_f is not None and not omega_f < omega_g:
             problems.add(f"{key_path(where, 'omega_f')} = {d['omega_f']!r}: expected a number in [0, {omega_g:g}), "
                          "below omega_g")
         problems.raise_if_any()
-        return cls(values["S0"], omega_g, values["zeta_g"], values.get("omega_f", 0.0),
-                   values.get("zeta_f", values["zeta_g"]))
+        return cls(values["S0"], omega_g, values["zeta_g"], 0.0 if omega_f is None else omega_f,
+                   values["zeta_g"] if values["zeta_f"] is None else values["zeta_f"])
 
     @property
     def has_filter(self) -> bool:
@@ -357,9 +251,7 @@ class CloughPenzien:
 
 
 def _check_quantity(quantity: str) -> str:
-    if quantity not in _QUANTITY_POWER:
-        raise InputError(f"quantity = {quantity!r}: expected one of {', '.join(_QUANTITY_POWER)}")
-    return quantity
+    return check_choice("quantity", quantity, _QUANTITY_POWER)
 
 
 def _quantity_power(quantity: str) -> int:
@@ -420,6 +312,4 @@ DEFAULT_TRACK_BAND = (0.01 * 2.0 * math.pi, 0.4 * 2.0 * math.pi)
 
 def track_spectrum(kind: str, where: str = ""):
     """The registered track spectrum called ``kind``, else InputError listing the names."""
-    if not isinstance(kind, str) or kind not in TRACK_SPECTRA:
-        raise InputError(f"{_prefix(where)}kind = {kind!r}: expected one of {', '.join(sorted(TRACK_SPECTRA))}")
-    return TRACK_SPECTRA[kind]
+    return TRACK_SPECTRA[check_choice("kind", kind, sorted(TRACK_SPECTRA), where)]

@@ -38,23 +38,13 @@ import math
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import Errors, InputError, check_integer
 
 #: Seed streams of the sources (distinct, so that the sources are independent under one seed).
 EARTHQUAKE_STREAM = 1
 IRREGULARITY_STREAM = 2
 
 BYTES_PER_BLOCK = 16 * 2**20  # working-array budget: small enough for malloc to reuse (no page faults)
-
-
-def _prefix(where: str) -> str:
-    return f"{where}: " if where else ""
-
-
-def check_integer(name: str, value, minimum: int, where: str = "") -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{_prefix(where)}{name} = {value!r}: expected an integer >= {minimum}")
-    return int(value)
 
 
 def sample_generator(seed: int, index: int, stream: int) -> np.random.Generator:
@@ -70,13 +60,16 @@ def standard_normals(seed: int, first: int, count: int, stream: int, shape: tupl
     return out
 
 
-def check_sampling(n_samples, seed, first_sample, n_frequencies):
-    return (
-        check_integer("n_samples", n_samples, 1),
-        check_integer("seed", seed, 0),
-        check_integer("first_sample", first_sample, 0),
-        check_integer("n_frequencies", n_frequencies, 2),
+def check_sampling(n_samples, seed, first_sample, n_frequencies) -> tuple[int, int, int, int]:
+    """The sampling arguments as ints, else one InputError naming every bad one."""
+    errors = Errors()
+    checked = tuple(
+        errors.delegate(check_integer, name, value, minimum)
+        for name, value, minimum in (("n_samples", n_samples, 1), ("seed", seed, 0),
+                                     ("first_sample", first_sample, 0), ("n_frequencies", n_frequencies, 2))
     )
+    errors.raise_if_any()
+    return checked
 
 
 def band_lines(band, n: int):

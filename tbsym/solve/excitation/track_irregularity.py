@@ -16,18 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tbsym.errors import InputError
 from tbsym.solve.model.defaults import CASE as _CASE
 from tbsym.solve.excitation.spectra import (
     DEFAULT_TRACK_BAND,
     TRACK_COMPONENTS,
     TRACK_SPECTRA,
-    Problems,
     cell_integrals,
-    check_band,
-    check_keys,
-    check_number,
-    key_path,
     track_spectrum,
     two_sided_band_integral,
 )
@@ -35,10 +29,10 @@ from tbsym.solve.excitation.spectral_sampling import (
     IRREGULARITY_STREAM,
     HarmonicSeries,
     band_lines,
-    check_integer,
     check_sampling,
     standard_normals,
 )
+from tbsym.validation import Errors, InputError, check_band, check_integer, check_number, check_table
 
 #: Harmonic lines of irregularity samples: ΔΩ ≈ 1.17e-3 rad/m over the paper's band,
 #: period 2π/ΔΩ ≈ 5.4 km of track.
@@ -131,12 +125,11 @@ class TrackIrregularity:
     def from_dict(cls, d, where: str = "irregularity") -> "TrackIrregularity":
         """From a table with optional keys ``kind`` and ``band`` ([low, high] rad/m); errors name
         ``where.key``."""
-        check_keys(d, ("kind", "band"), where)
-        problems = Problems()
-        kind = d.get("kind", cls.kind)
-        if not isinstance(kind, str) or kind not in TRACK_SPECTRA:
-            problems.add(f"{key_path(where, 'kind')} = {kind!r}: expected one of {', '.join(sorted(TRACK_SPECTRA))}")
-        band = problems.check(check_band, d["band"], key_path(where, "band")) if "band" in d else cls.band
+        check_table(d, where)
+        problems = Errors()
+        problems.keys(d, ("kind", "band"), where)
+        kind = problems.choice(d, "kind", where, cls.kind, sorted(TRACK_SPECTRA))
+        band = problems.band(d, "band", where, cls.band)
         problems.raise_if_any()
         return cls(kind, band)
 

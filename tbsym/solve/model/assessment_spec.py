@@ -42,12 +42,11 @@ Units: forces N, output levels in the output's unit, limits dimensionless.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import Errors, InputError, check_boolean, check_number
 from tbsym.vehicle_schema import WHEELS
 
 __all__ = [
@@ -69,13 +68,6 @@ DEFAULT_DERAILMENT_LIMIT = 0.8
 DEFAULT_UNLOADING_LIMIT = 0.6
 
 
-def _finite_positive(value, name: str) -> float:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    if not ok or not math.isfinite(float(value)) or float(value) <= 0.0:
-        raise InputError(f"assessment: {name} = {value!r}: expected a finite number > 0")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class Assessment:
     """What `tbsym run` assesses beside the SDs (module notes), from the ``[assessment]`` table.
@@ -95,23 +87,28 @@ class Assessment:
     enabled: bool = True
 
     def __post_init__(self):
+        errors = Errors()
         vehicles = tuple(self.vehicles)
         if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0 for v in vehicles) \
                 or len(set(vehicles)) != len(vehicles):
-            raise InputError(f"assessment: vehicles = {self.vehicles!r}: expected distinct 0-based vehicle indices")
-        object.__setattr__(self, "vehicles", tuple(int(v) for v in vehicles) if self.enabled else ())
-        object.__setattr__(self, "derailment_limit", _finite_positive(self.derailment_limit, "derailment_limit"))
-        unloading = _finite_positive(self.unloading_limit, "unloading_limit")
-        if unloading >= 1.0:
-            raise InputError(f"assessment: unloading_limit = {self.unloading_limit!r}: expected 0 < u < 1")
-        object.__setattr__(self, "unloading_limit", unloading)
-        if not isinstance(self.thresholds, dict):
-            raise InputError(f"assessment: thresholds = {self.thresholds!r}: expected a table of output = level")
-        object.__setattr__(self, "thresholds", {
-            str(name): _finite_positive(level, f"thresholds.{name}") for name, level in self.thresholds.items()})
+            errors.add(f"assessment.vehicles = {self.vehicles!r}: expected distinct 0-based vehicle indices")
+        positive = dict(minimum=0.0, include_minimum=False)
+        derailment = errors.delegate(check_number, "assessment.derailment_limit", self.derailment_limit, **positive)
+        unloading = errors.delegate(check_number, "assessment.unloading_limit", self.unloading_limit,
+                                    minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+        thresholds = {}
+        if isinstance(self.thresholds, dict):
+            thresholds = {str(name): errors.delegate(check_number, f"assessment.thresholds.{name}", level, **positive)
+                          for name, level in self.thresholds.items()}
+        else:
+            errors.add(f"assessment.thresholds = {self.thresholds!r}: expected a table of output = level")
         for name in ("comfort", "enabled"):
-            if not isinstance(getattr(self, name), bool):
-                raise InputError(f"assessment: {name} = {getattr(self, name)!r}: expected true or false")
+            errors.delegate(check_boolean, f"assessment.{name}", getattr(self, name))
+        errors.raise_if_any()
+        object.__setattr__(self, "vehicles", tuple(int(v) for v in vehicles) if self.enabled else ())
+        object.__setattr__(self, "derailment_limit", derailment)
+        object.__setattr__(self, "unloading_limit", unloading)
+        object.__setattr__(self, "thresholds", thresholds)
 
     def contact_outputs(self) -> tuple[str, ...]:
         """Names of the contact outputs the solver appends for the assessed vehicles."""

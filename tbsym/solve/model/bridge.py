@@ -16,8 +16,7 @@ free (Xb). The earthquake later drives uy and uz of the N foundations
 
 from __future__ import annotations
 
-import math
-from contextlib import contextmanager
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -25,8 +24,8 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tbsym.errors import InputError
 from tbsym.solve.model import beam
+from tbsym.validation import Errors, InputError, check_choice, check_integer, check_number, check_table
 
 DOFS_PER_NODE = 6
 UX, UY, UZ, RX, RY, RZ = range(DOFS_PER_NODE)
@@ -59,78 +58,58 @@ _VERTICAL_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
 # Description of the bridge (validated input)
 # --------------------------------------------------------------------------------------------
 
-
-def _number(value, name: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a float if it is a finite real number (> 0, or ≥ 0 with ``allow_zero``)."""
-    allowed = "a finite number ≥ 0" if allow_zero else "a finite number > 0"
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(f"{name} = {value!r}: expected {allowed}")
-    number = float(value)
-    if not math.isfinite(number) or number < 0.0 or (number == 0.0 and not allow_zero):
-        raise InputError(f"{name} = {value!r}: expected {allowed}")
-    return number
+_POSITIVE = dict(minimum=0.0, include_minimum=False)
+_NON_NEGATIVE = dict(minimum=0.0)
+_POISSON = dict(minimum=-1.0, maximum=0.5, include_minimum=False, include_maximum=False)
 
 
-def _integer(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{name} = {value!r}: expected an integer ≥ {minimum}")
-    return int(value)
-
-
-def _poisson(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (-1.0 < float(value) < 0.5):
-        raise InputError(f"{name} = {value!r}: expected a number with -1 < ν < 0.5")
-    return float(value)
-
-
-def _table(d, where: str) -> dict:
-    if not isinstance(d, dict):
-        raise InputError(f"{where} = {d!r}: expected a table")
-    return d
-
-
-@contextmanager
-def _named(class_name: str, where: str):
-    """Re-raise the InputError of a dataclass check under the TOML path: ``Section.area`` → ``where.area``."""
-    try:
-        yield
-    except InputError as error:
-        message = str(error)
-        if message.startswith(class_name + "."):
-            message = where + message[len(class_name) :]
-        raise InputError(message) from None
-
-
-def _reject_unknown(d: dict, known, where: str) -> None:
-    unknown = sorted(set(d) - set(known))
-    if unknown:
-        raise InputError(f"{where}.{unknown[0]}: unknown key; allowed: {', '.join(known)}")
+def _free_dofs(n_spans: int, deck_elements: int, pier_elements: int, longitudinal_restraint: str) -> tuple[int, int]:
+    """(free, support) DOF counts of a mesh: the support DOFs are those of the module notes."""
+    n_piers = n_spans - 1
+    support = 6 + (2 if longitudinal_restraint == "both" else 1) + DOFS_PER_NODE * n_piers
+    nodes = deck_elements + 1 + n_piers * pier_elements
+    return DOFS_PER_NODE * nodes - support, support
 
 
 class _SectionChecks:
     """Validation shared by the deck and pier sections (field names = TOML keys)."""
 
-    def _check(self, where: str) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            name = f"{where}.{f.name}"
-            if f.name == "poisson_ratio":
-                object.__setattr__(self, f.name, _poisson(value, name))
-            else:
-                object.__setattr__(self, f.name, _number(value, name))
+    @classmethod
+    def _checked(cls, values: dict, where: str, errors: Errors) -> dict:
+        """``values`` (one per field) as floats, each bad one recorded under ``where.field``."""
+        out = dict(values)
+        for f in fields(cls):
+            limits = _POISSON if f.name == "poisson_ratio" else _POSITIVE
+            checked = errors.delegate(check_number, f"{where}.{f.name}", values[f.name], **limits)
+            if checked is not None:
+                out[f.name] = checked
+        return out
 
     def __post_init__(self) -> None:
-        self._check(type(self).__name__)
+        errors = Errors()
+        checked = self._checked({f.name: getattr(self, f.name) for f in fields(self)}, type(self).__name__, errors)
+        errors.raise_if_any()
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def _read(cls, d, where: str, errors: Errors):
+        """The section of a TOML table (absent keys take the paper's value), or None with every bad
+        field recorded in ``errors``."""
+        known = [f.name for f in fields(cls)]
+        d = errors.keys(d, known, where)
+        paper = cls.paper()
+        before = len(errors)
+        values = cls._checked({key: d.get(key, getattr(paper, key)) for key in known}, where, errors)
+        return cls(**values) if len(errors) == before else None
 
     @classmethod
     def from_dict(cls, d: dict, where: str):
         """Section from a TOML table; absent keys take the paper's value; errors name ``where.key``."""
-        d = _table(d, where)
-        known = [f.name for f in fields(cls)]
-        _reject_unknown(d, known, where)
-        paper = cls.paper()
-        with _named(cls.__name__, where):
-            return cls(**{key: d.get(key, getattr(paper, key)) for key in known})
+        errors = Errors()
+        section = cls._read(d, where, errors)
+        errors.raise_if_any()
+        return section
 
 
 @dataclass(frozen=True)
@@ -179,6 +158,57 @@ class PierSection(_SectionChecks):
         return cls(6.2, 28.7, 2.4, 10.17, 2.5e10, 2500.0, 0.2)
 
 
+def _checked_spans(spans, where: str, errors: Errors) -> tuple[float, ...] | None:
+    if not isinstance(spans, (list, tuple)):
+        errors.add(f"{where}.spans = {spans!r}: expected a list of span lengths (m)")
+        return None
+    if len(spans) == 0:
+        errors.add(f"{where}.spans = []: expected a non-empty list of span lengths (m)")
+        return None
+    checked = [errors.delegate(check_number, f"{where}.spans[{i}]", s, **_POSITIVE) for i, s in enumerate(spans)]
+    return None if None in checked else tuple(checked)
+
+
+def _checked_spec(values: dict, where: str, errors: Errors) -> dict:
+    """The fields of a :class:`BridgeSpec` checked under ``where.field``: every bad one recorded in
+    ``errors``; the checked numbers as floats (spans, pier height, Rayleigh terms)."""
+    out = dict(values)
+    spans = _checked_spans(values["spans"], where, errors)
+    if spans is not None:
+        out["spans"] = spans
+    for name, kind in (("deck", Section), ("pier", PierSection)):
+        if not isinstance(values[name], kind):
+            errors.add(f"{where}.{name} = {values[name]!r}: expected a {kind.__name__}")
+    deck_elements = errors.delegate(check_integer, f"{where}.deck_elements", values["deck_elements"], 1)
+    if deck_elements is not None and spans is not None:
+        if deck_elements < len(spans):
+            errors.add(f"{where}.deck_elements = {deck_elements}: expected at least one element per span "
+                       f"(>= {len(spans)})")
+        else:
+            element = sum(spans) / deck_elements
+            joints = np.cumsum(spans)[:-1]
+            off_node = [x for x in joints if abs(x / element - round(x / element)) > 1e-6]
+            if off_node:
+                errors.add(f"{where}.spans = {list(spans)}: the span joint at x = {off_node[0]:g} m is not a "
+                           f"deck node (element length {element:g} m with deck_elements = {deck_elements}); "
+                           "expected every span a multiple of the element length")
+    for name, limits in (("pier_height", _POSITIVE), ("rayleigh_alpha", _NON_NEGATIVE),
+                         ("rayleigh_beta", _NON_NEGATIVE)):
+        checked = errors.delegate(check_number, f"{where}.{name}", values[name], **limits)
+        if checked is not None:
+            out[name] = checked
+    pier_elements = errors.delegate(check_integer, f"{where}.pier_elements", values["pier_elements"], 1)
+    restraint = errors.delegate(check_choice, f"{where}.longitudinal_restraint", values["longitudinal_restraint"],
+                                LONGITUDINAL_RESTRAINTS)
+    n_modes = errors.delegate(check_integer, f"{where}.n_modes", values["n_modes"], 1)
+    if None not in (n_modes, spans, deck_elements, pier_elements, restraint):
+        n_free, _ = _free_dofs(len(spans), deck_elements, pier_elements, restraint)
+        if n_modes > n_free:
+            errors.add(f"{where}.n_modes = {n_modes}: expected at most {n_free}, the number of free "
+                       "DOFs of this mesh")
+    return out
+
+
 @dataclass(frozen=True)
 class BridgeSpec:
     """A continuous deck on equal piers; the defaults are the paper's bridge (docs/model.md §4).
@@ -206,8 +236,13 @@ class BridgeSpec:
     longitudinal_restraint: str = "left"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "spans", tuple(self.spans))
-        self._check("BridgeSpec")
+        if not isinstance(self.spans, (str, bytes, Mapping)) and hasattr(self.spans, "__iter__"):
+            object.__setattr__(self, "spans", tuple(self.spans))
+        errors = Errors()
+        checked = _checked_spec({f.name: getattr(self, f.name) for f in fields(self)}, "BridgeSpec", errors)
+        errors.raise_if_any()
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
 
     # -- derived sizes ---------------------------------------------------------------------
     @property
@@ -222,60 +257,12 @@ class BridgeSpec:
     @property
     def n_support(self) -> int:
         """Number of support (restrained) DOFs Xs."""
-        ends = 6 + (2 if self.longitudinal_restraint == "both" else 1)
-        return ends + DOFS_PER_NODE * self.n_piers
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[1]
 
     @property
     def n_free(self) -> int:
         """Number of free DOFs Xb."""
-        nodes = self.deck_elements + 1 + self.n_piers * self.pier_elements
-        return DOFS_PER_NODE * nodes - self.n_support
-
-    # -- validation --------------------------------------------------------------------------
-    def _check(self, where: str) -> None:
-        spans = self.spans
-        if len(spans) == 0:
-            raise InputError(f"{where}.spans = []: expected a non-empty list of span lengths (m)")
-        checked = tuple(_number(s, f"{where}.spans[{i}]") for i, s in enumerate(spans))
-        object.__setattr__(self, "spans", checked)
-        if not isinstance(self.deck, Section):
-            raise InputError(f"{where}.deck = {self.deck!r}: expected a Section")
-        if not isinstance(self.pier, PierSection):
-            raise InputError(f"{where}.pier = {self.pier!r}: expected a PierSection")
-        deck_elements = _integer(self.deck_elements, f"{where}.deck_elements", 1)
-        if deck_elements < len(spans):
-            raise InputError(
-                f"{where}.deck_elements = {deck_elements}: expected at least one element per span "
-                f"(≥ {len(spans)})"
-            )
-        element = self.length / deck_elements
-        joints = np.cumsum(checked)[:-1]
-        off_node = [x for x in joints if abs(x / element - round(x / element)) > 1e-6]
-        if off_node:
-            raise InputError(
-                f"{where}.spans = {list(checked)}: the span joint at x = {off_node[0]:g} m is not a "
-                f"deck node (element length {element:g} m with deck_elements = {deck_elements}); "
-                "expected every span a multiple of the element length"
-            )
-        object.__setattr__(self, "pier_height", _number(self.pier_height, f"{where}.pier_height"))
-        _integer(self.pier_elements, f"{where}.pier_elements", 1)
-        object.__setattr__(
-            self, "rayleigh_alpha", _number(self.rayleigh_alpha, f"{where}.rayleigh_alpha", allow_zero=True)
-        )
-        object.__setattr__(
-            self, "rayleigh_beta", _number(self.rayleigh_beta, f"{where}.rayleigh_beta", allow_zero=True)
-        )
-        if self.longitudinal_restraint not in LONGITUDINAL_RESTRAINTS:
-            raise InputError(
-                f"{where}.longitudinal_restraint = {self.longitudinal_restraint!r}: expected one of "
-                + ", ".join(LONGITUDINAL_RESTRAINTS)
-            )
-        n_modes = _integer(self.n_modes, f"{where}.n_modes", 1)
-        if n_modes > self.n_free:
-            raise InputError(
-                f"{where}.n_modes = {n_modes}: expected at most {self.n_free}, the number of free "
-                "DOFs of this mesh"
-            )
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[0]
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -287,27 +274,30 @@ class BridgeSpec:
     def from_dict(cls, d: dict, where: str = "bridge") -> "BridgeSpec":
         """Spec from a ``[bridge]`` TOML table (dict); absent keys take the paper's values.
 
-        Raises InputError naming ``where.key`` (e.g. ``bridge.spans[2] = -3: expected a finite
-        number > 0``) for unknown keys and missing, non-positive, non-finite or inconsistent values.
+        Raises one InputError naming every bad field by ``where.key`` (e.g. ``bridge.spans[2] = -3:
+        expected a finite number > 0``): unknown keys and missing, non-positive, non-finite or
+        inconsistent values, the sections' included.
         """
-        d = _table(d, where)
+        check_table(d, where)
+        errors = Errors()
         known = [f.name for f in fields(cls)]
-        _reject_unknown(d, known, where)
-        values = dict(d)
-        values["deck"] = Section.from_dict(d.get("deck", {}), f"{where}.deck")
-        values["pier"] = PierSection.from_dict(d.get("pier", {}), f"{where}.pier")
-        if "spans" in values and not isinstance(values["spans"], (list, tuple)):
-            raise InputError(f"{where}.spans = {values['spans']!r}: expected a list of span lengths (m)")
-        with _named(cls.__name__, where):
-            spec = cls(**values)
-        if spec.rayleigh_alpha == 0.0 and spec.rayleigh_beta == 0.0:
+        errors.keys(d, known, where)
+        paper = cls.paper()
+        values = {key: d.get(key, getattr(paper, key)) for key in known}
+        # a bad section is recorded by _read; the paper's stands in so the rest is still checked
+        values["deck"] = Section._read(d.get("deck", {}), f"{where}.deck", errors) or paper.deck
+        values["pier"] = PierSection._read(d.get("pier", {}), f"{where}.pier", errors) or paper.pier
+        checked = _checked_spec(values, where, errors)
+        alpha, beta = checked["rayleigh_alpha"], checked["rayleigh_beta"]
+        if alpha == 0.0 and beta == 0.0:
             # every mode undamped: resonances of infinite height, no frequency grid resolves them
-            raise InputError(
+            errors.add(
                 f"{where}.rayleigh_alpha = {d.get('rayleigh_alpha', 0.0)!r}, "
                 f"{where}.rayleigh_beta = {d.get('rayleigh_beta', 0.0)!r}: "
                 "expected a damped bridge, α ≥ 0 (1/s) and β ≥ 0 (s) not both 0 (C = α·M + β·K)"
             )
-        return spec
+        errors.raise_if_any()
+        return cls(**checked)
 
 
 # --------------------------------------------------------------------------------------------

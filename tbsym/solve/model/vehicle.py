@@ -12,7 +12,6 @@ functions of ``tbsym.generated``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from tbsym import generated
-from tbsym.errors import InputError
 from tbsym.solve.io.files import read_toml
+from tbsym.validation import Errors, InputError, check_choice, check_number
 from tbsym.vehicle_schema import MATRIX_PARAMETERS, PARAMETERS, generated_name, wheelset_offsets
 
 BUILTIN_DIR = Path(__file__).resolve().parents[2] / "data" / "vehicles"
@@ -148,23 +147,24 @@ def natural_frequencies(vehicle: VehicleType) -> np.ndarray:
     return np.sqrt(np.clip(eigenvalues, 0.0, None))
 
 
-def _parse_parameter(key: str, entry, where: str) -> float:
+def _parse_parameter(key: str, entry, errors: Errors) -> float | None:
+    """``entry`` ({ value, unit }) of parameter ``key`` in SI, or None with what is wrong recorded."""
+    path = f"parameters.{key}"
     expected = next(p.unit for p in PARAMETERS if p.key == key)
     if not isinstance(entry, dict) or set(entry) != {"value", "unit"}:
-        raise InputError(f"{where}: parameters.{key} = {entry!r}: expected {{ value = <number>, unit = \"{expected}\" }}")
-    unit = entry["unit"]
-    if unit not in UNITS or UNITS[unit][0] != expected:
-        allowed = sorted(u for u, (si, _) in UNITS.items() if si == expected)
-        raise InputError(f"{where}: parameters.{key}.unit = {unit!r}: allowed {', '.join(allowed)}")
-    value = entry["value"]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"{where}: parameters.{key}.value = {value!r}: expected a finite number")
-    if key not in SIGNED and value <= 0:
-        raise InputError(f"{where}: parameters.{key}.value = {value!r}: expected a finite number > 0")
-    si_value = float(value) * UNITS[unit][1]
+        errors.add(f"{path} = {entry!r}: expected {{ value = <number>, unit = \"{expected}\" }}")
+        return None
+    allowed = sorted(u for u, (si, _) in UNITS.items() if si == expected)
+    unit = errors.delegate(check_choice, f"{path}.unit", entry["unit"], allowed)
+    limits = {} if key in SIGNED else dict(minimum=0.0, include_minimum=False)
+    value = errors.delegate(check_number, f"{path}.value", entry["value"], **limits)
+    if unit is None or value is None:
+        return None
+    si_value = value * UNITS[unit][1]
     if abs(si_value) > LARGEST[expected]:
-        raise InputError(f"{where}: parameters.{key}.value = {value!r} {unit}: expected at most "
-                         f"{LARGEST[expected]:g} {expected} in magnitude")
+        errors.add(f"{path}.value = {entry['value']!r} {unit}: expected at most {LARGEST[expected]:g} {expected} "
+                   "in magnitude")
+        return None
     return si_value
 
 
@@ -183,28 +183,28 @@ def _check_matrices(vehicle: VehicleType) -> None:
 
 
 def vehicle_from_dict(data: dict, where: str) -> VehicleType:
-    """Validate a parsed vehicle file (``where`` names it in errors) into a :class:`VehicleType`."""
-    unknown = sorted(set(data) - {"name", "description", "parameters"})
-    if unknown:
-        raise InputError(f"{where}: unknown key {unknown[0]!r}: allowed name, description, parameters")
+    """Validate a parsed vehicle file (``where`` names it in errors) into a :class:`VehicleType`;
+    one InputError names every bad field of the file."""
+    errors = Errors(where)
+    errors.keys(data, ("name", "description", "parameters"), "")
     name = data.get("name")
     if not isinstance(name, str) or not name:
-        raise InputError(f"{where}: name = {name!r}: expected a non-empty string")
+        errors.add(f"name = {name!r}: expected a non-empty string")
     table = data.get("parameters")
-    if not isinstance(table, dict):
-        raise InputError(f"{where}: missing [parameters] table")
-    known = {p.key for p in PARAMETERS}
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise InputError(f"{where}: unknown parameter {unknown[0]!r}: allowed {', '.join(sorted(known))}")
     values = {}
-    for parameter in PARAMETERS:
-        if parameter.key not in table:
-            if parameter.key == "gravity":
+    if table is None:
+        errors.add("parameters: missing table; expected a [parameters] table of "
+                   "key = { value = <number>, unit = \"...\" }")
+    elif errors.keys(table, [p.key for p in PARAMETERS], "parameters") is table:
+        for parameter in PARAMETERS:
+            if parameter.key in table:
+                values[parameter.key] = _parse_parameter(parameter.key, table[parameter.key], errors)
+            elif parameter.key == "gravity":
                 values["gravity"] = STANDARD_GRAVITY
-                continue
-            raise InputError(f"{where}: missing parameters.{parameter.key} ({parameter.description}, {parameter.unit})")
-        values[parameter.key] = _parse_parameter(parameter.key, table[parameter.key], where)
+            else:
+                errors.add(f"parameters.{parameter.key}: missing key; expected {parameter.description} "
+                           f"({parameter.unit})")
+    errors.raise_if_any()
     vehicle = VehicleType(name=name, parameters=values, source=where, description=str(data.get("description", "")))
     _check_matrices(vehicle)
     return vehicle

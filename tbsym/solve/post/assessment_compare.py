@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-from tbsym.errors import InputError
+from tbsym.validation import InputError, check_choice
 
 __all__ = ["compare_assessments", "comparison_lines"]
 
@@ -40,8 +40,7 @@ _TIME_TOLERANCE = 1e-9  # s
 
 def _require_method(report: dict, expected: str, role: str) -> None:
     method = report.get("method", "pem")  # an assessment.json of a tbsym before Monte Carlo assessments
-    if method != expected:
-        raise InputError(f"{role} assessment: method = {method!r}: expected {expected!r}")
+    check_choice("method", method, (expected,), f"{role} assessment")
     if not report.get("enabled", True):
         raise InputError(f"{role} assessment: enabled = false: nothing to compare")
 

@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import InputError, check_choice, check_number
 from tbsym.solve.engine.frequency import FrequencyGrid
 
 __all__ = [
@@ -136,9 +136,7 @@ _SPERLING_DIRECTIONS = ("vertical", "lateral")
 def _weighting(name) -> IsoWeighting:
     if isinstance(name, IsoWeighting):
         return name
-    if name not in ISO_2631_WEIGHTINGS:
-        raise InputError(f"weighting = {name!r}: expected one of {', '.join(ISO_2631_WEIGHTINGS)}")
-    return ISO_2631_WEIGHTINGS[name]
+    return ISO_2631_WEIGHTINGS[check_choice("weighting", name, ISO_2631_WEIGHTINGS)]
 
 
 def iso_weighting(omega, name: str = "Wk") -> np.ndarray:
@@ -182,9 +180,7 @@ def vibration_total_value(a_wx, a_wy, a_wz, k=(1.0, 1.0, 1.0)) -> np.ndarray:
 
 def comfort_reaction(a_v: float) -> str:
     """Likely reaction(s) of ISO 2631-1 Annex C.2.3 for a total value a_v (m/s²), joined by " / "."""
-    value = float(a_v)
-    if not (math.isfinite(value) and value >= 0.0):
-        raise InputError(f"a_v = {a_v!r}: expected a finite acceleration ≥ 0 (m/s²)")
+    value = check_number("a_v", a_v, minimum=0.0, why="(m/s²)")
     return " / ".join(label for low, high, label in ISO_2631_COMFORT_REACTIONS if low <= value < high)
 
 
@@ -194,9 +190,7 @@ def comfort_reaction(a_v: float) -> str:
 
 
 def _direction(direction: str) -> str:
-    if direction not in _SPERLING_DIRECTIONS:
-        raise InputError(f"direction = {direction!r}: expected one of {', '.join(_SPERLING_DIRECTIONS)}")
-    return direction
+    return check_choice("direction", direction, _SPERLING_DIRECTIONS)
 
 
 def sperling_weighting(frequency_hz, direction: str = "vertical") -> np.ndarray:
@@ -233,9 +227,7 @@ def sperling_index(grid: FrequencyGrid, psd, direction: str = "vertical", record
     S linearly interpolated on the grid), then :func:`sperling_index_lines` (module notes: the
     value depends on T; give the length of the records the rating is meant for).
     """
-    T = float(record_length)
-    if not (math.isfinite(T) and T > 0.0):
-        raise InputError(f"record_length = {record_length!r}: expected a finite duration > 0 (s)")
+    T = check_number("record_length", record_length, minimum=0.0, include_minimum=False, why="(s)")
     values = np.moveaxis(_finite_psd(psd), axis, -1)
     if values.shape[-1] != grid.size:
         raise InputError(f"psd has {values.shape[-1]} values along axis {axis}, the grid has {grid.size}")
@@ -255,9 +247,7 @@ def sperling_index(grid: FrequencyGrid, psd, direction: str = "vertical", record
 def sperling_grade(index: float) -> str:
     """GB 5599-85 grade of a passenger coach for Sperling's index: excellent, good, acceptable or
     "not acceptable"."""
-    value = float(index)
-    if not (math.isfinite(value) and value >= 0.0):
-        raise InputError(f"Sperling index = {index!r}: expected a finite number ≥ 0")
+    value = check_number("Sperling index", index, minimum=0.0)
     for limit, grade in GB5599_PASSENGER_GRADES:
         if value < limit:
             return grade

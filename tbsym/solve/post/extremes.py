@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ndtr
 
-from tbsym.errors import InputError
+from tbsym.validation import InputError, check_choice, check_integer, check_number, check_values
 from tbsym.solve.engine.frequency import FrequencyGrid
 
 __all__ = [
@@ -167,12 +167,11 @@ class SpectralMoments:
 def spectral_moment(grid: FrequencyGrid, psd, order: int, axis: int = -1) -> np.ndarray:
     """One-sided moment ``λ_j = 2·Σ_k w_k·ω_k^j·S[..., k]`` (unit²·(rad/s)^j) of two-sided PSD values
     (unit²·s/rad) on the grid's nodes, along ``axis``."""
-    if isinstance(order, bool) or int(order) != order or order < 0:
-        raise InputError(f"spectral moment order = {order!r}: expected an integer ≥ 0")
+    order = check_integer("order", order, 0, "spectral moment", accept_float=True)
     values = np.moveaxis(np.asarray(psd, dtype=float), axis, -1)
     if values.shape[-1] != grid.size:
         raise InputError(f"psd has {values.shape[-1]} values along axis {axis}, the grid has {grid.size}")
-    return 2.0 * values @ (grid.weights * grid.omega ** int(order))
+    return 2.0 * values @ (grid.weights * grid.omega**order)
 
 
 # ---------------------------------------------------------------------------------------
@@ -181,18 +180,11 @@ def spectral_moment(grid: FrequencyGrid, psd, order: int, axis: int = -1) -> np.
 
 
 def check_threshold(threshold, barrier: str = "double", name: str = "threshold") -> np.ndarray:
-    """``threshold`` as a float array: finite, and > 0 for a double barrier; else InputError."""
-    if barrier not in BARRIERS:
-        raise InputError(f"barrier = {barrier!r}: expected one of {', '.join(BARRIERS)}")
-    try:
-        value = np.asarray(threshold, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} = {threshold!r}: expected a finite number") from None
-    if isinstance(threshold, bool) or not np.all(np.isfinite(value)):
-        raise InputError(f"{name} = {threshold!r}: expected a finite number")
-    if barrier == "double" and np.any(value <= 0.0):
-        raise InputError(f"{name} = {threshold!r}: expected a number > 0 for a double barrier |y| > b")
-    return value
+    """``threshold`` (output unit) as a float array: finite, and > 0 for a double barrier; else InputError."""
+    check_choice("barrier", barrier, BARRIERS)
+    if barrier == "double":
+        return check_values(name, threshold, minimum=0.0, include_minimum=False, why="for a double barrier |y| > b")
+    return check_values(name, threshold)
 
 
 def _check_time(t, moments: SpectralMoments) -> np.ndarray:
@@ -217,12 +209,8 @@ def _mean(mean, moments: SpectralMoments) -> np.ndarray:
 
 
 def _check_method(method: str, bandwidth_exponent: float) -> float:
-    if method not in METHODS:
-        raise InputError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
-    exponent = float(bandwidth_exponent)
-    if not (math.isfinite(exponent) and exponent > 0.0):
-        raise InputError(f"bandwidth_exponent = {bandwidth_exponent!r}: expected a finite number > 0")
-    return exponent
+    check_choice("method", method, METHODS)
+    return check_number("bandwidth_exponent", bandwidth_exponent, minimum=0.0, include_minimum=False)
 
 
 # ---------------------------------------------------------------------------------------
@@ -340,10 +328,8 @@ def exceedance_probability(
 
 def _maximum_distribution(t, moments, barrier, mean, method, bandwidth_exponent, initial, n_levels):
     """Levels (n_levels, *lead) and P(M > level) of the maximum (minimum for "lower")."""
-    if barrier not in BARRIERS:
-        raise InputError(f"barrier = {barrier!r}: expected one of {', '.join(BARRIERS)}")
-    if isinstance(n_levels, bool) or int(n_levels) != n_levels or n_levels < 16:
-        raise InputError(f"n_levels = {n_levels!r}: expected an integer ≥ 16")
+    check_choice("barrier", barrier, BARRIERS)
+    n_levels = check_integer("n_levels", n_levels, 16, accept_float=True)
     t = _check_time(t, moments)
     mean_values = np.broadcast_to(_mean(mean, moments), moments.shape)
     sigma_max = np.max(moments.sigma, axis=-1)
@@ -406,9 +392,8 @@ def maximum_quantile(
 ) -> np.ndarray:
     """The level (output unit) exceeded with ``probability`` in (0, 1) during the run:
     ``P(M > b) = probability`` (e.g. 0.05 for the 95 % fractile of the maximum)."""
-    p_target = float(probability)
-    if not (0.0 < p_target < 1.0):
-        raise InputError(f"probability = {probability!r}: expected a number in (0, 1)")
+    p_target = check_number("probability", probability, minimum=0.0, maximum=1.0, include_minimum=False,
+                            include_maximum=False)
     levels, p, start = _maximum_distribution(t, moments, barrier, mean, method, bandwidth_exponent, initial, n_levels)
     flat_levels = levels.reshape(levels.shape[0], -1)
     flat_p = p.reshape(p.shape[0], -1)

@@ -18,7 +18,8 @@ Sweep files (TOML)::
 Every case is the base with the axis values written into it (``train.speed_kmh`` replaces a base
 ``train.speed`` and vice versa), validated by :func:`tbsym.solve.config.case.case_from_dict`. An axis
 naming a field the case does not have, an empty axis, unequal lengths in list mode, repeated
-values: one-line :class:`InputError` naming the axis.
+values: one one-line :class:`InputError` naming the sweep file and every such axis and field
+(``FILE: N invalid field(s): axes."train.speed_kmh" = -5: train.speed_kmh = -5: expected …; …``).
 
 Independent sources (Eq. 41): when a case with several sources has all its one-source versions
 (the same case up to ``excitation.sources``) in the sweep, those get its time step (their
@@ -42,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tbsym.errors import InputError
+from tbsym.validation import Errors, InputError
 from tbsym.solve.io.files import read_toml
 from tbsym.solve.config.case import CASES_DIR, Case, case_from_dict, resolve_vehicle_entry
 from tbsym.solve.methods.runner import default_step
@@ -140,62 +141,42 @@ def load_sweep(name_or_path: str | Path) -> Sweep:
 def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = ".", text: str = "") -> Sweep:
     """Validate a parsed sweep file into a :class:`Sweep`; every case is built by
     ``case_from_dict``. ``base_dir``: where a relative ``base`` path is looked up.
-    Raises a one-line InputError naming ``where`` and the offending key or axis."""
+    Raises one one-line InputError naming ``where`` and every offending key, axis or case field
+    (the sweep's own keys and its base first, then every axis value alone, then the cases)."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a table")
-    unknown = [key for key in data if key not in SWEEP_KEYS]
-    if unknown:
-        raise InputError(f"{where}: {unknown[0]}: unknown key; allowed {', '.join(SWEEP_KEYS)}")
+    errors = Errors(where)
+    errors.keys(data, SWEEP_KEYS, "")
     name = data.get("name", Path(where).stem)
     description = data.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
-            raise InputError(f"{where}: {key} = {value!r}: expected a string")
-    mode = data.get("mode", "product")
-    if mode not in MODES:
-        raise InputError(f"{where}: mode = {mode!r}: expected one of {', '.join(MODES)}")
-    base, base_source = _base_case(data.get("base", "sect61"), where, Path(base_dir))
-    psd_time, omega_max = _figure_options(data.get("figures", {}), where)
-
-    raw_axes = data.get("axes")
-    if raw_axes is None:
-        raise InputError(f"{where}: no [axes] table; expected one naming at least one case field and its "
-                         'values, e.g. [axes] "train.speed_kmh" = [100, 180, 260]')
-    if not isinstance(raw_axes, dict) or not raw_axes:
-        raise InputError(f"{where}: axes = {raw_axes!r}: expected a table of at least one "
-                         '"dotted.field.path" = [values]')
-    paths = list(raw_axes)
-    _check_paths(paths, where)
-    for path, values in raw_axes.items():
-        if not isinstance(values, list):
-            raise InputError(f'{where}: axes."{path}" = {values!r}: expected a list of values')
-        if not values:
-            raise InputError(f'{where}: axes."{path}" = []: empty axis; expected at least one value')
-    if mode == "list":
-        lengths = {path: len(values) for path, values in raw_axes.items()}
-        if len(set(lengths.values())) > 1:
-            listed = ", ".join(f'"{p}" has {n}' for p, n in lengths.items())
-            raise InputError(f"{where}: mode = \"list\" needs axes of equal length; {listed}")
-
+            errors.add(f"{key} = {value!r}: expected a string")
+    mode = errors.choice(data, "mode", "", "product", MODES)
+    found = errors.delegate(_base_case, data.get("base", "sect61"), Path(base_dir))
+    base, base_source = found if found is not None else (None, "")
+    psd_time, omega_max = _figure_options(data.get("figures", {}), errors)
+    axes = _axes(data.get("axes"), mode, errors)
     # The base alone, then every axis value alone: an error names the base or the one axis value.
-    _validate(base, f"{where}: base ({base_source})")
-    for path, values in raw_axes.items():
-        for value in values:
-            _validate(_with(base, {path: value}, where), f'{where}: axes."{path}" = {_show(value)}')
+    if base is not None and errors.delegate(_validate, base, prefix=f"base ({base_source})") is not None \
+            and axes is not None:
+        for axis in axes:
+            for value in axis.values:
+                errors.delegate(_validate_value, base, axis.path, value, prefix=f'axes."{axis.path}" = {_show(value)}')
+    errors.raise_if_any()
 
-    dims = _dimension_names(paths)
-    axes = tuple(_axis(path, values, dims[path], where, mode) for path, values in raw_axes.items())
     if mode == "product":
         positions = list(itertools.product(*(range(len(axis.values)) for axis in axes)))
     else:
         positions = [(i,) * len(axes) for i in range(len(axes[0].values))]
-
     drafts = []
     for position in positions:
         values = {axis.path: axis.values[i] for axis, i in zip(axes, position)}
         label = "_".join(f"{axis.dim}={axis.labels[i]}" for axis, i in zip(axes, position))
-        resolved = _with(base, values, where)
-        drafts.append((position, values, label, resolved, _validate(resolved, f"{where}: case {label}")))
+        resolved = errors.delegate(_with, base, values, prefix=f"case {label}")
+        case = None if resolved is None else errors.delegate(_validate, resolved, prefix=f"case {label}")
+        drafts.append((position, values, label, resolved, case))
+    errors.raise_if_any()
     parts = _source_parts([(resolved, case) for _, _, _, resolved, case in drafts])
     for composite, members in parts.items():
         # The one-source cases run on the step of the case with all their sources, so that case is
@@ -211,16 +192,16 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
     for position, values, label, resolved, _ in drafts:
         digest = parameter_digest(resolved)
         if digest in seen:
-            raise InputError(f"{where}: cases {seen[digest]} and {label} are the same case; "
-                             "expected distinct axis values")
+            errors.add(f"cases {seen[digest]} and {label} are the same case; expected distinct axis values")
+            continue
         seen[digest] = label
         meta = resolved.get("case", {})
         described = f"case {label} of the sweep {name}"
         if meta.get("description"):
             described += f"; base: {meta['description']}"
         resolved["case"] = {**meta, "name": f"{name} {label}", "description": described}
-        case_where = f"{where}: case {label}"
-        _validate(resolved, case_where)
+        if errors.delegate(_validate, resolved, prefix=f"case {label}") is None:
+            continue
         case_text = (f"# case {label} of the sweep {name} ({where}); base {base_source}\n"
                      + toml_text(resolved))
         cases.append(SweepCase(
@@ -228,6 +209,7 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
             values=values, data=resolved, label=label, digest=digest,
             name=f"{_sanitise(label)[:LABEL_LENGTH]}-{digest}", text=case_text,
         ))
+    errors.raise_if_any()
     names = [case.name for case in cases]
     for composite, members in parts.items():
         cases[composite] = dataclasses.replace(cases[composite], parts=tuple(names[m] for m in members))
@@ -242,13 +224,43 @@ def sweep_from_dict(data: dict, where: str = "<sweep>", base_dir: str | Path = "
     )
 
 
-def _base_case(base, where: str, base_dir: Path) -> tuple[dict, str]:
+def _axes(raw_axes, mode: str, errors: Errors) -> tuple[Axis, ...] | None:
+    """The ``[axes]`` table as axes, or None with what is wrong recorded in ``errors``."""
+    if raw_axes is None:
+        errors.add("no [axes] table; expected one naming at least one case field and its "
+                   'values, e.g. [axes] "train.speed_kmh" = [100, 180, 260]')
+        return None
+    if not isinstance(raw_axes, dict) or not raw_axes:
+        errors.add(f"axes = {raw_axes!r}: expected a table of at least one "
+                   '"dotted.field.path" = [values]')
+        return None
+    before = len(errors)
+    paths = list(raw_axes)
+    _check_paths(paths, errors)
+    for path, values in raw_axes.items():
+        if not isinstance(values, list):
+            errors.add(f'axes."{path}" = {values!r}: expected a list of values')
+        elif not values:
+            errors.add(f'axes."{path}" = []: empty axis; expected at least one value')
+    if len(errors) > before:
+        return None
+    if mode == "list":
+        lengths = {path: len(values) for path, values in raw_axes.items()}
+        if len(set(lengths.values())) > 1:
+            listed = ", ".join(f'"{p}" has {n}' for p, n in lengths.items())
+            errors.add(f"mode = 'list': expected axes of equal length; {listed}")
+    dims = _dimension_names(paths)
+    axes = tuple(errors.delegate(_axis, path, values, dims[path], mode) for path, values in raw_axes.items())
+    return None if len(errors) > before else axes
+
+
+def _base_case(base, base_dir: Path) -> tuple[dict, str]:
     """The base case table and where it came from; vehicle files it names are made absolute from
     its own folder (the sweep file's for an inline base), as ``tbsym run`` resolves them."""
     if isinstance(base, dict):
         return _with_vehicle_paths(base, base_dir), "inline [base]"
     if not isinstance(base, str) or not base:
-        raise InputError(f"{where}: base = {base!r}: expected a case name, a case file path or a [base] table")
+        raise InputError(f"base = {base!r}: expected a case name, a case file path or a [base] table")
     candidate = base_dir / base
     builtin = CASES_DIR / f"{base}.toml"
     if candidate.is_file():
@@ -257,14 +269,14 @@ def _base_case(base, where: str, base_dir: Path) -> tuple[dict, str]:
         path = builtin
     else:
         names = ", ".join(sorted(p.stem for p in CASES_DIR.glob("*.toml")))
-        raise InputError(f"{where}: base = {base!r}: no such case file (looked in {base_dir}) and not a "
+        raise InputError(f"base = {base!r}: no such case file (looked in {base_dir}) and not a "
                          f"built-in case; built-in cases are {names}")
     try:
         return _with_vehicle_paths(tomllib.loads(path.read_text(encoding="utf-8")), path.parent), str(path)
     except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"{where}: base = {base!r}: cannot read {path}: {error}") from None
+        raise InputError(f"base = {base!r}: cannot read {path}: {error}") from None
     except tomllib.TOMLDecodeError as error:
-        raise InputError(f"{where}: base = {base!r}: {path} is not valid TOML: {error}") from None
+        raise InputError(f"base = {base!r}: {path} is not valid TOML: {error}") from None
 
 
 def _with_vehicle_paths(data: dict, base_dir: Path) -> dict:
@@ -275,39 +287,33 @@ def _with_vehicle_paths(data: dict, base_dir: Path) -> dict:
     return {**data, "train": {**train, "vehicles": [resolve_vehicle_entry(v, base_dir) for v in vehicles]}}
 
 
-def _figure_options(table, where: str) -> tuple[float | None, float]:
-    if not isinstance(table, dict):
-        raise InputError(f"{where}: figures = {table!r}: expected a table with {', '.join(FIGURE_KEYS)}")
-    for key in table:
-        if key not in FIGURE_KEYS:
-            raise InputError(f"{where}: figures.{key}: unknown key; allowed {', '.join(FIGURE_KEYS)}")
-    psd_time = table.get("psd_time")
-    if psd_time is not None and not (_is_number(psd_time) and math.isfinite(psd_time) and psd_time >= 0):
-        raise InputError(f"{where}: figures.psd_time = {psd_time!r}: expected a time >= 0 (s)")
-    omega_max = table.get("omega_max", DEFAULT_PSD_OMEGA_MAX)
-    if not (_is_number(omega_max) and math.isfinite(omega_max) and omega_max > 0):
-        raise InputError(f"{where}: figures.omega_max = {omega_max!r}: expected a frequency > 0 (rad/s)")
+def _figure_options(table, errors: Errors) -> tuple[float | None, float]:
+    """``psd_time`` (s or None) and ``omega_max`` (rad/s) of the ``[figures]`` table; the defaults
+    in place of bad ones, which go to ``errors``."""
+    table = errors.keys(table, FIGURE_KEYS, "figures")
+    psd_time = errors.number(table, "psd_time", "figures", None, minimum=0.0, why="(s)")
+    omega_max = errors.number(table, "omega_max", "figures", DEFAULT_PSD_OMEGA_MAX, minimum=0.0,
+                              include_minimum=False, why="(rad/s)")
     return (None if psd_time is None else float(psd_time)), float(omega_max)
 
 
-def _check_paths(paths: list[str], where: str) -> None:
+def _check_paths(paths: list[str], errors: Errors) -> None:
     for path in paths:
         parts = path.split(".")
         if not path or any(not part for part in parts):
-            raise InputError(f'{where}: axes."{path}": expected a dotted case-field path such as '
-                             '"train.speed_kmh"')
+            errors.add(f'axes."{path}": expected a dotted case-field path such as "train.speed_kmh"')
     for a, b in itertools.permutations(paths, 2):
         if b.startswith(a + "."):
-            raise InputError(f'{where}: axes."{a}" and axes."{b}": one field contains the other; '
-                             "sweep either the table or its fields")
+            errors.add(f'axes."{a}" and axes."{b}": one field contains the other; '
+                       "sweep either the table or its fields")
     fields = {tuple(p.split(".")) for p in paths}
     for one, other in EXCLUSIVE_FIELDS.items():
-        if one in fields and other in fields:
-            raise InputError(f'{where}: axes."{".".join(one)}" and axes."{".".join(other)}": '
-                             "both set the train speed; sweep one of them")
+        if one in fields and other in fields and one < other:
+            errors.add(f'axes."{".".join(one)}" and axes."{".".join(other)}": '
+                       "both set the train speed; sweep one of them")
 
 
-def _with(base: dict, values: dict, where: str) -> dict:
+def _with(base: dict, values: dict) -> dict:
     """A deep copy of ``base`` with every ``path → value`` written in, creating missing tables."""
     data = deep_copy(base)
     for path, value in values.items():
@@ -317,8 +323,9 @@ def _with(base: dict, values: dict, where: str) -> dict:
             inner = table.setdefault(part, {})
             if not isinstance(inner, dict):
                 prefix = ".".join(parts[: depth + 1])
-                raise InputError(f'{where}: axes."{path}": the case field {prefix} = {_show(inner)} is '
-                                 "not a table, so it has no field " + ".".join(parts[depth + 1:]))
+                # the caller names the axis value or the case this is
+                raise InputError(f"the case field {prefix} = {_show(inner)} is not a table, so it has no "
+                                 f"field {'.'.join(parts[depth + 1:])}")
             table = inner
         other = EXCLUSIVE_FIELDS.get(tuple(parts))
         if other is not None and len(parts) == 2:
@@ -327,11 +334,14 @@ def _with(base: dict, values: dict, where: str) -> dict:
     return data
 
 
-def _validate(data: dict, where: str) -> "Case":
-    try:
-        return case_from_dict(deep_copy(data), where)
-    except InputError as error:
-        raise InputError(str(error)) from None
+def _validate(data: dict) -> "Case":
+    """The case ``data`` validated (its InputError lists its bad fields, without a file)."""
+    return case_from_dict(deep_copy(data), "")
+
+
+def _validate_value(base: dict, path: str, value) -> "Case":
+    """The base with one axis value written in, validated."""
+    return _validate(_with(base, {path: value}))
 
 
 def _source_parts(cases: list[tuple[dict, "Case"]]) -> dict[int, list[int]]:
@@ -364,7 +374,7 @@ def _dimension_names(paths: list[str]) -> dict[str, str]:
     return names
 
 
-def _axis(path: str, values: list, dim: str, where: str, mode: str) -> Axis:
+def _axis(path: str, values: list, dim: str, mode: str) -> Axis:
     labels = tuple(_value_label(value, index) for index, value in enumerate(values))
     if all(_as_float(value) is not None for value in values):
         coordinate = np.array([_as_float(value) for value in values], dtype=float)
@@ -376,7 +386,7 @@ def _axis(path: str, values: list, dim: str, where: str, mode: str) -> Axis:
         keys = [float(c) if coordinate.dtype.kind == "f" else str(c) for c in coordinate]
         repeated = sorted({labels[i] for i, key in enumerate(keys) if keys.count(key) > 1})
         if repeated:
-            raise InputError(f'{where}: axes."{path}": the value {repeated[0]} repeats; expected distinct values')
+            raise InputError(f'axes."{path}": the value {repeated[0]} repeats; expected distinct values')
     return Axis(path=path, values=tuple(values), labels=labels, dim=dim, coordinate=coordinate)
 
 
