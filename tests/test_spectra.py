@@ -15,15 +15,13 @@ from tbsym.solve.excitation.spectra import (
     TRACK_SPECTRA,
     CloughPenzien,
     cell_integrals,
-    check_band,
-    check_keys,
-    check_number,
     one_sided_to_two_sided,
     per_hertz_to_per_radian,
     per_radian_to_per_hertz,
     track_spectrum,
     two_sided_to_one_sided,
 )
+from tbsym.validation import check_band, check_keys, check_number
 
 # ---------------------------------------------------------------------------------------
 # Conventions

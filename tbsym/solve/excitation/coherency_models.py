@@ -13,7 +13,7 @@ from typing import Mapping
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.excitation.spectra import Problems, check_keys, check_number, key_path
+from tbsym.validation import Errors, check_keys, check_number, key_path
 
 # ---------------------------------------------------------------------------------------
 # Coherency models (lagged coherency: real, γ(0, ω) = 1)
@@ -153,7 +153,7 @@ def coherency_from_dict(value, where: str = "coherency"):
     if cls is LucoWong and "alpha" not in value:
         raise InputError(f"{key_path(where, 'alpha')}: missing key, the incoherence parameter (s/m, typically "
                          "2e-4 … 2e-3) of model 'luco_wong'")
-    problems = Problems()
+    problems = Errors()
     parameters = {k: problems.check(check_number, key_path(where, k), value[k], **cls.limits[k])
                   for k in keys if k in value}
     problems.raise_if_any()

@@ -13,7 +13,7 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.model.defaults import EARTHQUAKE as _EARTHQUAKE
-from tbsym.solve.excitation.spectra import Problems, check_keys, check_number, key_path
+from tbsym.validation import Errors, check_keys, check_number, key_path
 
 
 #: Ranges of the modulation parameters (tb also below tc): s, s, 1/s.
@@ -48,7 +48,7 @@ class Modulation:
     def from_dict(cls, d, where: str = "modulation") -> "Modulation":
         """From a table with optional keys tb, tc (s) and c (1/s); errors name ``where.key``."""
         check_keys(d, tuple(MODULATION_LIMITS), where)
-        problems = Problems()
+        problems = Errors()
         values = {key: problems.check(check_number, key_path(where, key), d[key], **limits)
                   for key, limits in MODULATION_LIMITS.items() if key in d}
         problems.raise_if_any()

@@ -31,20 +31,7 @@ from typing import Callable
 
 import numpy as np
 
-# re-exported: coherency_models, modulation and older callers import these from here
-from tbsym.validation import (  # noqa: F401
-    Errors,
-    InputError,
-    check_band,
-    check_choice,
-    check_keys,
-    check_number,
-    check_table,
-    key_path,
-)
-
-#: The collector under the name coherency_models and modulation import it by.
-Problems = Errors
+from tbsym.validation import Errors, InputError, check_choice, check_number, check_table, key_path
 
 # ---------------------------------------------------------------------------------------
 # Conventions

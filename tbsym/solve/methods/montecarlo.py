@@ -26,6 +26,7 @@ import numpy as np
 
 from tbsym import __version__
 from tbsym.errors import InputError
+from tbsym.validation import check_integer
 from tbsym.solve.config.case import Case
 from tbsym.solve.methods.montecarlo_chunks import (
     MEMORY_BUDGET_BYTES,
@@ -46,12 +47,6 @@ from tbsym.solve.methods.montecarlo_statistics import (
 )
 from tbsym.solve.io.results import RandomResponse
 from tbsym.solve.methods.runner import integration_guard
-
-
-def _check_count(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{name} = {value!r}: expected an integer >= {minimum}")
-    return int(value)
 
 
 def run_mc_case(case: Case, n_samples: int, seed: int, chunk_size: int | None = None, progress=None, *,
@@ -86,12 +81,12 @@ def run_mc_checkpoints(case: Case, counts, seed: int, chunk_size: int | None = N
     as the first n samples are done (to save partial results of a long run). Other arguments as
     :func:`run_mc_case`."""
     start = clock.perf_counter()
-    counts = sorted({_check_count("n_samples", n, 2) for n in counts})
+    counts = sorted({check_integer("n_samples", n, 2) for n in counts})
     if not counts:
         raise InputError("n_samples: expected at least one sample count")
-    seed = _check_count("seed", seed, 0)
+    seed = check_integer("seed", seed, 0)
     if chunk_size is not None:
-        chunk_size = _check_count("chunk_size", chunk_size, 1)
+        chunk_size = check_integer("chunk_size", chunk_size, 1)
     plan = plan_case(case) if plan is None else plan
     n_total = counts[-1]
     chunk, width = chunk_plan(plan, n_total, chunk_size, memory_budget)

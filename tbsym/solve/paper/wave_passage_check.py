@@ -52,7 +52,8 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.model.bridge import DECK_COMPONENTS, BridgeModel
-from tbsym.solve.excitation.spectra import CloughPenzien, check_band
+from tbsym.solve.excitation.spectra import CloughPenzien
+from tbsym.validation import check_band
 
 if TYPE_CHECKING:
     from tbsym.solve.config.case import Case
