@@ -1,1 +1,1 @@
-"""The random and recorded inputs: spectra, modulation, the earthquake (coherent and spatially varying), track irregularities, seeded sampling, input sets of the engine."""
+"""The random and recorded inputs: spectra, modulation, the earthquake (coherent and spatially varying), track irregularities, seeded sampling, input sets of the engine; design response spectra (EC8, GB 50011, tables), spectrum-compatible PSDs, response spectra of records and Clough–Penzien fits."""
