@@ -46,7 +46,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.excitation.spectra import check_number
+from tbsym.validation import check_number
 
 #: m/s² per g for spectra given in g (tbsym.solve.model.vehicle.STANDARD_GRAVITY; see the module notes).
 GRAVITY = 9.81

@@ -32,7 +32,8 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.excitation.design_spectra import DesignSpectrum, tabulated
 from tbsym.solve.excitation.sdof_response import response_spectrum, strong_motion_duration
-from tbsym.solve.excitation.spectra import CloughPenzien, check_band, check_number
+from tbsym.solve.excitation.spectra import CloughPenzien
+from tbsym.validation import check_band, check_number
 from tbsym.solve.excitation.spectrum_compatible import (
     DEFAULT_BAND,
     OscillatorBank,

@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.excitation.spectra import check_number
+from tbsym.validation import check_number
 
 DEFAULT_POINTS_PER_PERIOD = 40
 

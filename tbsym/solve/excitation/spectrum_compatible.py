@@ -81,7 +81,8 @@ from tbsym.errors import InputError
 from tbsym.solve.excitation.design_spectra import DesignSpectrum, tabulated
 from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.peak_factors import PEAK_FACTORS, peak_factor, vanmarcke_equivalent_damping
-from tbsym.solve.excitation.spectra import cell_integrals, check_band, check_number
+from tbsym.solve.excitation.spectra import cell_integrals
+from tbsym.validation import check_band, check_number
 from tbsym.solve.excitation.spectral_sampling import (
     EARTHQUAKE_STREAM,
     HarmonicSeries,
