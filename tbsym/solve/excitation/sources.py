@@ -103,7 +103,7 @@ class RandomSource(ABC):
 
 @dataclass(frozen=True)
 class EarthquakeSource(RandomSource):
-    """The multi-support earthquake (docs/model.md §3–5): ``motion`` the lateral and vertical
+    """The multi-support earthquake (docs/model.md §5, §13): ``motion`` the lateral and vertical
     Clough–Penzien process with wave passage; ``spatial`` (optional) the spatially varying input,
     its 2N × 2N cross-PSD matrix decomposed keeping 1 − ``truncation`` of its variance per ω."""
 

@@ -26,7 +26,7 @@ component: with the complex response ``U_cn`` to a unit line (every wheelset q r
 it is the steady state of the Newmark recurrence itself (average acceleration: ``U = H(ω̃)·F``,
 ω̃ = (2/Δt)·tan(ωΔt/2)), so the samples stay exactly stationary while the train is on rigid
 ground, with no ringing at the scheme's period error. The ``U_cn`` are
-computed once per run (:func:`irregularity_steady_gains`) and map a sample's line coefficients to
+computed once per run (:func:`steady_gains`) and map a sample's line coefficients to
 its initial state by one matrix product. While the train is off the bridge the coupled matrices
 split into independent blocks (the lateral and vertical planes of each vehicle, each bridge mode);
 each block is solved alone (systems of at most 15 DOFs instead of the whole model), which is exact

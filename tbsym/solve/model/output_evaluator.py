@@ -1,6 +1,6 @@
 """The one evaluator of named outputs, used by PEM, Monte Carlo and time histories alike.
 
-An output is linear in the state and the inputs (docs/model.md §9):
+An output is linear in the state and the inputs (docs/model.md §8, §12):
 
     y = R_u(t)·u + R_v(t)·v + R_a(t)·a  +  Q_q·s_q(t)  +  R_w(t)·w_ext(t)  (+ y_static)
 
