@@ -139,7 +139,7 @@ def test_the_sd_scales_exactly_with_the_earthquake_amplitude_and_leaves_the_irre
     base = run_mc_case(case, 16, seed=4, plan=plan)
     louder = small_case(S0h=4.0 * 3.64e-4)
     # the same model (the intensity does not enter it): a second bridge build differs in rounding
-    scaled = run_mc_case(louder, 16, seed=4, plan=dataclasses.replace(plan, case=louder))
+    scaled = run_mc_case(louder, 16, seed=4, plan=plan.with_case(louder))
     eq, irr = case.sources.index("earthquake"), case.sources.index("irregularity")
     np.testing.assert_allclose(np.sqrt(scaled.variance[eq]), 2.0 * np.sqrt(base.variance[eq]), rtol=1e-12,
                                atol=1e-14 * np.sqrt(base.variance[eq]).max())
@@ -159,7 +159,7 @@ def test_lagged_ground_samples_interpolate_within_the_cubic_error_bound(plan):
     exact = plan.case.earthquake.sample(t, x, 4, seed=5, first_sample=3)  # lagged evaluation, no grid
     dt, omega_max = t[1] - t[0], plan.case.earthquake.band[1]
     for index, q in enumerate(("displacement", "velocity", "acceleration")):
-        values = np.array([ground.ground_motion(time, lags)[index] for time in t])  # (nt, points, 2, 64)
+        values = np.array([ground.at_lags(time, lags)[index] for time in t])  # (nt, points, 2, 64)
         assert not values[..., :3].any() and not values[..., 7:].any()  # padding around column 3…6
         reference = exact[q].transpose(3, 1, 2, 0)  # (nt, points, 2, samples)
         error = values[..., 3:7] - reference
@@ -175,13 +175,13 @@ def test_chunk_columns_do_not_depend_on_the_run_width_or_on_their_neighbours(pla
     wide = chunk_inputs(plan, seed=5, first=0, count=7, width=128)
     lags = np.array([[0.0, 0.0413, 0.1], [0.37, 0.5, 1.9]])  # s, any shape
     for t in (0.0, 0.013, 0.8, 1.995):
-        for a, b in zip(narrow.input_sets[0].ground_motion(t, lags), wide.input_sets[0].ground_motion(t, lags)):
+        for a, b in zip(narrow.input_sets[0].at_lags(t, lags), wide.input_sets[0].at_lags(t, lags)):
             assert a.shape == (2, 3, 2, 64) and b.shape == (2, 3, 2, 128)
             np.testing.assert_array_equal(a[..., 3:7], b[..., 3:7])
     x = plan.model.train.wheelset_x(0.7)
     narrow_track, wide_track = narrow.input_sets[1], wide.input_sets[1]
-    generic = IrregularityProfiles(narrow_track.profiles, plan.case.speed).irregularity(0.7, x)
-    for a, b, c in zip(narrow_track.irregularity(0.7, x), wide_track.irregularity(0.7, x), generic):
+    generic = IrregularityProfiles(narrow_track.profiles, plan.case.speed).at(x)
+    for a, b, c in zip(narrow_track.at(x), wide_track.at(x), generic):
         assert a.shape == (2, 12, 64) and not a[..., :3].any() and not a[..., 7:].any()
         np.testing.assert_array_equal(a[..., 3:7], b[..., 3:7])
         np.testing.assert_array_equal(a[..., 3:7], c)  # the values of the generic input set
@@ -212,7 +212,7 @@ def test_irregularity_samples_start_in_their_steady_state():
     for j, t in enumerate(plan.time):
         c, s = np.cos(omega * (t - plan.time[0])), np.sin(omega * (t - plan.time[0]))
         rotated = np.hstack([A * c + B * s, B * c - A * s])  # z·e^{iωΔt} with z = A − iB
-        predicted[:, :, j] = (plan.steady_gains[:n][rows] @ rotated.T).T
+        predicted[:, :, j] = (plan.steady_gains[0][:n][rows] @ rotated.T).T
     # the steady state of the Newmark recurrence itself: stationary to rounding (and to the 1e-6
     # interpolation tolerance of the profiles), not just to the scheme's period error
     scale = np.abs(predicted).max(axis=2, keepdims=True)
@@ -227,14 +227,15 @@ def test_block_solve_of_the_steady_start_equals_the_full_solve(plan):
     from tbsym.solve.engine.harmonic import harmonic_steady_state
 
     system = plan.model.system
-    contact = system.contact(0.0, 1000.0)
+    contact = system.contact(0.0)
     matrices = system.matrices(contact)
     # off the bridge: blocks within each vehicle (its lateral and vertical planes) and one per mode
     blocks = independent_blocks(matrices.M, matrices.C, matrices.K)
     np.testing.assert_array_equal(np.sort(np.concatenate(blocks)), np.arange(system.n_dof))
     assert max(b.size for b in blocks) <= 15 and len(blocks) >= 2 * 2 + 10
     # recompute a few columns of the gains with one solve of the whole model
-    nf = plan.n_irregularity_lines
+    irregularity = plan.sources.index("irregularity")
+    nf = plan.samplers[irregularity].n_lines
     Omega = plan.case.irregularity.spectral_lines(nf)[0]
     picks = [3, nf + 700, 2 * nf + 2000]
     nv = system.n_vehicles
@@ -248,7 +249,7 @@ def test_block_solve_of_the_steady_start_equals_the_full_solve(plan):
     dt = plan.time[1] - plan.time[0]
     u = harmonic_steady_state(matrices.M, matrices.C, matrices.K, F, 2 / dt * np.tan(omega * dt / 2))[0]
     n = system.n_dof
-    gains = plan.steady_gains
+    gains = plan.steady_gains[irregularity]
     half = gains.shape[1] // 2
     np.testing.assert_allclose(gains[:n, picks] + 1j * gains[:n, [half + p for p in picks]], u,
                                rtol=1e-10, atol=1e-12 * np.abs(u).max())

@@ -10,12 +10,13 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.methods.analysis import earthquake_source, irregularity_source, pem
+from tbsym.solve.methods.analysis import pem
 from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.engine.frequency import uniform_grid
-from tbsym.solve.excitation.inputs import PseudoEarthquake
-from tbsym.solve.methods.pseudo import PseudoProblem
-from tbsym.solve.model.response import TrainBridgeProblem
+from tbsym.solve.excitation.inputs import GroundInput, TrackInput
+from tbsym.solve.excitation.pseudo_inputs import PseudoEarthquake
+from tbsym.solve.excitation.sources import EarthquakeSource, IrregularitySource
+from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.io.results import read_results
 from tbsym.solve.methods.runner import build_model, frequency_grids, run_pem_case, time_axis
 
@@ -85,25 +86,34 @@ def test_zero_intensity_source_contributes_nothing():
     case = small_case()
     model = build_model(case)
     grid = uniform_grid((1.0, 80.0), 9)
-    source = earthquake_source(case.earthquake, model.bridge, grid)
-    silent = PseudoEarthquake(source.inputs.omega, 0.0 * source.inputs.foundation_amplitude,
-                              source.inputs.foundation_lag, source.inputs.modulation)
-    source.inputs = silent
+    inputs, node = EarthquakeSource(case.earthquake).pseudo_inputs(model.system, grid.omega)
+    silent = PseudoEarthquake(inputs.omega, 0.0 * inputs.foundation_amplitude, inputs.foundation_lag,
+                              inputs.modulation, inputs.apparent_velocity)
+
+    class Silent(EarthquakeSource):
+        def pseudo_inputs(self, system, omega):
+            return silent, node
+
     t = np.arange(0.0, 1.0, 0.005)
-    run = pem(model.system, [source], model.outputs, t, [0.5])
-    assert np.all(run.variance["earthquake"] == 0.0)
+    run = pem(model.system, [Silent(case.earthquake)], [grid], model.outputs, t, [0.5])
+    assert run.sources == ("earthquake",) and np.all(run.variance == 0.0)
 
 
 def test_fast_pseudo_loads_equal_general_path():
-    """The phase-factored PEM loads equal the general input path on the same pseudo inputs."""
+    """The phase-factored PEM loads equal the general input path (the input families' own
+    loads from the ground motion of every ground point and the track under every wheelset)."""
     case = small_case(excitation__earthquake={"apparent_velocity": 300.0})
     model = build_model(case)
-    eq = earthquake_source(case.earthquake, model.bridge, uniform_grid((1.0, 80.0), 9)).inputs
-    irr = irregularity_source(case.irregularity, model.train, uniform_grid(case.irregularity.time_band(50.0), 9)).inputs
-    fast = PseudoProblem(model.system, eq, irr, ve=300.0)
-    general = TrainBridgeProblem(model.system, [eq, irr], ve=300.0, dtype=complex)
+    eq = EarthquakeSource(case.earthquake).pseudo_inputs(model.system, uniform_grid((1.0, 80.0), 9).omega)[0]
+    irr = IrregularitySource(case.irregularity, case.speed).pseudo_inputs(
+        model.system, uniform_grid(case.irregularity.time_band(50.0), 9).omega)[0]
+    problem = TrainBridgeProblem(model.system, [eq, irr])
     for t in (0.0, 1.3, 6.0, 12.0, 13.5):  # off, entering, on, leaving (wheelsets past the bridge)
-        a, b = fast.loads(t), general.loads(t)
+        step = problem.at(t)
+        general_eq = GroundInput._ground_points(eq, step)  # from foundation and free-field motion
+        for fast, general in zip(eq.ground_points(step), general_eq):
+            assert np.abs(fast - general).max() <= 1e-12 * np.abs(general).max()
+        a, b = irr.loads(step), TrackInput.loads(irr, step)
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 

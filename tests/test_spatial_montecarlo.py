@@ -28,7 +28,7 @@ from tbsym.errors import InputError
 from tbsym.solve.excitation.coherency import SpatialGroundMotion
 from tbsym.solve.methods.montecarlo import run_mc_case
 from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case
-from tbsym.solve.methods.montecarlo_samples import SpatialGroundSamples
+from tbsym.solve.excitation.samples import SpatialGroundSamples
 from tbsym.solve.methods.montecarlo_statistics import chi_square_band, relative_half_width
 from tbsym.solve.methods.runner import run_pem_case
 
@@ -168,11 +168,13 @@ def test_foundation_inputs_are_the_spatial_samples_read_at_their_lags(case, plan
         rms = np.sqrt(np.mean(reference**2))
         error = np.sqrt(np.mean((values[..., 3:7] - reference) ** 2))
         assert 0.0 < error <= 0.0234 * (omega_max * dt) ** 4 * rms  # the bound of a cubic at ωΔt
-        free = np.array([ground.ground_motion(time, np.array([[spatial.lags()[-1], past]]))[index] for time in t])
-        assert free.shape == (t.size, 1, 2, 2, 64)
-        np.testing.assert_array_equal(free[:, 0, 0], values[:, -1])  # at t_N: the last foundation itself
+        # ground points at the right abutment and one lagging by `past`
+        x = np.array([plan.model.bridge.foundation_x[-1], past * ground.apparent_velocity])
+        free = np.array([ground.beyond_motion(time, x)[index] for time in t])
+        assert free.shape == (t.size, 2, 2, 64)
+        np.testing.assert_array_equal(free[:, 0], values[:, -1])  # at t_N: the last foundation itself
         last = beyond[q][:, -1].transpose(2, 1, 0) * spatial.modulation(t - past)[:, None, None]
-        assert np.sqrt(np.mean((free[:, 0, 1, :, 3:7] - last) ** 2)) <= 0.0234 * (omega_max * dt) ** 4 * rms
+        assert np.sqrt(np.mean((free[:, 1, :, 3:7] - last) ** 2)) <= 0.0234 * (omega_max * dt) ** 4 * rms
 
 
 def test_chunk_columns_and_runs_do_not_depend_on_the_chunking(case, plan):

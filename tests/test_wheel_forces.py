@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from tbsym.errors import InputError
-from tbsym.solve.methods.analysis import earthquake_source, irregularity_source
+from tbsym.solve.excitation.sources import EarthquakeSource, IrregularitySource
 from tbsym.solve.engine.frequency import uniform_grid
-from tbsym.solve.methods.pseudo import PseudoProblem
-from tbsym.solve.model.response import TrainBridgeProblem, parse_output
+from tbsym.solve.methods.problem import TrainBridgeProblem
+from tbsym.solve.model.output_evaluator import OutputEvaluator
+from tbsym.solve.model.response import parse_output
 from tbsym.solve.methods.runner import build_model, run_pem_case
 from tbsym.solve.model.vehicle import load_vehicle
 from tbsym.vehicle_schema import FREE_COORDINATES, WHEELS, CONTACT_COORDINATES
@@ -74,19 +75,27 @@ def test_fast_pseudo_wheel_forces_equal_the_general_path():
     case = small_case(excitation__earthquake={"apparent_velocity": 300.0},
                       outputs={"names": WHEEL_OUTPUTS + ["vehicle2.w12L.vertical_force"]})
     model = build_model(case)
-    eq = earthquake_source(case.earthquake, model.bridge, uniform_grid((1.0, 80.0), 5)).inputs
-    irr = irregularity_source(case.irregularity, model.train, uniform_grid(case.irregularity.time_band(50.0), 5)).inputs
-    fast = PseudoProblem(model.system, eq, irr, ve=300.0)
-    general = TrainBridgeProblem(model.system, [eq, irr], ve=300.0, dtype=complex)
+    eq = EarthquakeSource(case.earthquake).pseudo_inputs(model.system, uniform_grid((1.0, 80.0), 5).omega)[0]
+    irr = IrregularitySource(case.irregularity, case.speed).pseudo_inputs(
+        model.system, uniform_grid(case.irregularity.time_band(50.0), 5).omega)[0]
+    problem = TrainBridgeProblem(model.system, [eq, irr])
+    evaluator = OutputEvaluator(model.system, model.outputs)
     rng = np.random.default_rng(1)
     n = model.system.n_dof
+    weights = np.array([o.wheel_weights for o in model.outputs])
     for t in (0.0, 1.3, 6.0, 13.5):
-        u, v, a = (rng.normal(size=(n, general.n_columns)) * 1e-3 + 1j * rng.normal(size=(n, general.n_columns)) * 1e-3
+        u, v, a = (rng.normal(size=(n, problem.n_columns)) * 1e-3 + 1j * rng.normal(size=(n, problem.n_columns)) * 1e-3
                    for _ in range(3))
-        expected = general.evaluate(model.outputs, t, u, v, a)
-        rows = fast.output_matrices(model.outputs)(t)
-        got = rows.u_rows @ u + rows.v_rows @ v + rows.a_rows @ a
-        got = got + fast.wheel_input_outputs(model.outputs, t)[:, :general.n_columns]
+        # independently: the 16 wheel forces of each vehicle from its state and wheelset input
+        step = problem.at(t)
+        w_ext = problem.wheelset_input(t)
+        expected = np.zeros((len(model.outputs), problem.n_columns), dtype=complex)
+        for i, o in enumerate(model.outputs):
+            ru, rv, ra, rw = model.system.wheel_force_rows(step.contact, o.vehicle, weights[i:i + 1])
+            expected[i] = (ru @ u + rv @ v + ra @ a + rw @ w_ext[o.vehicle])[0]
+        # the engine's rows on the state plus the evaluator's fed-through input
+        rows = problem.output_rows(evaluator)(t)
+        got = rows.u_rows @ u + rows.v_rows @ v + rows.a_rows @ a + problem.input_outputs(evaluator, t)
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
 
 

@@ -171,7 +171,10 @@ class SampledIrregularity(TrackInput):
         self.offset = int(offset)
 
     def track(self, step):
-        x = step.contact.x
+        return self.at(step.contact.x)
+
+    def at(self, x: np.ndarray):
+        """(r, ṙ, r̈) (Nv, 12, width) under wheelsets at positions ``x`` (Nv, 4) m."""
         nv, count = x.shape[0], self.profiles.n_samples
         values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
         out = []
