@@ -20,18 +20,10 @@ from tbsym.solve.post.assessment import SPERLING_RECORD_LENGTH, assess, output_m
 from tbsym.solve.post.assessment_files import ASSESSMENT_FILE, write_assessment
 from tbsym.solve.model.assessment_spec import DEFAULT_DERAILMENT_LIMIT, DEFAULT_UNLOADING_LIMIT, Assessment, contact_output_name
 from tbsym.solve.post.assessment_text import assessment_lines
-from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.post.comfort import comfort_reaction
 from tbsym.solve.io.results import RandomResponse, to_dataset
 
-SMALL = {"bridge": {"n_modes": 6}, "train": {"vehicles": ["locomotive", "coach"]}}
-
-
-def small_case(assessment=None, **tables):
-    data = json.loads(json.dumps(SMALL)) | tables
-    if assessment is not None:
-        data["assessment"] = assessment
-    return case_from_dict(data, "small.toml")
+SMALL = {"bridge": {"n_modes": 6}, "train": {"vehicles": ["locomotive", "coach"]}}  # for small_case
 
 
 # ---------------------------------------------------------------------------------------
@@ -39,8 +31,8 @@ def small_case(assessment=None, **tables):
 # ---------------------------------------------------------------------------------------
 
 
-def test_defaults_are_the_leading_vehicle_and_the_cited_limits():
-    assessment = small_case().assessment
+def test_defaults_are_the_leading_vehicle_and_the_cited_limits(small_case):
+    assessment = small_case(SMALL).assessment
     assert assessment == Assessment()
     assert assessment.vehicles == (0,)
     assert (assessment.derailment_limit, assessment.unloading_limit) == (0.8, 0.6)
@@ -50,8 +42,8 @@ def test_defaults_are_the_leading_vehicle_and_the_cited_limits():
     assert assessment.contact_outputs()[0] == "vehicle1.w11L.vertical_force"
 
 
-def test_a_full_table_with_quoted_and_dotted_threshold_keys():
-    assessment = small_case({
+def test_a_full_table_with_quoted_and_dotted_threshold_keys(small_case):
+    assessment = small_case(SMALL, assessment={
         "vehicles": [2, 1], "derailment_limit": 1.0, "unloading_limit": 0.65, "comfort": False,
         "thresholds": {
             "bridge_midpoint.vertical_displacement": 0.02,  # a quoted TOML key
@@ -64,15 +56,15 @@ def test_a_full_table_with_quoted_and_dotted_threshold_keys():
                                      "vehicle2.w21R.lateral_force": 40000.0}
 
 
-def test_disabled_assessment_has_no_vehicles():
-    assessment = small_case({"enabled": False, "vehicles": [1, 2]}).assessment
+def test_disabled_assessment_has_no_vehicles(small_case):
+    assessment = small_case(SMALL, assessment={"enabled": False, "vehicles": [1, 2]}).assessment
     assert not assessment.enabled and assessment.vehicles == ()
     assert Assessment(enabled=False).vehicles == ()
 
 
-def test_bad_assessment_fields_are_listed_on_one_line():
+def test_bad_assessment_fields_are_listed_on_one_line(small_case):
     with pytest.raises(InputError) as caught:
-        small_case({
+        small_case(SMALL, assessment={
             "vehicles": [3], "derailment_limit": float("nan"), "unloading_limit": 1.0, "colour": "red",
             "comfort": "yes", "thresholds": {"tender.lateral_acceleration": 1.0,
                                              "bridge_midpoint.vertical_displacement": float("inf")},
@@ -101,9 +93,9 @@ def test_bad_assessment_fields_are_listed_on_one_line():
     ({"thresholds": {"vehicle2.w11L.lateral_force": 1e4}}, "vehicle2.w11L.lateral_force: unknown output"),
     ({"enabled": 1}, "assessment.enabled = 1: expected true or false"),
 ])
-def test_bad_assessment_field(table, fragment):
+def test_bad_assessment_field(small_case, table, fragment):
     with pytest.raises(InputError, match="small.toml") as caught:
-        small_case(table)
+        small_case(SMALL, assessment=table)
     assert fragment in str(caught.value)
 
 

@@ -13,13 +13,11 @@ import sympy as sp
 
 from tbsym.derive import regenerate
 from tbsym.derive.codegen import MissingArgumentError, build_function
-from tbsym.derive.vehicle import EXTRA_INPUTS, derive_vehicle, generated_expressions, point_displacement
+from tbsym.derive.vehicle import EXTRA_INPUTS, generated_expressions, point_displacement
 from tbsym.vehicle_schema import CONTACT_COORDINATES, FREE_COORDINATES, MATRIX_PARAMETERS, generated_name
 
 
-@pytest.fixture(scope="module")
-def derivation():
-    return derive_vehicle()
+# derivation: the session fixture of tests/conftest.py (derive_vehicle(), shared with tests/test_vehicle.py)
 
 
 def index(name: str) -> int:

@@ -189,9 +189,15 @@ pytestmark = pytest.mark.filterwarnings("ignore")
 CASES = _case_inputs()
 VEHICLES = _vehicle_inputs()
 RECORDS = _record_inputs()
+# slow: case-001 and case-064 delete the assessment's `enabled = false` (the key, the table): a run
+# with its 24 wheel-force outputs, about 25 s each, where every other entry takes a few seconds
+SLOW_CASES = {1, 64}
 
 
-@pytest.mark.parametrize("text", CASES, ids=[f"case-{i:03d}" for i in range(len(CASES))])
+@pytest.mark.parametrize("text", [
+    pytest.param(text, id=f"case-{i:03d}", marks=pytest.mark.slow if i in SLOW_CASES else ())
+    for i, text in enumerate(CASES)
+])
 def test_a_mutated_case_file_runs_or_is_refused_in_one_line(text, tmp_path, capsys):
     path = tmp_path / "case.toml"
     path.write_text(text, encoding="utf-8")

@@ -35,17 +35,15 @@ OUTPUTS = ["locomotive.lateral_acceleration", "locomotive.vertical_displacement"
            "bridge_midpoint.lateral_displacement", "bridge_midpoint.vertical_acceleration"]
 
 
-def small_case(vehicles=("locomotive",), **analysis):
-    """One locomotive entering the paper's bridge: 1.2 s in steps of 0.01 s."""
-    data = {
-        "train": {"vehicles": list(vehicles), "speed": SPEED, "lead_in": 20.0},
-        # bands that make Δt = 0.01 s fine (0.5/ω_max): 40 rad/s
-        "excitation": {"earthquake": {"apparent_velocity": 500.0, "band": [1.0, 40.0]},
-                       "irregularity": {"band": [0.1, 0.8]}},
-        "analysis": {"dt": 0.01, "duration": 1.2, **analysis},
-        "outputs": {"names": OUTPUTS if vehicles else OUTPUTS[2:]},
-    }
-    return case_from_dict(data, "small.toml")
+#: The table of small_case(SMALL): one locomotive entering the paper's bridge, 1.2 s in steps of 0.01 s.
+SMALL = {
+    "train": {"vehicles": ["locomotive"], "speed": SPEED, "lead_in": 20.0},
+    # bands that make Δt = 0.01 s fine (0.5/ω_max): 40 rad/s
+    "excitation": {"earthquake": {"apparent_velocity": 500.0, "band": [1.0, 40.0]},
+                   "irregularity": {"band": [0.1, 0.8]}},
+    "analysis": {"dt": 0.01, "duration": 1.2},
+    "outputs": {"names": OUTPUTS},
+}
 
 
 def gaussian_cosine(t, amplitude, centre, width, omega):
@@ -133,8 +131,8 @@ def test_integration_of_a_smooth_record_converges_at_second_order_and_the_baseli
     np.testing.assert_allclose(raw.velocity[:, -1, 0], offset[:, 0] * 2.2, rtol=1e-3)  # drift = offset·T
 
 
-def test_analysis_step_is_a_multiple_of_the_record_step():
-    case = small_case()
+def test_analysis_step_is_a_multiple_of_the_record_step(small_case):
+    case = small_case(SMALL)
     record = GroundRecord(0.005, np.zeros((2, 10)), "rec.csv")
     assert analysis_step(case, record, False)[0] == pytest.approx(0.01)  # the case's dt = 2 × 0.005
     # without analysis.dt: the largest multiple of the record step up to 0.5/ω_max = 0.5/40 s
@@ -157,8 +155,8 @@ def test_analysis_step_is_a_multiple_of_the_record_step():
 # --------------------------------------------------------------------------------------------
 
 
-def test_recorded_ground_motion_run_equals_an_independent_run_with_the_analytic_ground(record_file):
-    case = small_case()
+def test_recorded_ground_motion_run_equals_an_independent_run_with_the_analytic_ground(small_case, record_file):
+    case = small_case(SMALL)
     result = run_history(case, ground_motion=record_file)
     assert result.outputs == tuple(OUTPUTS) and result.time[1] == pytest.approx(0.01)
     # Independent route: the analytic ground displacement, velocity and acceleration (no
@@ -183,8 +181,8 @@ def test_recorded_ground_motion_run_equals_an_independent_run_with_the_analytic_
     assert result.attrs["gravity"].startswith("included")
 
 
-def test_inputs_superpose_and_a_constant_track_offset_only_lifts_the_train(tmp_path, record_file):
-    case = small_case()
+def test_inputs_superpose_and_a_constant_track_offset_only_lifts_the_train(small_case, tmp_path, record_file):
+    case = small_case(SMALL)
     x = np.arange(-100.0, 200.0, 0.1)
     offset = 5e-3  # m, the same everywhere: the vehicles ride a rigidly raised track
     constant = write_profile(tmp_path / "flat.csv", x, 0 * x, 0 * x, np.full_like(x, offset))
@@ -222,8 +220,8 @@ def test_the_bridge_alone_rides_a_slow_uniform_ground_motion_quasi_statically(tm
     np.testing.assert_allclose(result.gravity, 0.0, atol=1e-15)
 
 
-def test_histories_of_a_run_are_keyed_by_output_name(record_file):
-    result = run_history(small_case(duration=0.2), ground_motion=record_file)
+def test_histories_of_a_run_are_keyed_by_output_name(small_case, record_file):
+    result = run_history(small_case(SMALL, analysis__duration=0.2), ground_motion=record_file)
     series = result.histories()
     assert list(series) == ["time", *OUTPUTS]
     np.testing.assert_array_equal(series[OUTPUTS[1]], result.response[1])
@@ -346,12 +344,12 @@ def test_an_irregularity_profile_must_cover_the_route(tmp_path, capsys):
         read_irregularity(unsorted)
 
 
-def test_a_non_positive_step_is_an_input_error(tmp_path, capsys, record_file):
+def test_a_non_positive_step_is_an_input_error(small_case, tmp_path, capsys, record_file):
     assert main(["history", str(case_file(tmp_path, "dt = 0.0")), "--ground-motion", str(record_file),
                  "--out", str(tmp_path / "out")]) == 2
     assert "analysis.dt = 0.0: expected a finite number > 0" in capsys.readouterr().err
     with pytest.raises(InputError, match=r"analysis\.dt = -0\.01"):
-        run_history(small_case(), ground_motion=record_file, dt=-0.01)
+        run_history(small_case(SMALL), ground_motion=record_file, dt=-0.01)
 
 
 def test_a_blow_up_names_the_time_and_the_quantity_and_writes_nothing(tmp_path, capsys, record_file):

@@ -1,12 +1,13 @@
 """Monte Carlo extremes (issue 9): every sample's maximum and minimum over time, the empirical
 running-safety assessment with Wilson intervals, and PEM's Vanmarcke probabilities against it.
 
-Two small cases. The reproducibility checks use the two-source case of tests/test_montecarlo.py
-(2 s, Δt = 0.01 s) with a wheel load among its outputs (its mean, the static load, must be in the
-extremes). The PEM-against-Monte-Carlo check uses the irregularity-only case of
-tests/test_pem_train.py (locomotive + coach, 2 s, Δt = 3.5 ms) with a derailment limit of 0.25
-and an unloading limit of 0.2: not safety limits, but levels this mild excitation reaches with
-probabilities of 0.1–0.3 per wheel, where 512 samples resolve them to about ±0.04.
+Two small cases (tests/conftest.py). The reproducibility checks use the two-source case of
+tests/test_montecarlo.py ("monte_carlo": 2 s, Δt = 0.01 s) with a wheel load among its outputs (its
+mean, the static load, must be in the extremes). The PEM-against-Monte-Carlo check uses the
+irregularity-only case of tests/test_pem_train.py ("pem": locomotive + coach, 2 s, Δt = 3.5 ms) with a
+derailment limit of 0.25 and an unloading limit of 0.2: not safety limits, but levels this mild
+excitation reaches with probabilities of 0.1–0.3 per wheel, where 512 samples resolve them to about
+±0.04.
 
 What was measured (seed 5, 512 samples; see test_pem_lies_within_the_monte_carlo_intervals):
 per-wheel P(Q/P > 0.25) and P(ΔP/P0 > 0.2) agree — 15 of the 16 wheel events have PEM inside
@@ -44,9 +45,6 @@ from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case, run_c
 from tbsym.solve.io.results import RandomResponse, read_results, to_dataset, write_results
 from tbsym.solve.methods.runner import run_pem_case
 
-import test_montecarlo
-import test_pem_train
-
 WHEEL_LOAD = "vehicle1.w11L.vertical_force"
 SEED = 7
 
@@ -61,10 +59,11 @@ pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
 
 
 @pytest.fixture(scope="module")
-def two_sources():
+def two_sources(small_case):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        case = test_montecarlo.small_case(outputs=test_montecarlo.OUTPUTS + [WHEEL_LOAD])
+        outputs = small_case.table("monte_carlo")["outputs"]["names"]
+        case = small_case("monte_carlo", outputs__names=outputs + [WHEEL_LOAD])
         plan = plan_case(case)
         runs = run_mc_checkpoints(case, [5, 20], seed=SEED, plan=plan)
         chunked = run_mc_case(case, 20, seed=SEED, chunk_size=7, plan=plan)
@@ -219,10 +218,10 @@ THRESHOLD_OUTPUTS = ("vehicle1.w12L.lateral_force", "locomotive.vertical_acceler
 
 
 @pytest.fixture(scope="module")
-def side_by_side():
+def side_by_side(small_case):
     """PEM and 512 Monte Carlo samples of the irregularity case; the thresholds at PEM's own
     expected maxima (there P(max > b) is moderate, about 0.4–0.5)."""
-    case = test_pem_train.small_case(excitation__sources=["irregularity"], assessment=LIMITS)
+    case = small_case(excitation__sources=["irregularity"], assessment=LIMITS)
     pem = run_pem_case(case)
     mc = run_mc_case(case, N_SAMPLES, seed=5)
     probe = assess(to_dataset(pem), Assessment(**LIMITS, thresholds=dict.fromkeys(THRESHOLD_OUTPUTS, 1.0)), {})

@@ -1,8 +1,8 @@
 """Monte Carlo against PEM, linearity, the steady start, reproducibility and bad input.
 
-A reduced case keeps it fast: locomotive + coach on the seven-span bridge with 10 modes, the train
-entering the bridge 0.2 s after the start, 2 s of record, Δt = 0.01 s (coarse: both methods
-integrate the same discrete system, so they must still agree).
+A reduced case keeps it fast (the "monte_carlo" small case of tests/conftest.py): locomotive + coach
+on the seven-span bridge with 10 modes, the train entering the bridge 0.2 s after the start, 2 s of
+record, Δt = 0.01 s (coarse: both methods integrate the same discrete system, so they must still agree).
 """
 
 import dataclasses
@@ -17,7 +17,6 @@ from scipy.stats import norm
 from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.methods import montecarlo_chunks
-from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.engine.harmonic import independent_blocks
 from tbsym.solve.excitation.inputs import IrregularityProfiles
 from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
@@ -25,38 +24,13 @@ from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, chunk_plan, plan
 from tbsym.solve.methods.montecarlo_statistics import chi_square_band, relative_half_width, samples_for_half_width
 from tbsym.solve.methods.runner import run_pem_case
 
-OUTPUTS = [
-    "locomotive.lateral_acceleration",
-    "locomotive.vertical_acceleration",
-    "bridge_midpoint.lateral_displacement",
-    "bridge_midpoint.vertical_displacement",
-    "bridge_midpoint.vertical_acceleration",
-]
-
-
-def small_case(sources=("earthquake", "irregularity"), S0h=3.64e-4, duration=2.0, dt=0.01, lead_in=10.0,
-               outputs=OUTPUTS, **analysis):
-    data = {
-        "case": {"name": "small"},
-        "bridge": {"n_modes": 10},
-        "train": {"vehicles": ["locomotive", "coach"], "speed_kmh": 180.0, "lead_in": lead_in},
-        "excitation": {"sources": list(sources), "earthquake": {"coherence": 0.0, "apparent_velocity": 1000.0,
-                                                               "S0h": S0h}},
-        "analysis": {"duration": duration, "dt": dt, **analysis},
-        "grid": {"n_base": 40, "points_per_halfwidth": 1.5},
-        "outputs": {"names": list(outputs)},
-        "assessment": {"enabled": False},  # the ensemble machinery on the named outputs only
-    }
-    return case_from_dict(data, "small.toml", text="[case]\nname = \"small\"\n")
-
-
 # the small cases take coarse steps on purpose
 pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
 
 
 @pytest.fixture(scope="module")
-def case():
-    return small_case()
+def case(small_case):
+    return small_case("monte_carlo")
 
 
 @pytest.fixture(scope="module")
@@ -135,9 +109,9 @@ def test_monte_carlo_and_pem_agree_within_the_confidence_band(pem, mc):
     assert np.max(np.abs(combined - summed)) < 0.3 * summed.max()
 
 
-def test_the_sd_scales_exactly_with_the_earthquake_amplitude_and_leaves_the_irregularities_alone(case, plan):
+def test_the_sd_scales_exactly_with_the_earthquake_amplitude_and_leaves_the_irregularities_alone(small_case, case, plan):
     base = run_mc_case(case, 16, seed=4, plan=plan)
-    louder = small_case(S0h=4.0 * 3.64e-4)
+    louder = small_case("monte_carlo", excitation__earthquake__S0h=4.0 * 3.64e-4)
     # the same model (the intensity does not enter it): a second bridge build differs in rounding
     scaled = run_mc_case(louder, 16, seed=4, plan=plan.with_case(louder))
     eq, irr = case.sources.index("earthquake"), case.sources.index("irregularity")
@@ -193,12 +167,13 @@ def test_chunk_columns_do_not_depend_on_the_run_width_or_on_their_neighbours(pla
 # ---------------------------------------------------------------- the steady start
 
 
-def test_irregularity_samples_start_in_their_steady_state():
+def test_irregularity_samples_start_in_their_steady_state(small_case):
     # the train stays on rigid ground (it reaches the bridge at 1 s): the system is time-invariant and
     # the steady state of every spectral line rotates with e^{iω(t − t0)}
-    case = small_case(("irregularity",), duration=0.6, dt=0.002, lead_in=50.0, precision="double",
-                      outputs=["locomotive.lateral_displacement", "locomotive.vertical_displacement",
-                               "locomotive.roll_displacement", "locomotive.pitch_displacement"])
+    case = small_case("monte_carlo", excitation__sources=["irregularity"], analysis__duration=0.6,
+                      analysis__dt=0.002, train__lead_in=50.0, analysis__precision="double",
+                      outputs__names=["locomotive.lateral_displacement", "locomotive.vertical_displacement",
+                                      "locomotive.roll_displacement", "locomotive.pitch_displacement"])
     plan = plan_case(case)
     inputs = chunk_inputs(plan, seed=2, first=0, count=3, width=64)
     response = run_chunk(plan, inputs)[0]["irregularity"]  # (3, n_out, nt)
@@ -269,6 +244,9 @@ def test_the_gravity_column_gives_the_mean_response_of_a_separate_run(plan, mc):
 # ---------------------------------------------------------------- reproducibility
 
 
+# slow: about 25 s (four runs); the default run keeps a seed's bits (test_checkpoints_are_the_first_samples_of_the_run)
+# and chunk independence (tests/test_mc_extremes.py, tests/test_spatial_montecarlo.py)
+@pytest.mark.slow
 def test_a_seeded_run_is_bit_for_bit_repeatable_and_chunk_independent(case, plan):
     reference = run_mc_case(case, 20, seed=7, plan=plan)
     again = run_mc_case(case, 20, seed=7, plan=plan)

@@ -11,7 +11,6 @@ import pytest
 from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.methods.analysis import pem
-from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.engine.frequency import uniform_grid
 from tbsym.solve.excitation.inputs import GroundInput, TrackInput
 from tbsym.solve.excitation.pseudo_inputs import PseudoEarthquake
@@ -20,32 +19,16 @@ from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.io.results import read_results
 from tbsym.solve.methods.runner import build_model, frequency_grids, run_pem_case, time_axis
 
-SMALL = {
-    "bridge": {"n_modes": 10},
-    "train": {"vehicles": ["locomotive", "coach"]},
-    "analysis": {"duration": 2.0, "dt": 0.0035, "precision": "double"},
-    "grid": {"n_base": 8, "points_per_halfwidth": 0.3},
-}
-
-
-def small_case(**changes):
-    data = json.loads(json.dumps(SMALL))
-    for path, value in changes.items():
-        table = data
-        *parents, key = path.split("__")
-        for parent in parents:
-            table = table.setdefault(parent, {})
-        table[key] = value
-    return case_from_dict(data, "small")
+# small_case (tests/conftest.py): its "pem" table, locomotive + coach, 10 modes, 2 s at Δt = 3.5 ms
 
 
 @pytest.fixture(scope="module")
-def both():
+def both(small_case):
     return run_pem_case(small_case())
 
 
 @pytest.mark.slow
-def test_superposition_of_sources(both):
+def test_superposition_of_sources(small_case, both):
     """SD² with both sources = SD²(earthquake only) + SD²(irregularity only)."""
     eq = run_pem_case(small_case(excitation__sources=["earthquake"]))
     irr = run_pem_case(small_case(excitation__sources=["irregularity"]))
@@ -54,14 +37,14 @@ def test_superposition_of_sources(both):
     assert both.sources == ("earthquake", "irregularity")
 
 
-def test_single_precision_product_agrees_with_double(both):
+def test_single_precision_product_agrees_with_double(small_case, both):
     single = run_pem_case(small_case(analysis__precision="single"))
     scale = np.sqrt(both.variance).max(axis=2, keepdims=True)
     assert np.max(np.abs(np.sqrt(single.variance) - np.sqrt(both.variance)) / scale) < 1e-5
     assert np.max(np.abs(single.mean - both.mean) / np.abs(both.mean).max(axis=1, keepdims=True)) < 1e-4
 
 
-def test_mean_is_the_gravity_response(both):
+def test_mean_is_the_gravity_response(small_case, both):
     """The gravity column of the PEM run equals a separate deterministic gravity run."""
     from tbsym.solve.methods.analysis import mean_response
 
@@ -71,7 +54,7 @@ def test_mean_is_the_gravity_response(both):
 
 
 @pytest.mark.slow
-def test_infinite_velocity_is_uniform_input():
+def test_infinite_velocity_is_uniform_input(small_case):
     uniform = run_pem_case(small_case(excitation__sources=["earthquake"],
                                       excitation__earthquake={"apparent_velocity": "inf"}))
     fast = run_pem_case(small_case(excitation__sources=["earthquake"],
@@ -82,7 +65,7 @@ def test_infinite_velocity_is_uniform_input():
     assert np.max(np.abs(slow.variance - uniform.variance)) > 0.05 * uniform.variance.max()
 
 
-def test_zero_intensity_source_contributes_nothing():
+def test_zero_intensity_source_contributes_nothing(small_case):
     case = small_case()
     model = build_model(case)
     grid = uniform_grid((1.0, 80.0), 9)
@@ -99,7 +82,7 @@ def test_zero_intensity_source_contributes_nothing():
     assert run.sources == ("earthquake",) and np.all(run.variance == 0.0)
 
 
-def test_fast_pseudo_loads_equal_general_path():
+def test_fast_pseudo_loads_equal_general_path(small_case):
     """The phase-factored PEM loads equal the general input path (the input families' own
     loads from the ground motion of every ground point and the track under every wheelset)."""
     case = small_case(excitation__earthquake={"apparent_velocity": 300.0})
@@ -117,7 +100,7 @@ def test_fast_pseudo_loads_equal_general_path():
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 
-def test_steady_start_gives_stationary_vehicle_response(both):
+def test_steady_start_gives_stationary_vehicle_response(small_case, both):
     """Before the first wheelset reaches the bridge the irregularity SD is constant and equals
     the stationary value 2∫|H(ω)|²S(ω)dω of the vehicle on rigid ground (independent FRF)."""
     case = small_case()
@@ -147,7 +130,7 @@ def test_steady_start_gives_stationary_vehicle_response(both):
 
 
 @pytest.mark.slow
-def test_start_from_rest_differs():
+def test_start_from_rest_differs(small_case):
     """Start-from-rest (the option) begins at zero and overshoots (the start-up transient of
     docs/model.md §8); the default steady start does not."""
     rest = run_pem_case(small_case(excitation__sources=["irregularity"], analysis__steady_start=False))
@@ -159,7 +142,7 @@ def test_start_from_rest_differs():
 
 
 @pytest.mark.slow
-def test_default_grid_is_converged_to_one_percent():
+def test_default_grid_is_converged_to_one_percent(small_case):
     """Reduced case (one vehicle, six modes): the max SD over time of every output at the default
     grid against a grid with about twice the node density."""
     reduced = {"bridge__n_modes": 6, "train__vehicles": ["locomotive"], "analysis": {"duration": 1.6}}
@@ -172,7 +155,7 @@ def test_default_grid_is_converged_to_one_percent():
         assert np.max(np.abs(a / b - 1)) < 0.01
 
 
-def test_time_step_follows_highest_frequency():
+def test_time_step_follows_highest_frequency(small_case):
     case = small_case()
     model = build_model(case)
     grids = frequency_grids(model)
@@ -225,6 +208,6 @@ def test_missing_case_file(tmp_path, capsys):
     assert "no such case file" in capsys.readouterr().err
 
 
-def test_unknown_output_point():
+def test_unknown_output_point(small_case):
     with pytest.raises(InputError, match="unknown point 'tender'"):
         small_case(outputs={"names": ["tender.lateral_acceleration"]})

@@ -1,7 +1,7 @@
 """Monte Carlo of spatially varying ground motion (issue 9): PEM against Monte Carlo for an
 incoherent case with soft soil under two piers, the sampled inputs, streams and bad input.
 
-The small case of tests/test_pem_train.py, earthquake only, Δt = 0.01 s (coarse, but both methods
+The small case of tests/conftest.py ("pem"), earthquake only, Δt = 0.01 s (coarse, but both methods
 integrate the same discrete system), on a PEM grid fine enough to be exact at the sampling
 error of the ensemble. Luco–Wong incoherence α = 2e-3 s/m (across a 64 m span γ = 0.66 at
 5 rad/s, 0.0014 at 20 rad/s), ρ = 0.5 lateral–vertical coupling, wave passage at 500 m/s, and a soft site
@@ -21,7 +21,6 @@ import warnings
 
 import numpy as np
 import pytest
-from test_pem_train import small_case
 
 from tbsym.cli import main
 from tbsym.errors import InputError
@@ -45,29 +44,37 @@ CROSSING_OUTPUTS = ["locomotive.lateral_displacement", "locomotive.vertical_disp
                     "bridge_midpoint.lateral_displacement"]
 
 
-def earthquake_case(sources=("earthquake",), **table):
-    return small_case(
-        excitation__sources=list(sources),
-        excitation__earthquake={"apparent_velocity": 500.0, "coherence": 0.5, **table},
-        analysis__dt=0.01,
-        grid__n_base=24,
-        grid__points_per_halfwidth=1.0,
-    )
+@pytest.fixture(scope="module")
+def earthquake_case(small_case):
+    """``earthquake_case(sources=("earthquake",), **table)``: the small PEM case of tests/conftest.py
+    at Δt = 0.01 s on a finer grid, wave passage at 500 m/s, ρ = 0.5, plus ``table``."""
+    def build(sources=("earthquake",), **table):
+        return small_case(
+            excitation__sources=list(sources),
+            excitation__earthquake={"apparent_velocity": 500.0, "coherence": 0.5, **table},
+            analysis__dt=0.01,
+            grid__n_base=24,
+            grid__points_per_halfwidth=1.0,
+        )
+    return build
 
 
-def crossing_case(**table):
-    """The train crosses a 2 × 24 m bridge within the record (ve = 300 m/s)."""
-    return small_case(
-        excitation__sources=["earthquake"],
-        excitation__earthquake={"apparent_velocity": 300.0, "coherence": 0.5, **table},
-        bridge__spans=[24.0, 24.0],
-        bridge__n_modes=6,
-        train__lead_in=0.0,
-        outputs__names=CROSSING_OUTPUTS,
-        analysis__dt=0.01,
-        grid__n_base=24,
-        grid__points_per_halfwidth=1.0,
-    )
+@pytest.fixture(scope="module")
+def crossing_case(small_case):
+    """``crossing_case(**table)``: the train crosses a 2 × 24 m bridge within the record (ve = 300 m/s)."""
+    def build(**table):
+        return small_case(
+            excitation__sources=["earthquake"],
+            excitation__earthquake={"apparent_velocity": 300.0, "coherence": 0.5, **table},
+            bridge__spans=[24.0, 24.0],
+            bridge__n_modes=6,
+            train__lead_in=0.0,
+            outputs__names=CROSSING_OUTPUTS,
+            analysis__dt=0.01,
+            grid__n_base=24,
+            grid__points_per_halfwidth=1.0,
+        )
+    return build
 
 
 # the small cases take coarse steps on purpose
@@ -75,7 +82,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
 
 
 @pytest.fixture(scope="module")
-def case():
+def case(earthquake_case):
     return earthquake_case(**INCOHERENT)
 
 
@@ -105,11 +112,12 @@ def band_statistics(pem_sd, mc_sd, n_samples, level=LEVEL):
 
 
 @pytest.mark.parametrize("build, table, seed, checked", [
-    (earthquake_case, INCOHERENT, 3, "bridge_midpoint."),
-    (crossing_case, CROSSING, 5, "locomotive."),
+    ("earthquake_case", INCOHERENT, 3, "bridge_midpoint."),
+    ("crossing_case", CROSSING, 5, "locomotive."),
 ], ids=["paper-bridge-soft-piers", "train-crossing-soft-abutment"])
 @pytest.mark.slow
-def test_pem_lies_in_the_monte_carlo_band_for_an_incoherent_case_with_soft_soil(build, table, seed, checked):
+def test_pem_lies_in_the_monte_carlo_band_for_an_incoherent_case_with_soft_soil(request, build, table, seed, checked):
+    build = request.getfixturevalue(build)  # the case builder fixture of that name
     case = build(**table)
     pem = run_pem_case(case)
     mc = run_mc_case(case, N_SAMPLES, seed=seed)
@@ -127,7 +135,7 @@ def test_pem_lies_in_the_monte_carlo_band_for_an_incoherent_case_with_soft_soil(
 
 
 @pytest.mark.slow
-def test_pem_and_monte_carlo_agree_for_both_sources_at_4096_samples():
+def test_pem_and_monte_carlo_agree_for_both_sources_at_4096_samples(earthquake_case):
     """Earthquake (incoherent, soft sites) with track irregularity: per source and combined, the
     ±2.8 % band at 99 %."""
     case = earthquake_case(("earthquake", "irregularity"), **INCOHERENT)
@@ -194,7 +202,7 @@ def test_chunk_columns_and_runs_do_not_depend_on_the_chunking(case, plan):
 # ---------------------------------------------------------------- full coherence
 
 
-def test_a_fully_coherent_table_is_the_wave_passage_monte_carlo_sample_for_sample():
+def test_a_fully_coherent_table_is_the_wave_passage_monte_carlo_sample_for_sample(earthquake_case):
     plain = earthquake_case()
     reference = run_mc_case(plain, 8, seed=4)
     for table in ({"coherency": "wave_passage"}, {"truncation": 1e-4}):
@@ -207,7 +215,7 @@ def test_a_fully_coherent_table_is_the_wave_passage_monte_carlo_sample_for_sampl
         np.testing.assert_array_equal(mc.variance, reference.variance)
 
 
-def test_full_coherence_through_the_2n_sampler_is_one_process_read_with_the_wave():
+def test_full_coherence_through_the_2n_sampler_is_one_process_read_with_the_wave(earthquake_case):
     """γ ≡ 1 as a Luco–Wong model with α = 0 takes the 2N × 2N path: every foundation's process is
     then the same x (to round-off of the eigen factor), and foundation f at t + t_f repeats
     foundation 0 at t, at rest until t_f: the wave-passage input of the paper."""

@@ -11,24 +11,22 @@ from hypothesis import strategies as st
 from reference_vehicle import load_table2, reference_matrices
 
 from tbsym.cli import main
-from tbsym.derive.vehicle import derive_vehicle
 from tbsym.solve.model.vehicle import VehicleType, load_vehicle, natural_frequencies, vehicle_matrices
 from tbsym.vehicle_schema import MATRIX_PARAMETERS
 
 BLOCKS = ("Mvv", "Cvv", "Kvv", "Kvw", "Cvw", "Mww", "Cww", "Kww", "fg_v", "fg_w")
 
 
-def sympy_matrices(parameters: dict[str, float]) -> dict[str, np.ndarray]:
-    derivation = derive_vehicle()
+def sympy_matrices(derivation, parameters: dict[str, float]) -> dict[str, np.ndarray]:
     values = {derivation.parameters[p.key]: parameters[p.key] for p in MATRIX_PARAMETERS}
     return {name: np.array(getattr(derivation, name).subs(values).evalf(), dtype=float).squeeze()
             for name in BLOCKS}
 
 
-def assert_three_routes_agree(parameters: dict[str, float]) -> None:
+def assert_three_routes_agree(derivation, parameters: dict[str, float]) -> None:
     generated = vehicle_matrices(VehicleType("test", parameters))
     reference = reference_matrices(parameters)
-    symbolic = sympy_matrices(parameters)
+    symbolic = sympy_matrices(derivation, parameters)
     for name in BLOCKS:
         scale = np.abs(reference[name]).max()
         np.testing.assert_allclose(getattr(generated, name), reference[name], rtol=1e-12, atol=1e-12 * scale,
@@ -38,18 +36,18 @@ def assert_three_routes_agree(parameters: dict[str, float]) -> None:
 
 
 @pytest.mark.parametrize("name", ["locomotive", "coach"])
-def test_table2_vehicles_three_routes(name):
-    assert_three_routes_agree(load_table2(name))
+def test_table2_vehicles_three_routes(derivation, name):
+    assert_three_routes_agree(derivation, load_table2(name))
 
 
 @settings(max_examples=5, deadline=None)
 @given(st.lists(st.floats(0.3, 3.0), min_size=len(MATRIX_PARAMETERS), max_size=len(MATRIX_PARAMETERS)))
-def test_random_parameters_three_routes(scales):
+def test_random_parameters_three_routes(derivation, scales):
     base = load_table2("locomotive")
     parameters = dict(base)
     for parameter, scale in zip(MATRIX_PARAMETERS, scales):
         parameters[parameter.key] = base[parameter.key] * scale
-    assert_three_routes_agree(parameters)
+    assert_three_routes_agree(derivation, parameters)
 
 
 def test_deck_matrices_apply_contact_map():

@@ -16,8 +16,6 @@ from tbsym.solve.methods.runner import build_model, run_pem_case
 from tbsym.solve.model.vehicle import load_vehicle
 from tbsym.vehicle_schema import FREE_COORDINATES, WHEELS, CONTACT_COORDINATES
 
-from test_pem_train import small_case
-
 
 @pytest.mark.parametrize("name", ["locomotive", "coach"])
 def test_wheel_forces_balance_the_whole_vehicle(name):
@@ -69,7 +67,7 @@ WHEEL_OUTPUTS = [f"vehicle1.{wheel}.{kind}" for wheel in ("w11L", "w22R")
                  for kind in ("lateral_force", "vertical_force", "derailment_margin")]
 
 
-def test_fast_pseudo_wheel_forces_equal_the_general_path():
+def test_fast_pseudo_wheel_forces_equal_the_general_path(small_case):
     """The phase-factored PEM wheel forces (rows per step plus fed-through wheelset input) equal
     the general input path's on the same pseudo excitations and state, on and off the bridge."""
     case = small_case(excitation__earthquake={"apparent_velocity": 300.0},
@@ -99,7 +97,7 @@ def test_fast_pseudo_wheel_forces_equal_the_general_path():
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
 
 
-def test_mean_wheel_load_is_static_off_the_bridge_and_random_forces_vanish_with_the_input():
+def test_mean_wheel_load_is_static_off_the_bridge_and_random_forces_vanish_with_the_input(small_case):
     case = small_case(outputs={"names": WHEEL_OUTPUTS})
     response = run_pem_case(case)
     model = build_model(case)
@@ -120,7 +118,10 @@ def test_mean_wheel_load_is_static_off_the_bridge_and_random_forces_vanish_with_
         assert np.all(sd[d] >= low * (1 - 1e-9) - 1e-9) and np.all(sd[d] <= high * (1 + 1e-9) + 1e-9)
 
 
-def test_monte_carlo_wheel_forces_agree_with_pem():
+# slow: about 27 s (400 samples); the default run compares PEM's and Monte Carlo's wheel events in
+# tests/test_mc_extremes.py
+@pytest.mark.slow
+def test_monte_carlo_wheel_forces_agree_with_pem(small_case):
     """The general input path (Monte Carlo) carries the wheel forces too: its ensemble SD and mean
     agree with PEM's within the sampling error."""
     from tbsym.solve.methods.montecarlo import run_mc_case
