@@ -20,6 +20,7 @@ COMMANDS = {
     "vehicle-modes": "vehicle_modes",
     "modes": "modes",
     "case": "case",
+    "ground-motion": "ground_motion",
     "run": "run",
     "history": "history",
     "mc": "mc",

@@ -240,16 +240,22 @@ def _plain(value):
 
 def _resolved_earthquake(case: Case, written: dict) -> dict:
     """The ``[excitation.earthquake]`` table of ``case`` with every default filled in, in the keys
-    the file used (the paper's parameters, or explicit ``lateral``/``vertical`` spectra)."""
+    the file used (the paper's parameters, explicit ``lateral``/``vertical`` spectra, or a design
+    ``spectrum`` table)."""
     motion = case.earthquake
     table: dict = {"coherence": motion.coherence, "apparent_velocity": motion.apparent_velocity,
                    "band": list(motion.band)}
-    if "lateral" in written:
+    design = motion.design
+    if design is not None:  # a design spectrum: its table as given, defaults filled in
+        table["spectrum"] = dict(design.table)
+    elif "lateral" in written:
         table["lateral"] = asdict(CloughPenzien.from_dict(written["lateral"]))
     else:
         table.update({k: float(written.get(k, EARTHQUAKE_DEFAULTS[k]))
                       for k in ("S0h", "omega_gh", "zeta_gh", "filter_ratio")})
-    if "vertical" in written:
+    if design is not None:
+        pass
+    elif "vertical" in written:
         table["vertical"] = asdict(CloughPenzien.from_dict(written["vertical"]))
     else:
         table.update({k: float(written.get(k, EARTHQUAKE_DEFAULTS[k]))

@@ -58,7 +58,13 @@ from typing import Mapping, NamedTuple, Sequence
 import numpy as np
 
 from tbsym.solve.excitation.coherency_models import WavePassage, coherency_from_dict
-from tbsym.solve.excitation.ground_motion import DEFAULT_EARTHQUAKE_LINES, QUANTITIES, GroundMotion, GroundMotionSamples
+from tbsym.solve.excitation.ground_motion import (
+    DEFAULT_EARTHQUAKE_LINES,
+    QUANTITIES,
+    SPECTRUM_TYPES,
+    GroundMotion,
+    GroundMotionSamples,
+)
 from tbsym.solve.excitation.modulation import Unmodulated
 from tbsym.solve.excitation.spectral_sampling import HarmonicSeries, check_sampling, sample_generator
 from tbsym.solve.excitation.spectra import CloughPenzien, cell_integrals
@@ -97,15 +103,17 @@ _SCALING_KEYS = ("target_pga", "peak_factor")
 
 @dataclass(frozen=True)
 class Site:
-    """The free-field spectra at one foundation: lateral and vertical :class:`CloughPenzien` (m²/s³)."""
+    """The free-field spectra at one foundation: lateral and vertical :class:`CloughPenzien` (m²/s³),
+    or tabulated ones (any of ``ground_motion.SPECTRUM_TYPES``: a design spectrum's PSDs)."""
 
     lateral: CloughPenzien
     vertical: CloughPenzien
 
     def __post_init__(self):
         for name in ("lateral", "vertical"):
-            if not isinstance(getattr(self, name), CloughPenzien):
-                raise InputError(f"site {name} = {getattr(self, name)!r}: expected a CloughPenzien spectrum")
+            if not isinstance(getattr(self, name), SPECTRUM_TYPES):
+                raise InputError(f"site {name} = {getattr(self, name)!r}: expected a CloughPenzien spectrum "
+                                 "or a TabulatedPSD")
 
     @classmethod
     def of(cls, motion: GroundMotion) -> "Site":
@@ -431,6 +439,11 @@ class SpatialGroundMotion:
         problems = Errors()
         base_table = {k: v for k, v in d.items() if k not in SPATIAL_KEYS}
         base = problems.check(GroundMotion.from_dict, base_table, where)
+        if "spectrum" in d and d.get("sites"):
+            # a site's keys modify the base's Clough–Penzien parameters; a design spectrum has none
+            problems.add(f"{where}.sites and {where}.spectrum: sites modify the Clough–Penzien parameters; "
+                         "give sites without a spectrum, or a spectrum without sites")
+            d = {k: v for k, v in d.items() if k != "sites"}
         coherency = problems.check(coherency_from_dict, d.get("coherency", WavePassage.name), f"{where}.coherency")
         x = np.asarray(foundation_x, dtype=float)
         sites = problems.check(_sites_from_list, d.get("sites", []), base_table, base, x.size, f"{where}.sites")
@@ -444,9 +457,14 @@ class SpatialGroundMotion:
             "coherency": to_dict() if to_dict else repr(self.coherency),
             "foundation_x": self.foundation_x.tolist(),
             "sites": [
-                {c: vars(getattr(site, c)) for c in ("lateral", "vertical")} for site in self.sites
+                {c: _spectrum_dict(getattr(site, c)) for c in ("lateral", "vertical")} for site in self.sites
             ],
         }
+
+
+def _spectrum_dict(spectrum) -> dict:
+    to_dict = getattr(spectrum, "to_dict", None)
+    return to_dict() if to_dict else dict(vars(spectrum))
 
 
 def _sites_from_list(tables, base_table: Mapping, base: GroundMotion | None, n_foundations: int,

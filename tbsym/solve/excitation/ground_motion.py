@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from tbsym.solve.model.defaults import EARTHQUAKE as _EARTHQUAKE
 from tbsym.solve.model.defaults import EQ9_COHERENCE
 from tbsym.solve.excitation.modulation import Modulation, Unmodulated
 from tbsym.solve.excitation.spectra import CloughPenzien, cell_integrals, two_sided_band_integral
+from tbsym.solve.excitation.tabulated_psd import TabulatedPSD
 from tbsym.solve.excitation.spectral_sampling import (
     BYTES_PER_BLOCK,
     EARTHQUAKE_STREAM,
@@ -92,7 +93,12 @@ EARTHQUAKE_LIMITS = {
 }
 #: Every key of an earthquake table read by GroundMotion.from_dict.
 EARTHQUAKE_KEYS = ("coherence", "apparent_velocity", "band", "modulation", "lateral", "vertical") \
-    + _PAPER_KEYS + _VERTICAL_RATIO_KEYS + ("target_pga", "peak_factor")
+    + _PAPER_KEYS + _VERTICAL_RATIO_KEYS + ("target_pga", "peak_factor", "spectrum")
+#: Keys that set the spectra the Clough–Penzien way: none of them goes with ``spectrum``.
+_CLOUGH_PENZIEN_KEYS = _PAPER_KEYS + _VERTICAL_RATIO_KEYS + ("lateral", "vertical", "target_pga", "peak_factor")
+#: What a component's spectrum may be: both offer psd(ω), variance(band) and scaled(factor),
+#: all that GroundMotion, the spatial earthquake and their samplers use of it.
+SPECTRUM_TYPES = (CloughPenzien, TabulatedPSD)
 
 
 def _eq44_vertical(lateral: CloughPenzien, intensity_ratio: float, frequency_ratio: float) -> CloughPenzien:
@@ -111,12 +117,16 @@ def _eq44_vertical(lateral: CloughPenzien, intensity_ratio: float, frequency_rat
 class GroundMotion:
     """Multi-support earthquake: lateral and vertical Clough–Penzien, Eq. (9) coupling, wave passage.
 
-    ``lateral``, ``vertical``: :class:`CloughPenzien` spectra (two-sided, m²/s³);
+    ``lateral``, ``vertical``: :class:`CloughPenzien` spectra (two-sided, m²/s³), or any
+    :data:`SPECTRUM_TYPES` object (a :class:`TabulatedPSD`, e.g. spectrum-compatible);
     ``coherence``: the factor ρ of Eq. (9), ``S_hv = S_vh = ρ·sqrt(S_hh·S_vv)``, in [−1, 1]
     (default 0.6, Sects. 6.2–6.3; 0 in Sect. 6.1, which is a case file's default: the case reader
     sets it; positive ρ couples +y with +z down);
     ``modulation``: ge(t) of Eq. (8); ``apparent_velocity``: ve (m/s, > 0, inf = uniform);
-    ``band``: (low, high) in rad/s, outside which the process has no power.
+    ``band``: (low, high) in rad/s, outside which the process has no power;
+    ``design``: the design spectrum the PSDs were matched to
+    (:class:`~tbsym.solve.excitation.spectrum_input.SpectrumEarthquake`), None for the paper's
+    parameters; it does not enter the comparison of two motions.
     """
 
     lateral: CloughPenzien
@@ -125,11 +135,13 @@ class GroundMotion:
     modulation: Modulation | Unmodulated = Modulation()
     apparent_velocity: float = _EARTHQUAKE["apparent_velocity"]
     band: tuple[float, float] = _EARTHQUAKE["band"]
+    design: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         for name in ("lateral", "vertical"):
-            if not isinstance(getattr(self, name), CloughPenzien):
-                raise InputError(f"{name} = {getattr(self, name)!r}: expected a CloughPenzien spectrum")
+            if not isinstance(getattr(self, name), SPECTRUM_TYPES):
+                raise InputError(f"{name} = {getattr(self, name)!r}: expected a CloughPenzien spectrum "
+                                 "or a TabulatedPSD")
         if not callable(self.modulation):
             raise InputError(f"modulation = {self.modulation!r}: expected a Modulation")
         object.__setattr__(self, "coherence", check_number("coherence", self.coherence, minimum=-1.0, maximum=1.0))
@@ -194,7 +206,9 @@ class GroundMotion:
         omega_g, zeta_g, omega_f, zeta_f}; the vertical one by Eq. (44) with
         ``vertical_intensity_ratio`` and ``vertical_frequency_ratio``, or as an explicit
         table ``vertical``; ``target_pga`` (m/s²) and ``peak_factor`` to rescale both
-        intensities (see :meth:`with_target_pga`).
+        intensities (see :meth:`with_target_pga`). Or, instead of all of these, ``spectrum``: a
+        design spectrum whose compatible PSDs are the lateral and vertical spectra
+        (:mod:`tbsym.solve.excitation.spectrum_input`).
 
         Every bad key is named by its path, ``where.key`` (``where.modulation.tb``,
         ``where.lateral.omega_g``), as written in the table; the InputError lists them all.
@@ -231,7 +245,27 @@ class GroundMotion:
         if "target_pga" in d and "peak_factor" not in d and modulation is not None and not strong_phase:
             problems.add(f"{key_path(where, 'target_pga')} = {d['target_pga']!r}: the modulation has no finite "
                          f"strong phase to take the peak factor from; give {key_path(where, 'peak_factor')}")
+        design = None
+        if "spectrum" in d:
+            clash = [k for k in _CLOUGH_PENZIEN_KEYS if k in d]
+            if clash:
+                problems.add(f"{key_path(where, 'spectrum')} and {', '.join(key_path(where, k) for k in clash)}: "
+                             "give either a design spectrum or the Clough–Penzien parameters, not both")
+            elif modulation is not None:
+                from tbsym.solve.excitation.spectrum_input import read_spectrum
+
+                try:
+                    band = check_band(d.get("band", _EARTHQUAKE["band"]), "band")
+                except InputError:  # recorded above
+                    band = None
+                strong = modulation.tc - modulation.tb if strong_phase else None
+                if band is not None:
+                    design = problems.check(read_spectrum, d["spectrum"], band, strong, key_path(where, "spectrum"))
         problems.raise_if_any()
+        if design is not None:
+            return cls(design.lateral_psd, design.vertical_psd, values.get("coherence", EQ9_COHERENCE),
+                       modulation, values.get("apparent_velocity", _EARTHQUAKE["apparent_velocity"]),
+                       d.get("band", _EARTHQUAKE["band"]), design)
         try:
             paper_args = {k: values[k] for k in _PAPER_KEYS + _VERTICAL_RATIO_KEYS if k in values}
             motion = cls.paper(

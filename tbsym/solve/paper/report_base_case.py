@@ -25,7 +25,8 @@ def readings_in_effect(base_toml: str) -> dict[str, str]:
         "ground": case.ground,
         "damping": f"{case.bridge.rayleigh_beta:g}",
         "coherence": f"{case.earthquake.coherence:g}",
-        "filter": f"{lateral.omega_f / lateral.omega_g:g}",
+        # a design spectrum's tabulated PSD has no filter ratio
+        "filter": f"{lateral.omega_f / lateral.omega_g:g}" if hasattr(lateral, "omega_f") else "none (design spectrum)",
         "steady_start": str(case.steady_start).lower(),
         "sources": "+".join(case.sources),
     }
