@@ -106,3 +106,23 @@ def test_a_target_no_psd_can_meet_names_its_period():
              "vertical_ratio": 0.6, "duration": 10.0}
     with pytest.raises(InputError, match=r"excitation\.earthquake\.spectrum: target at T = [0-9.]+ s"):
         case_from_dict({"excitation": {"earthquake": {"spectrum": table}}})
+
+
+def test_tbsym_case_prints_the_spectrum_and_what_was_derived_and_reads_back(tmp_path, capsys):
+    import tomllib
+
+    from tbsym.cli import main
+    from tbsym.solve.config.case import load_case
+
+    path = tmp_path / "ec8.toml"
+    path.write_text('[excitation.earthquake]\nspectrum = { code = "EC8", ground = "C", ag = 0.15, '
+                    'duration = 10.0, vertical_ratio = 0.7 }\n')
+    assert main(["case", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "# excitation.earthquake.spectrum, as derived" in text
+    assert "#   vertical: 0.7 × horizontal" in text and "#   unverified: EN 1998-1 Table 3.2" in text
+    assert "ag = 0.15  # g" in text and "duration = 10.0  # s" in text
+    back = tmp_path / "back.toml"
+    back.write_text(text)
+    assert tomllib.loads(text)["excitation"]["earthquake"]["spectrum"]["vertical_ratio"] == 0.7
+    assert load_case(back).earthquake == load_case(path).earthquake

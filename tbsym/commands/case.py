@@ -33,6 +33,26 @@ def _unit(path: list[str], units: dict) -> str | None:
     return None
 
 
+def design_lines(case) -> list[str]:
+    """Comment lines with the numbers derived from a design spectrum (none for the paper's parameters)."""
+    design = getattr(case.earthquake, "design", None)
+    if design is None:
+        return []
+    s = design.summary()
+    lines = ["# excitation.earthquake.spectrum, as derived (tbsym ground-motion shows the spectra):",
+             f"#   lateral: spectrum-compatible PSD of {s['horizontal']}, strong-motion duration "
+             f"{s['duration_s']:g} s: {s['lateral_iterations']} iterations, implied spectrum within "
+             f"{100 * s['lateral_max_relative_error']:.2f} % of the target; RMS acceleration "
+             f"{s['lateral_rms_acceleration_m_s2']:.4g} m/s²"]
+    if "vertical_iterations" in s:
+        lines.append(f"#   vertical: spectrum-compatible PSD of {s['vertical']}: {s['vertical_iterations']} "
+                     f"iterations, within {100 * s['vertical_max_relative_error']:.2f} %")
+    else:
+        lines.append(f"#   vertical: {s['vertical']} (PSD = ratio² × lateral)")
+    lines += [f"#   unverified: {note}" for note in s["unverified"]]
+    return lines
+
+
 def annotated_toml(case) -> str:
     """``case.resolved`` as TOML, with a header and the unit of each key as a trailing comment."""
     import re
@@ -44,6 +64,7 @@ def annotated_toml(case) -> str:
              "# SI units: m, s, kg, N, Pa, rad/s (speed in m/s); reading this file back gives the same case.",
              "# Keys without a default, absent unless set:"]
     lines += [f"#   {key}: {meaning}" for key, meaning in NO_VALUE.items()]
+    lines += design_lines(case)
     table: list[str] = []
     for line in toml_text(case.resolved).splitlines():
         header = re.fullmatch(r"\[(.*)\]", line)

@@ -170,7 +170,7 @@ def read_spectrum(d, band, strong_phase: float | None, where: str = "earthquake.
     parameters = builder(d, problems, where, table, damping)
     problems.raise_if_any()
     return _matched(canonical, _plain_key(parameters), ratio, float(duration), tuple(float(b) for b in band),
-                    _plain_key(table), where)
+                    tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in table.items()), where)
 
 
 def _ec8(d, problems: Errors, where: str, table: dict, damping) -> dict:

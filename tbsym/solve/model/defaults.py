@@ -124,6 +124,7 @@ NO_VALUE = {
     "excitation.earthquake.peak_factor": "Davenport's, from the strong phase (with target_pga)",
     "excitation.earthquake.coherency": "none: wave passage alone, the 2 × 2 spectra of Eq. (9)",
     "excitation.earthquake.sites": "none: one site",
+    "excitation.earthquake.spectrum": "none: the Clough–Penzien parameters (a design spectrum instead: README)",
 }
 
 #: The unit of every case-file key that has one (dotted path; ``*`` stands for any name).
@@ -147,6 +148,11 @@ UNITS = {
     "excitation.earthquake.omega_gh": "rad/s",
     "excitation.earthquake.target_pga": "m/s²",
     "excitation.earthquake.truncation": "variance share",
+    "excitation.earthquake.spectrum.ag": "g",
+    "excitation.earthquake.spectrum.basic_acceleration_g": "g",
+    "excitation.earthquake.spectrum.duration": "s",
+    "excitation.earthquake.spectrum.periods": "s",
+    "excitation.earthquake.spectrum.sa": "m/s²",
     "excitation.earthquake.modulation.tb": "s",
     "excitation.earthquake.modulation.tc": "s",
     "excitation.earthquake.modulation.c": "1/s",
