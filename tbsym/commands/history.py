@@ -29,6 +29,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--baseline", choices=("constant", "none"), default="constant",
                         help="record baseline: subtract the constant acceleration that zeroes the final "
                              "velocity (default), or none")
+    parser.add_argument("--record-set", metavar="FILE", nargs="+", default=None,
+                        help="two or more records (CSV or PEER .AT2 lateral components, in --units, × --scale) "
+                             "as the earthquake, one history each: writes record_set.json with every "
+                             "output's peak per record and their mean and SD over the set, and the "
+                             "Clough-Penzien PSD fitted to the records' mean response spectrum")
+    parser.add_argument("--pem", action="store_true",
+                        help="with --record-set: also run PEM under the fitted PSD and set its largest SD "
+                             "beside the records' peaks")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="result directory: a new or empty one (checked before computing; written in one step)")
     parser.add_argument("--overwrite", action="store_true",
@@ -53,6 +61,10 @@ def run(args) -> int:
     from tbsym.solve.methods.history import run_history, write_history
     from tbsym.solve.io.progress import step_progress
 
+    if args.record_set is not None:
+        return _record_set(args)
+    if args.pem:
+        raise InputError("--pem applies to --record-set FILE FILE …")
     if args.ground_motion is None and args.vertical is None and args.irregularity is None:
         raise InputError("give --ground-motion FILE, --irregularity FILE or both")
     record = _ground_record(args)
@@ -98,3 +110,39 @@ def _ground_record(args):
         except InputError:
             raise InputError(f"--units {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)") from None
     return read_ground_motion(args.ground_motion, vertical=args.vertical, units=units, scale=scale)
+
+
+def _record_set(args) -> int:
+    """``--record-set``: one history per record, statistics over the set (record_set.json)."""
+    import sys
+
+    from tbsym.errors import InputError, positive_finite
+    from tbsym.solve.config.case import load_case
+    from tbsym.solve.excitation.records import canonical_units, read_ground_motion
+    from tbsym.solve.methods.record_set import run_record_set, write_record_set
+
+    given = [name for name, value in (("--ground-motion", args.ground_motion), ("--vertical", args.vertical),
+                                      ("--irregularity", args.irregularity)) if value is not None]
+    if given:
+        raise InputError(f"--record-set and {', '.join(given)}: give a record set alone")
+    if len(args.record_set) < 2:
+        raise InputError(f"--record-set {args.record_set[0]}: expected at least 2 records for statistics over the set")
+    scale = 1.0 if args.scale is None else positive_finite("--scale", args.scale)
+    units = args.units
+    if units is not None:
+        try:
+            units = canonical_units(units)
+        except InputError:
+            raise InputError(f"--units {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)") from None
+    records = [read_ground_motion(path, units=units, scale=scale) for path in args.record_set]
+    case = load_case(args.case)
+    progress = None if args.quiet else (lambda i, n: print(f"record {i + 1}/{n}", file=sys.stderr))
+    summary = run_record_set(case, records, baseline=args.baseline, pem=args.pem, progress=progress)
+    directory = write_record_set(summary, args.out, overwrite=args.overwrite)
+    if not args.quiet:
+        width = max(len(name) for name in summary["outputs"])
+        print(f"{'output':<{width}}  {'mean peak':>12}  {'SD':>12}  unit")
+        for name, row in summary["outputs"].items():
+            print(f"{name:<{width}}  {row['mean_peak']:>12.5g}  {row['sd_peak']:>12.5g}  {row['unit']}")
+    print(f"wrote {directory}")
+    return 0

@@ -42,11 +42,11 @@ from tbsym.errors import InputError
 RESULT_FILE_NAMES = frozenset({
     "results.nc", "summary.json", "sd.png", "psd.png", "assessment.json",
     "history.nc", "history.csv", "history.png",
-    "ground_motion.json", "ground_motion.png",
+    "ground_motion.json", "ground_motion.png", "record_set.json",
 })
 # A directory is a tbsym result when one of these files carries the attribute tbsym writes.
 RESULT_MARKERS = {"results.nc": "tbsym_result_format", "history.nc": "tbsym_version",
-                  "ground_motion.json": "tbsym_result_format"}
+                  "ground_motion.json": "tbsym_result_format", "record_set.json": "tbsym_result_format"}
 # Testing hook: when set to a path, the writer creates that file just before the publishing
 # rename and waits while it exists, so that a test can kill the process in the gap.
 HOLD_BEFORE_PUBLISH = "TBSYM_TEST_HOLD_BEFORE_PUBLISH"
