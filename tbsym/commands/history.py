@@ -95,13 +95,22 @@ def run(args) -> int:
 
 def _ground_record(args):
     """The GroundRecord of --ground-motion/--vertical with --units and --scale, or None."""
-    from tbsym.errors import InputError, positive_finite
-    from tbsym.solve.excitation.records import canonical_units, read_ground_motion
+    from tbsym.errors import InputError
+    from tbsym.solve.excitation.records import read_ground_motion
 
     if args.ground_motion is None and args.vertical is None:
         if args.units is not None or args.scale is not None:
             raise InputError("--units and --scale apply to a ground-motion record; give --ground-motion FILE")
         return None
+    units, scale = _units_and_scale(args)
+    return read_ground_motion(args.ground_motion, vertical=args.vertical, units=units, scale=scale)
+
+
+def _units_and_scale(args) -> tuple[str | None, float]:
+    """``--units`` (canonical name or None: the file's own) and ``--scale`` (> 0, default 1)."""
+    from tbsym.errors import InputError, positive_finite
+    from tbsym.solve.excitation.records import canonical_units
+
     scale = 1.0 if args.scale is None else positive_finite("--scale", args.scale)
     units = args.units
     if units is not None:
@@ -109,16 +118,16 @@ def _ground_record(args):
             units = canonical_units(units)
         except InputError:
             raise InputError(f"--units {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)") from None
-    return read_ground_motion(args.ground_motion, vertical=args.vertical, units=units, scale=scale)
+    return units, scale
 
 
 def _record_set(args) -> int:
     """``--record-set``: one history per record, statistics over the set (record_set.json)."""
     import sys
 
-    from tbsym.errors import InputError, positive_finite
+    from tbsym.errors import InputError
     from tbsym.solve.config.case import load_case
-    from tbsym.solve.excitation.records import canonical_units, read_ground_motion
+    from tbsym.solve.excitation.records import read_ground_motion
     from tbsym.solve.methods.record_set import run_record_set, write_record_set
 
     given = [name for name, value in (("--ground-motion", args.ground_motion), ("--vertical", args.vertical),
@@ -127,13 +136,7 @@ def _record_set(args) -> int:
         raise InputError(f"--record-set and {', '.join(given)}: give a record set alone")
     if len(args.record_set) < 2:
         raise InputError(f"--record-set {args.record_set[0]}: expected at least 2 records for statistics over the set")
-    scale = 1.0 if args.scale is None else positive_finite("--scale", args.scale)
-    units = args.units
-    if units is not None:
-        try:
-            units = canonical_units(units)
-        except InputError:
-            raise InputError(f"--units {units!r}: allowed m/s2, g (9.80665 m/s²), gal (cm/s²)") from None
+    units, scale = _units_and_scale(args)
     records = [read_ground_motion(path, units=units, scale=scale) for path in args.record_set]
     case = load_case(args.case)
     progress = None if args.quiet else (lambda i, n: print(f"record {i + 1}/{n}", file=sys.stderr))

@@ -82,6 +82,7 @@ from tbsym.solve.excitation.design_spectra import DesignSpectrum, tabulated
 from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.peak_factors import PEAK_FACTORS, peak_factor, vanmarcke_equivalent_damping
 from tbsym.solve.excitation.spectra import cell_integrals
+from tbsym.solve.excitation.tabulated_psd import log_log_psd
 from tbsym.validation import check_band, check_number
 from tbsym.solve.excitation.spectral_sampling import (
     EARTHQUAKE_STREAM,
@@ -220,11 +221,7 @@ class SpectrumCompatiblePSD:
 
     def psd(self, omega) -> np.ndarray:
         """Two-sided PSD ((m/s²)²·s/rad) at ``omega`` (rad/s, any shape, even in ω)."""
-        w = np.abs(np.asarray(omega, dtype=float))
-        inside = (w >= self.omega[0]) & (w <= self.omega[-1])
-        clipped = np.clip(w, self.omega[0], self.omega[-1])
-        values = np.exp(np.interp(np.log(clipped), np.log(self.omega), np.log(self.density)))
-        return np.where(inside, values, 0.0)
+        return log_log_psd(self.omega, self.density, omega)
 
     def variance(self) -> float:
         """Variance of the stationary acceleration (m²/s⁴): ``2∫ G dω`` over the nodes' range."""

@@ -24,6 +24,17 @@ from tbsym.validation import check_number
 _QUANTITY_POWER = {"acceleration": 0, "velocity": -2, "displacement": -4}
 
 
+def log_log_psd(nodes: np.ndarray, density: np.ndarray, omega) -> np.ndarray:
+    """A PSD tabulated at increasing ``nodes`` (rad/s, > 0) read at ``omega`` (rad/s, any shape,
+    even in ω): straight lines in log ω – log S between nodes, zero outside them; the unit of
+    ``density``."""
+    w = np.abs(np.asarray(omega, dtype=float))
+    inside = (w >= nodes[0]) & (w <= nodes[-1])
+    clipped = np.clip(w, nodes[0], nodes[-1])
+    values = np.exp(np.interp(np.log(clipped), np.log(nodes), np.log(density)))
+    return np.where(inside, values, 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class TabulatedPSD:
     """A two-sided PSD table: ``omega`` (rad/s, increasing, > 0) and ``density`` (m²/s³, > 0).
@@ -47,11 +58,7 @@ class TabulatedPSD:
 
     def psd(self, omega) -> np.ndarray:
         """Two-sided PSD (m²/s³) at ``omega`` (rad/s, any shape, even in ω); zero outside the nodes."""
-        w = np.abs(np.asarray(omega, dtype=float))
-        inside = (w >= self.omega[0]) & (w <= self.omega[-1])
-        clipped = np.clip(w, self.omega[0], self.omega[-1])
-        values = np.exp(np.interp(np.log(clipped), np.log(self.omega), np.log(self.density)))
-        return np.where(inside, values, 0.0)
+        return log_log_psd(self.omega, self.density, omega)
 
     def scaled(self, factor: float) -> "TabulatedPSD":
         """Same shape, density × ``factor`` (> 0, dimensionless)."""
