@@ -297,7 +297,7 @@ def test_bridge_alone_split_matches_direct_absolute_integration_under_wave_passa
     assert np.max(np.abs(quasi[2] - abutment)) > 0.8 * np.max(np.abs(abutment))
 
 
-@pytest.mark.slow  # about 24 s: four runs at Δt = 5 and 2.5 ms
+@pytest.mark.slow  # 17–53 s: four runs at Δt = 5 and 2.5 ms
 def test_without_the_dropped_damping_term_the_difference_is_the_second_order_time_step_error():
     """With α = 0 the split drops nothing (the β-part of Eq. 17's damping term is identically
     zero), so what remains is the direct run's Newmark period error on the quasi-static motion,

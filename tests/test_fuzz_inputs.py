@@ -190,7 +190,7 @@ CASES = _case_inputs()
 VEHICLES = _vehicle_inputs()
 RECORDS = _record_inputs()
 # slow: case-001 and case-064 delete the assessment's `enabled = false` (the key, the table): a run
-# with its 24 wheel-force outputs, about 25 s each, where every other entry takes a few seconds
+# with its 24 wheel-force outputs, 20–60 s each, where every other entry takes a few seconds
 SLOW_CASES = {1, 64}
 
 

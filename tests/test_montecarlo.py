@@ -244,8 +244,9 @@ def test_the_gravity_column_gives_the_mean_response_of_a_separate_run(plan, mc):
 # ---------------------------------------------------------------- reproducibility
 
 
-# slow: about 25 s (four runs); the default run keeps a seed's bits (test_checkpoints_are_the_first_samples_of_the_run)
-# and chunk independence (tests/test_mc_extremes.py, tests/test_spatial_montecarlo.py)
+# slow: 25–63 s on the shared 2-core machine (four runs; 7 s with OPENBLAS_NUM_THREADS=1); the default
+# run keeps a seed's bits (test_checkpoints_are_the_first_samples_of_the_run) and chunk independence
+# (tests/test_mc_extremes.py, tests/test_spatial_montecarlo.py)
 @pytest.mark.slow
 def test_a_seeded_run_is_bit_for_bit_repeatable_and_chunk_independent(case, plan):
     reference = run_mc_case(case, 20, seed=7, plan=plan)

@@ -118,8 +118,8 @@ def test_mean_wheel_load_is_static_off_the_bridge_and_random_forces_vanish_with_
         assert np.all(sd[d] >= low * (1 - 1e-9) - 1e-9) and np.all(sd[d] <= high * (1 + 1e-9) + 1e-9)
 
 
-# slow: about 27 s (400 samples); the default run compares PEM's and Monte Carlo's wheel events in
-# tests/test_mc_extremes.py
+# slow: 24–59 s on the shared 2-core machine (400 samples; 13 s with OPENBLAS_NUM_THREADS=1); the
+# default run compares PEM's and Monte Carlo's wheel events in tests/test_mc_extremes.py
 @pytest.mark.slow
 def test_monte_carlo_wheel_forces_agree_with_pem(small_case):
     """The general input path (Monte Carlo) carries the wheel forces too: its ensemble SD and mean
