@@ -113,7 +113,10 @@ class TrainBridgeProblem:
             rows = evaluator.state_rows(self.at(t).contact)
             return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2])
 
-        return rows_at if evaluator.time_varying else rows_at(0.0)
+        if evaluator.time_varying:
+            return rows_at
+        rows = evaluator.constant_rows
+        return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2])
 
     def input_outputs(self, evaluator: OutputEvaluator, t: float):
         """(n_out, n_columns) what the inputs add to the outputs at t (s), or None (zero)."""

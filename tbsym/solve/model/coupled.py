@@ -172,7 +172,7 @@ class TrainBridgeSystem:
         """Gravity load (n_dof,) in N and N·m on the vehicles, modal force on the bridge."""
         return np.concatenate([self.fg_v, matrices.fgb])
 
-    def ground_load_rows(self, contact: Contact, matrices: CoupledMatrices):
+    def ground_load_rows(self, contact: Contact, matrices: CoupledMatrices, wheelset_map=None):
         """Load rows per unit ground displacement, velocity and acceleration at every ground point.
 
         Ground points: the N foundations (uy, uz each; their accelerations also drive the
@@ -182,9 +182,10 @@ class TrainBridgeSystem:
         quasi-static deck field; wheelsets before it ride the left abutment's motion (lag 0).
         With rigid ground off the bridge those rows are zero.
 
-        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``beyond``.
+        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``beyond``. ``wheelset_map``: the
+        :meth:`wheelset_ground_map` of ``contact`` when the caller already has it.
         """
-        W, beyond = self.wheelset_ground_map(contact)
+        W, beyond = self.wheelset_ground_map(contact) if wheelset_map is None else wheelset_map
         n_ground, n, n_found = W.shape[-1], self.n_modes, self.n_foundations
         rows_u = np.zeros((self.n_dof, n_ground))
         rows_v = np.zeros_like(rows_u)
@@ -279,7 +280,7 @@ class StepState:
         """``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and the positions (P,) m of the ground
         points past the bridge."""
         if self._ground_rows is None:
-            self._ground_rows = self.system.ground_load_rows(self.contact, self.matrices)
+            self._ground_rows = self.system.ground_load_rows(self.contact, self.matrices, self.wheelset_map)
         return self._ground_rows
 
     @property
