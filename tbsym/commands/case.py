@@ -6,14 +6,18 @@ the same case. TOML carries the unit of each key as a comment (:data:`tbsym.solv
 
 from __future__ import annotations
 
+from tbsym.commands.conventions import JSON_HELP, add_case
+
 HELP = ("a case (default: the built-in Sect. 6.1 case) with every default filled in, in SI units, "
-        "as a case file (TOML, or JSON with --json)")
+        "as a case file (TOML, or JSON with --json); --keys: the reference of every case, vehicle and sweep key")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("case", nargs="?", default=None, metavar="CASE",
-                        help="case TOML file (default: built-in Sect. 6.1 case)")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of TOML")
+    add_case(parser)
+    parser.add_argument("--json", action="store_true", help=JSON_HELP + " (the resolved case as JSON, not TOML)")
+    parser.add_argument("--keys", nargs="?", const="-", default=None, metavar="FILE",
+                        help="print the reference of every case, vehicle and sweep key (units, defaults, "
+                             "allowed values) as Markdown, or write it to FILE (docs/case-keys.md is it)")
 
 
 def _split_key(text: str) -> list[str]:
@@ -84,9 +88,31 @@ def run(args) -> int:
 
     from tbsym.solve.config.case import load_case
 
+    if args.keys is not None:
+        return _write_keys(args)
     case = load_case(args.case)
     if args.json:
         print(json.dumps(case.resolved, indent=1, ensure_ascii=False, allow_nan=False))
     else:
         print(annotated_toml(case), end="")
+    return 0
+
+
+def _write_keys(args) -> int:
+    from pathlib import Path
+
+    from tbsym.errors import InputError
+    from tbsym.solve.config.case_keys import reference_markdown
+
+    if args.case is not None or args.json:
+        raise InputError("--keys: the reference covers every case; give it without CASE and --json")
+    text = reference_markdown()
+    if args.keys == "-":
+        print(text, end="")
+        return 0
+    try:
+        Path(args.keys).write_text(text, encoding="utf-8")
+    except OSError as error:
+        raise InputError(f"--keys {args.keys}: cannot write ({error.strerror or error})") from None
+    print(f"wrote {args.keys}")
     return 0

@@ -1,12 +1,14 @@
-"""``tbsym history [CASE] --ground-motion FILE [--irregularity FILE] --out DIR``: deterministic
+"""``tbsym history [CASE] --ground-motion FILE [--irregularity FILE] -o DIR``: deterministic
 time histories of a case under a recorded ground motion and/or a track irregularity profile."""
+
+from tbsym.commands.conventions import add_case, add_json, add_out, add_overwrite, add_quiet
 
 HELP = ("deterministic time histories under a recorded ground acceleration and/or an irregularity "
         "profile; writes history.csv, history.nc, history.png")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
+    add_case(parser)
     parser.add_argument("--ground-motion", metavar="FILE", default=None,
                         help="the left abutment's ground acceleration, applied to every foundation with the "
                              "case's wave-passage lag: a CSV with columns time (s), lateral, vertical (in "
@@ -37,12 +39,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--pem", action="store_true",
                         help="with --record-set: also run PEM under the fitted PSD and set its largest SD "
                              "beside the records' peaks")
-    parser.add_argument("--out", required=True, metavar="DIR",
-                        help="result directory: a new or empty one (checked before computing; written in one step)")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
-                             "other files is never written into)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    add_out(parser, "result directory: a new or empty one (checked before computing; written in one step)")
+    add_overwrite(parser)
+    add_quiet(parser)
+    add_json(parser)
 
 
 def run(args) -> int:
@@ -50,16 +50,14 @@ def run(args) -> int:
 
     check_output_directory(args.out, args.overwrite, what="history", field="--out")  # fails now, not after computing
 
-    import sys
     import warnings
 
-    import numpy as np
-
+    from tbsym.commands.conventions import print_json, report_written
     from tbsym.errors import InputError
     from tbsym.solve.config.case import load_case
     from tbsym.solve.engine.newmark_stability import NonFiniteStateError
+    from tbsym.solve.io.progress import phase, phase_log, step_progress
     from tbsym.solve.methods.history import run_history, write_history
-    from tbsym.solve.io.progress import step_progress
 
     if args.record_set is not None:
         return _record_set(args)
@@ -68,29 +66,46 @@ def run(args) -> int:
     if args.ground_motion is None and args.vertical is None and args.irregularity is None:
         raise InputError("give --ground-motion FILE, --irregularity FILE or both")
     record = _ground_record(args)
-    case = load_case(args.case)
     formatwarning = warnings.formatwarning
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("always")
-            warnings.formatwarning = lambda message, *rest: f"tbsym history: warning: {message}\n"
-            with step_progress("history", enabled=not args.quiet) as progress:
-                result = run_history(case, record, args.irregularity, baseline=args.baseline,
-                                     progress=progress)
-    except NonFiniteStateError as error:
-        raise InputError(f"{error}; nothing written") from None
-    finally:
-        warnings.formatwarning = formatwarning
-    directory = write_history(result, args.out, overwrite=args.overwrite)
-    if not args.quiet:
-        print(f"{case.name}: {result.time.size - 1} steps of {result.attrs['dt_s']:g} s", file=sys.stderr)
+    with phase_log("history", enabled=not args.quiet) as log:
+        case = load_case(args.case)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("always")
+                warnings.formatwarning = lambda message, *rest: f"tbsym history: warning: {message}\n"
+                with step_progress("history", enabled=not args.quiet, building="building the model") as progress:
+                    result = run_history(case, record, args.irregularity, baseline=args.baseline,
+                                         progress=progress)
+        except NonFiniteStateError as error:
+            raise InputError(f"{error}; nothing written") from None
+        finally:
+            warnings.formatwarning = formatwarning
+        with phase("writing history.csv, history.nc, history.png"):
+            directory = write_history(result, args.out, overwrite=args.overwrite)
+        if log is not None:
+            log.line(f"{case.name}: {result.time.size - 1} steps of {result.attrs['dt_s']:g} s; {log.timings()}")
+    peaks = history_peaks(result)
+    if args.json:
+        print_json({"case": case.name, "directory": str(directory), "dt_s": float(result.attrs["dt_s"]),
+                    "n_steps": int(result.time.size - 1), "outputs": peaks})
+    elif not args.quiet:
         width = max(len(name) for name in result.outputs)
         print(f"{'output':<{width}}  {'max |total|':>12}  {'unit':<7} {'t (s)':>8}")
-        for name, unit, values in zip(result.outputs, result.units, result.response):
-            k = int(np.argmax(np.abs(values)))
-            print(f"{name:<{width}}  {abs(values[k]):>12.5g}  {unit:<7} {result.time[k]:>8.3f}")
-    print(f"wrote {directory}")
+        for name, row in peaks.items():
+            print(f"{name:<{width}}  {row['max_abs_total']:>12.5g}  {row['unit']:<7} {row['t']:>8.3f}")
+    report_written(directory, args)
     return 0
+
+
+def history_peaks(result) -> dict:
+    """Per output: the largest |total response| (its unit), when (s), and its unit."""
+    import numpy as np
+
+    peaks = {}
+    for name, unit, values in zip(result.outputs, result.units, result.response):
+        k = int(np.argmax(np.abs(values)))
+        peaks[name] = {"max_abs_total": float(abs(values[k])), "t": float(result.time[k]), "unit": unit}
+    return peaks
 
 
 def _ground_record(args):
@@ -125,6 +140,7 @@ def _record_set(args) -> int:
     """``--record-set``: one history per record, statistics over the set (record_set.json)."""
     import sys
 
+    from tbsym.commands.conventions import print_json, report_written
     from tbsym.errors import InputError
     from tbsym.solve.config.case import load_case
     from tbsym.solve.excitation.records import read_ground_motion
@@ -139,13 +155,15 @@ def _record_set(args) -> int:
     units, scale = _units_and_scale(args)
     records = [read_ground_motion(path, units=units, scale=scale) for path in args.record_set]
     case = load_case(args.case)
-    progress = None if args.quiet else (lambda i, n: print(f"record {i + 1}/{n}", file=sys.stderr))
+    progress = None if args.quiet else (lambda i, n: print(f"tbsym history: record {i + 1}/{n} …", file=sys.stderr))
     summary = run_record_set(case, records, baseline=args.baseline, pem=args.pem, progress=progress)
     directory = write_record_set(summary, args.out, overwrite=args.overwrite)
-    if not args.quiet:
+    if args.json:
+        print_json(summary)
+    elif not args.quiet:
         width = max(len(name) for name in summary["outputs"])
         print(f"{'output':<{width}}  {'mean peak':>12}  {'SD':>12}  unit")
         for name, row in summary["outputs"].items():
             print(f"{name:<{width}}  {row['mean_peak']:>12.5g}  {row['sd_peak']:>12.5g}  {row['unit']}")
-    print(f"wrote {directory}")
+    report_written(directory, args)
     return 0

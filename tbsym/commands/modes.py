@@ -1,25 +1,23 @@
-"""``tbsym modes [CASE] [--n N] [--json]``: the bridge's natural frequencies and mode labels."""
+"""``tbsym modes [CASE] [-n/--count N] [--json]``: the bridge's natural frequencies and mode labels."""
 
 from __future__ import annotations
+
+from tbsym.commands.conventions import JSON_HELP, add_case
 
 HELP = "natural frequencies (rad/s, Hz) and dominant deck motion of the bridge's modes"
 
 
 def add_arguments(parser) -> None:
+    add_case(parser, "TOML case file; its [bridge] table describes the bridge (default: the paper's bridge)")
     parser.add_argument(
-        "case",
-        nargs="?",
-        metavar="CASE",
-        help="TOML case file; its [bridge] table describes the bridge (default: the paper's bridge)",
-    )
-    parser.add_argument(
-        "--n",
+        "-n", "--count", "--n",  # --n: the earlier spelling
         dest="n_modes",
         metavar="N",
         default=None,
         help="number of modes to extract and print (default: the case's n_modes, 60 for the paper)",
     )
-    parser.add_argument("--json", action="store_true", help='print {"modes": [{"omega", "hz", "direction"}, ...]}')
+    parser.add_argument("--json", action="store_true",
+                        help=JSON_HELP + ': {"modes": [{"omega" (rad/s), "hz", "direction"}, ...]}')
 
 
 def read_bridge_table(path: str) -> dict:
@@ -46,9 +44,9 @@ def _mode_count(text: str | None):
     try:
         value = int(text)
     except ValueError:
-        raise _input_error(f"--n = {text!r}: expected an integer ≥ 1") from None
+        raise _input_error(f"--count = {text!r}: expected an integer ≥ 1") from None
     if value < 1:
-        raise _input_error(f"--n = {text!r}: expected an integer ≥ 1")
+        raise _input_error(f"--count = {text!r}: expected an integer ≥ 1")
     return value
 
 
@@ -72,7 +70,7 @@ def run(args) -> int:
     if n_modes is not None:
         if n_modes > spec.n_free:
             raise InputError(
-                f"--n = {n_modes}: expected at most {spec.n_free}, the number of free DOFs of this bridge"
+                f"--count = {n_modes}: expected at most {spec.n_free}, the number of free DOFs of this bridge"
             )
         spec = replace(spec, n_modes=n_modes)
 

@@ -1,7 +1,9 @@
-"""``tbsym sweep SWEEP --out DIR [--scheduler ADDRESS] [--workers N]``: a parameter study, one
+"""``tbsym sweep SWEEP -o DIR [--scheduler ADDRESS] [--workers N]``: a parameter study, one
 PEM run per case on Dask distributed (serially without Dask), finished cases skipped."""
 
 from contextlib import contextmanager
+
+from tbsym.commands.conventions import add_out, add_quiet
 
 HELP = "run a parameter sweep (a base case along axes of case fields) on Dask; writes DIR/sweep.nc and figures"
 
@@ -11,8 +13,7 @@ def add_arguments(parser) -> None:
         "sweep", metavar="SWEEP",
         help="sweep TOML file, or a built-in sweep: wave_passage, wave_velocity, train_speed, train_speed_velocity",
     )
-    parser.add_argument("--out", required=True, metavar="DIR",
-                        help="output directory: DIR/cases/<case>/ per case, DIR/sweep.nc, DIR/figures/")
+    add_out(parser, "output directory: DIR/cases/<case>/ per case, DIR/sweep.nc, DIR/figures/")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="address of a running Dask scheduler (e.g. tcp://host:8786); default: a LocalCluster")
@@ -20,7 +21,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=int, metavar="N", default=None,
                         help="LocalCluster worker processes, one thread each (default: one per CPU)")
     parser.add_argument("--list", action="store_true", help="list the cases and whether they are finished; run nothing")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+    add_quiet(parser)
 
 
 def run(args) -> int:

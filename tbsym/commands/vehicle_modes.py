@@ -1,5 +1,7 @@
 """``tbsym vehicle-modes``: a vehicle's 15 natural frequencies with the wheelsets held."""
 
+from tbsym.commands.conventions import JSON_HELP
+
 HELP = "print a vehicle's 15 natural frequencies (rad/s) with the wheelsets held"
 
 
@@ -9,7 +11,8 @@ def add_arguments(parser) -> None:
         default="locomotive",
         help="built-in vehicle name (locomotive, coach) or a vehicle .toml file (default: locomotive)",
     )
-    parser.add_argument("--json", action="store_true", help='print {"vehicle": NAME, "omega": [...]}')
+    parser.add_argument("--json", action="store_true",
+                        help=JSON_HELP + ': {"vehicle": NAME, "omega": [...] (rad/s)}')
 
 
 def run(args) -> int:

@@ -502,19 +502,22 @@ def write_result_files(
     has it already.
     """
     from tbsym.solve.io import figures
+    from tbsym.solve.io.progress import phase
 
     folder = Path(folder)
     dataset = to_dataset(response) if dataset is None else dataset
     outputs = _figure_outputs(response, figure_outputs)
-    figures.plot_sd(dataset, outputs, folder / SD_FIGURE)
-    if "psd" in dataset:
-        if psd_at is None:
-            psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
-        figures.plot_psd(dataset, outputs, psd_at, folder / PSD_FIGURE)
-    with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
-        json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
-        handle.write("\n")
-    dataset.to_netcdf(folder / RESULTS_FILE, engine="scipy")
+    with phase("drawing figures"):
+        figures.plot_sd(dataset, outputs, folder / SD_FIGURE)
+        if "psd" in dataset:
+            if psd_at is None:
+                psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
+            figures.plot_psd(dataset, outputs, psd_at, folder / PSD_FIGURE)
+    with phase("writing results.nc"):
+        with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
+            json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
+            handle.write("\n")
+        dataset.to_netcdf(folder / RESULTS_FILE, engine="scipy")
 
 
 def _wall_time(response: RandomResponse) -> float:

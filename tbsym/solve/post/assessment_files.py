@@ -16,6 +16,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.post.assessment import assess
 from tbsym.solve.io.files import staged_directory, staged_file
+from tbsym.solve.io.progress import phase
 from tbsym.solve.io.results import to_dataset, write_result_files
 
 __all__ = ["ASSESSMENT_FILE", "write_assessed_results", "write_assessment"]
@@ -47,9 +48,15 @@ def write_assessed_results(response, case, directory, *, overwrite: bool = False
     before anything is written. Returns (directory, report); InputError naming ``directory`` when
     it is refused or cannot be written."""
     dataset = to_dataset(response)
-    report = assess(dataset, case.assessment, case.points) if case.assessment.enabled else None
+    report = None
+    if case.assessment.enabled:
+        with phase("assessing running safety and ride comfort"):
+            report = assess(dataset, case.assessment, case.points)
     with staged_directory(directory, "results", overwrite=bool(overwrite), field="--out") as staging:
-        write_result_files(response, staging, dataset=dataset)
+        # the figures show the case's outputs; the assessment's wheel forces (24 per vehicle) would
+        # triple the drawing time, and their verdict is assessment.json
+        shown = tuple(name for name in response.outputs if name in case.outputs) or None
+        write_result_files(response, staging, dataset=dataset, figure_outputs=shown)
         if report is not None:
             _dump_assessment(report, staging / ASSESSMENT_FILE)
     return Path(directory), report

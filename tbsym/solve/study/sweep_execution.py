@@ -41,7 +41,7 @@ def choose_executor(scheduler: str | None, workers: int | None, serial: bool, n_
     except ImportError:
         if scheduler is not None:
             raise InputError(f"--scheduler {scheduler}: Dask is not installed; "
-                             "pip install 'tbsym[distributed]'") from None
+                             "pip install -e '.[distributed]' in the repository") from None
         return _run_serial, "serial, in-process (Dask not installed)"
     if scheduler is not None:
         client = _connect(scheduler)
