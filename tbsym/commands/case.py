@@ -102,7 +102,7 @@ def _write_keys(args) -> int:
     from pathlib import Path
 
     from tbsym.errors import InputError
-    from tbsym.solve.config.case_keys import reference_markdown
+    from tbsym.solve.study.key_reference import reference_markdown
 
     if args.case is not None or args.json:
         raise InputError("--keys: the reference covers every case; give it without CASE and --json")

@@ -52,9 +52,8 @@ def run(args) -> int:
     from tbsym.solve.io.ground_motion_figure import plot_ground_motion
     from tbsym.solve.io.progress import phase, phase_log
 
+    case = load_case(args.case)  # before any progress line: a bad case is one line of error
     with phase_log("ground-motion", enabled=not args.quiet):
-        with phase("reading the case (a design spectrum: its compatible PSDs)"):
-            case = load_case(args.case)
         summary = {"tbsym_result_format": "ground_motion/1", "tbsym_version": __version__, "case": case.name}
         with phase(f"response spectra of {samples} samples and a Clough-Penzien fit"):
             summary |= ground_motion_summary(case.earthquake, samples, seed)
