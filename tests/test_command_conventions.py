@@ -117,9 +117,14 @@ def tiny_runs(tmp_path_factory):
     off = root / "off.toml"
     off.write_text(TINY_CASE.replace("vehicles = []", "enabled = false"), encoding="utf-8")
     streams = {}
+
+    class Terminal(io.StringIO):  # progress shows on a terminal only
+        def isatty(self):
+            return True
+
     for label, argv in (("plain", [str(case)]), ("quiet", [str(case), "-q", "--no-assess"]),
                         ("json", [str(off), "--assess", "--json"])):
-        out, err = io.StringIO(), io.StringIO()
+        out, err = io.StringIO(), Terminal()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             code = main(["run", *argv, "-o", str(root / label)])
         streams[label] = (code, out.getvalue(), err.getvalue())
@@ -152,6 +157,19 @@ def test_every_long_phase_has_a_line_on_stderr_and_quiet_silences_them(tiny_runs
     assert out.splitlines()[-1] == f"wrote {root / 'plain'}" and "locomotive.lateral_acceleration" in out
     code, out, err = streams["quiet"]
     assert code == 0 and "tbsym run:" not in err and out == f"wrote {root / 'quiet'}\n"
+
+
+def test_progress_lines_stay_off_a_redirected_stderr(tmp_path, capsys):
+    """A captured (not a terminal) stderr gets no phase line: a bad input found only once the
+    model is built, an irregularity profile that misses the route, is still one line there."""
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY_CASE, encoding="utf-8")
+    profile = tmp_path / "bridge_only.csv"  # the train starts 50 m before the bridge (lead_in)
+    profile.write_text("x,ry,rtheta,rz\n" + "".join(f"{x},0,0,0\n" for x in range(0, 400, 10)), encoding="utf-8")
+    assert main(["history", str(case), "--irregularity", str(profile), "-o", str(tmp_path / "out")]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and "bridge_only.csv" in captured.err and captured.out == ""
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_assessment_follows_the_case_key_unless_a_switch_overrides_it(tiny_runs):

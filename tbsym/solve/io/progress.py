@@ -2,8 +2,9 @@
 
 A command opens a :func:`phase_log` (``tbsym run: building the model …``); code of any layer
 below marks its long phases with :func:`phase` (``with phase("drawing figures"): …``), which
-prints nothing when no log is open (the Python API, the tests, a ``--quiet`` command). The step
-bar (:func:`step_progress`) is tqdm on a terminal only.
+prints nothing when no log is open (the Python API, a ``--quiet`` command). Both show on a
+terminal only, as git's progress does: stderr redirected to a file or a pipe gets the warnings
+and errors alone (a bad input there is one line, whenever it is found).
 """
 
 from __future__ import annotations
@@ -45,9 +46,10 @@ _CURRENT: ContextVar[PhaseLog | None] = ContextVar("tbsym_phase_log", default=No
 
 @contextmanager
 def phase_log(command: str, enabled: bool = True, stream=None):
-    """Open the phase lines of ``command`` for the block (none when not ``enabled``); yields the
-    :class:`PhaseLog` or None."""
-    if not enabled:
+    """Open the phase lines of ``command`` for the block (none when not ``enabled`` or when
+    ``stream``, default stderr, is not a terminal); yields the :class:`PhaseLog` or None."""
+    stream = sys.stderr if stream is None else stream
+    if not (enabled and stream.isatty()):
         token = _CURRENT.set(None)
         try:
             yield None
