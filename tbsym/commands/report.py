@@ -1,17 +1,17 @@
-"""``tbsym report DIR [-o OUT] [--json]``: the toolkit's Sect. 6.2–6.3 numbers beside the paper's.
+"""``tbsym report STUDY [-o DIR] [--json]``: the toolkit's Sect. 6.2–6.3 numbers beside the paper's.
 
-Like every ``-o/--out`` of the command line, ``OUT`` is a folder: the report is ``OUT/report.md``
-(default ``DIR/report.md``)."""
+Like every ``-o/--out`` of the command line, ``DIR`` is a folder: the report is ``DIR/report.md``
+(default ``STUDY/report.md``)."""
 
 from tbsym.commands.conventions import add_json, add_out, add_quiet
 
-HELP = "Markdown report: sweep results in DIR beside every number and trend of the paper's Sects. 6.2-6.3"
+HELP = "Markdown report: sweep results in STUDY beside every number and trend of the paper's Sects. 6.2-6.3"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("directory", metavar="DIR",
-                        help="a `tbsym sweep` output directory, or a directory of them (DIR/*/sweep.nc)")
-    add_out(parser, "folder of the report, OUT/report.md (default: DIR); created if absent", required=False)
+    parser.add_argument("directory", metavar="STUDY",
+                        help="a `tbsym sweep` output directory, or a directory of them (STUDY/*/sweep.nc)")
+    add_out(parser, "folder of the report, DIR/report.md (default: STUDY); created if absent", required=False)
     add_quiet(parser)
     add_json(parser)
 
