@@ -211,3 +211,13 @@ def test_report_out_is_a_folder(tmp_path, capsys):
     assert main(["report", str(tmp_path), "-o", str(afile)]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "expected a folder" in error and afile.read_text() == "not a folder\n"
+
+
+def test_the_sweep_table_leaves_out_exactly_the_assessment_wheel_forces():
+    from tbsym.commands.sweep import WHEEL_FORCE_KINDS
+    from tbsym.solve.model.assessment_spec import CONTACT_KINDS, contact_output_name
+
+    assert WHEEL_FORCE_KINDS == tuple(f".{kind}" for kind in CONTACT_KINDS)
+    assert contact_output_name(0, "w11L", CONTACT_KINDS[0]).endswith(WHEEL_FORCE_KINDS)
+    assert not any(name.endswith(WHEEL_FORCE_KINDS) for name in
+                   ("locomotive.lateral_acceleration", "bridge_midpoint.vertical_displacement"))

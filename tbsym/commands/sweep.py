@@ -5,6 +5,10 @@ from contextlib import contextmanager
 
 from tbsym.commands.conventions import add_out, add_quiet
 
+#: The kinds of the assessment's wheel-force outputs (tbsym.solve.model.assessment_spec.CONTACT_KINDS),
+#: left out of the printed table (light: this module is imported by `tbsym --help`).
+WHEEL_FORCE_KINDS = (".vertical_force", ".lateral_force", ".derailment_margin")
+
 HELP = "run a parameter sweep (a base case along axes of case fields) on Dask; writes DIR/sweep.nc and figures"
 
 
@@ -126,7 +130,8 @@ def _print_table(result) -> None:
     dataset = read_sweep(result.out)
     axes = list(sweep_axes(dataset))
     flat = dataset if "case" in dataset.dims else dataset.stack(case=axes).reset_index("case")
-    outputs = [str(o) for o in dataset["output"].values]
+    everything = [str(o) for o in dataset["output"].values]
+    outputs = [o for o in everything if not o.endswith(WHEEL_FORCE_KINDS)]
     header = axes + [f"{o} ({dataset['unit'].sel(output=o).values})" for o in outputs]
     rows = []
     for i in range(flat.sizes["case"]):
@@ -138,6 +143,8 @@ def _print_table(result) -> None:
     print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
     for row in rows:
         print("  ".join(v.ljust(w) for v, w in zip(row, widths)))
+    if len(outputs) < len(everything):
+        print(f"(and {len(everything) - len(outputs)} wheel-force outputs of the assessment, in sweep.nc)")
 
 
 def _text(value) -> str:

@@ -91,7 +91,11 @@ def _write_case(task: CaseTask, response) -> None:
     directory = Path(task.directory)
     directory.mkdir(parents=True, exist_ok=True)
     _atomic_write_text(directory / CASE_FILE, task.text)
-    write_results(response, directory)
+    # the figures show the case's outputs, not the assessment's 24 wheel forces per vehicle
+    # (drawing them tripled a small case's time; they are in results.nc)
+    names = task.data.get("outputs", {}).get("names", ())
+    shown = tuple(name for name in response.outputs if name in names) or None
+    write_results(response, directory, figure_outputs=shown)
 
 
 def merge_case_task(task: CaseTask, part_directories: Sequence[Path | None]) -> CaseOutcome:
