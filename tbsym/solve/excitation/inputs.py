@@ -8,9 +8,11 @@ gives, at the :class:`~tbsym.solve.model.coupled.StepState` of a time t (s):
 * ``support_motion(step)``: the foundations' displacement, velocity and acceleration, each
   (2N, n_columns), rows foundation-major (uy, uz) (m, m/s, m/s²), or None for an input that
   moves no foundation: the deck outputs add their quasi-static field;
-* ``wheelset_input(step)``: ``[w; ẇ; ẅ]`` (Nv, 36, n_columns), the wheelset motion the modal
-  deck does not carry (ground, quasi-static deck, irregularities; m, rad and their rates), or
-  None: the wheel–rail forces feed it straight through.
+* ``wheelset_input(step, vehicles=None)``: ``[w; ẇ; ẅ]`` (Nv, 36, n_columns), the wheelset
+  motion the modal deck does not carry (ground, quasi-static deck, irregularities; m, rad and
+  their rates), or None: the wheel–rail forces feed it straight through. ``vehicles`` (0-based
+  indices): only those vehicles' rows, (len(vehicles), 36, n_columns), for the wheel forces of
+  the assessed vehicles alone.
 
 Two families share their physics here: a :class:`GroundInput` gives the free-field motion of its
 ground points (the foundations, then the ground under every wheelset past the bridge), and the
@@ -47,7 +49,7 @@ class InputSet:
     def support_motion(self, step: StepState):
         return None
 
-    def wheelset_input(self, step: StepState):
+    def wheelset_input(self, step: StepState, vehicles=None):
         return None
 
 
@@ -99,8 +101,10 @@ class GroundInput(InputSet):
         rows = 2 * step.system.n_foundations
         return tuple(part[:rows] for part in self.ground_points(step))
 
-    def wheelset_input(self, step: StepState):
+    def wheelset_input(self, step: StepState, vehicles=None):
         W = step.wheelset_map[0]
+        if vehicles is not None:
+            W = W[np.asarray(vehicles, dtype=int)]
         return np.concatenate([_wheelset_times(W, part) for part in self.ground_points(step)], axis=1)
 
 
@@ -125,8 +129,12 @@ class TrackInput(InputSet):
     def loads(self, step: StepState) -> np.ndarray:
         return step.system.irregularity_load(step.matrices, *self._cached_track(step))
 
-    def wheelset_input(self, step: StepState):
-        return np.concatenate(self._cached_track(step), axis=1)
+    def wheelset_input(self, step: StepState, vehicles=None):
+        parts = self._cached_track(step)
+        if vehicles is not None:
+            rows = np.asarray(vehicles, dtype=int)
+            parts = [part[rows] for part in parts]
+        return np.concatenate(parts, axis=1)
 
 
 def cubic_weights(u: np.ndarray) -> np.ndarray:

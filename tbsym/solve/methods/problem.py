@@ -47,6 +47,7 @@ class TrainBridgeProblem:
         self.reference = np.zeros(self.n_dof)  # u_s, set by start()
         self._step: StepState | None = None
         self._F = None
+        self._wheelset_rows = None  # wheelset_input's array for a subset of the vehicles
 
     # -- the engine's protocol --------------------------------------------------------------
     def at(self, t: float) -> StepState:
@@ -93,17 +94,28 @@ class TrainBridgeProblem:
                 block[:, columns] = part
         return blocks
 
-    def wheelset_input(self, t: float):
+    def wheelset_input(self, t: float, vehicles=None):
         """``[w; ẇ; ẅ]`` (Nv, 36, n_columns) of every column at t (s), or None when no input set
-        moves the wheelsets by itself."""
+        moves the wheelsets by itself. ``vehicles`` (0-based): only their rows are filled (the
+        others are not meaningful), and the array is reused by the next such call (the wheel forces of the
+        assessed vehicles need theirs alone; forming every vehicle's was most of the assessment's
+        cost in a long train)."""
         step = self.at(t)
-        parts = [(columns, inputs.wheelset_input(step)) for columns, inputs in zip(self.column_slices, self.input_sets)]
+        parts = [(columns, inputs.wheelset_input(step, vehicles=vehicles))
+                 for columns, inputs in zip(self.column_slices, self.input_sets)]
         parts = [(c, p) for c, p in parts if p is not None]
         if not parts:
             return None
-        out = np.zeros((self.system.n_vehicles, parts[0][1].shape[1], self.n_columns), dtype=self.dtype)
+        shape = (self.system.n_vehicles, parts[0][1].shape[1], self.n_columns)
+        if vehicles is None:
+            rows, out = slice(None), np.zeros(shape, dtype=self.dtype)
+        else:  # one array for every step
+            rows = np.asarray(vehicles, dtype=int)
+            if self._wheelset_rows is None or self._wheelset_rows.shape != shape:
+                self._wheelset_rows = np.zeros(shape, dtype=self.dtype)
+            out = self._wheelset_rows
         for columns, part in parts:
-            out[:, :, columns] = part
+            out[rows, :, columns] = part
         return out
 
     # -- outputs ----------------------------------------------------------------------------
@@ -125,7 +137,7 @@ class TrainBridgeProblem:
         if not (needs_support or needs_wheels):
             return None
         support = self.support_motion(t) if needs_support else None
-        wheelset = self.wheelset_input(t) if needs_wheels else None
+        wheelset = self.wheelset_input(t, vehicles=evaluator.wheel_vehicles) if needs_wheels else None
         return evaluator.input_part(self.at(t).contact, support, wheelset)
 
     def mean_offset(self, evaluator: OutputEvaluator, t: float) -> np.ndarray:

@@ -61,6 +61,7 @@ class OutputEvaluator:
         self.constant_rows = constant_output_rows(system, self.outputs)
         self.groups = wheel_groups(self.outputs)
         self.has_wheels = bool(self.groups)
+        self.wheel_vehicles = [vehicle for vehicle, _, _ in self.groups]  # 0-based, whose wheel forces are asked
         # deck outputs: quasi-static rows per unit foundation displacement (uy, uz of every foundation)
         self.quasi_rows = np.zeros((self.n_outputs, 2 * system.n_foundations))
         self.quantity = np.array([o.quantity for o in self.outputs], dtype=int)
