@@ -129,11 +129,14 @@ class TrackInput(InputSet):
     def loads(self, step: StepState) -> np.ndarray:
         return step.system.irregularity_load(step.matrices, *self._cached_track(step))
 
+    def track_of(self, step: StepState, vehicles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`track` under the wheelsets of ``vehicles`` (0-based) alone, (len(vehicles), 12, k)
+        each; a subclass whose loads do not need every vehicle's may form these rows only."""
+        rows = np.asarray(vehicles, dtype=int)
+        return tuple(part[rows] for part in self._cached_track(step))
+
     def wheelset_input(self, step: StepState, vehicles=None):
-        parts = self._cached_track(step)
-        if vehicles is not None:
-            rows = np.asarray(vehicles, dtype=int)
-            parts = [part[rows] for part in parts]
+        parts = self._cached_track(step) if vehicles is None else self.track_of(step, vehicles)
         return np.concatenate(parts, axis=1)
 
 

@@ -145,6 +145,12 @@ class PseudoIrregularity(TrackInput):
         r = self._r_hat * np.exp(1j * self.omega * step.t)
         return r, r * (1j * self.omega), r * (-(self.omega**2))
 
+    def track_of(self, step: StepState, vehicles):
+        # the loads are factored (below) and never form the track: only the asked vehicles' rows
+        self._prepare(step.system)
+        r = self._r_hat[np.asarray(vehicles, dtype=int)] * np.exp(1j * self.omega * step.t)
+        return r, r * (1j * self.omega), r * (-(self.omega**2))
+
     def loads(self, step: StepState) -> np.ndarray:
         system = step.system
         F = np.zeros((system.n_dof, self.n_columns), dtype=complex)
