@@ -8,6 +8,7 @@ import pytest
 from tbsym.errors import InputError
 from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.excitation.design_spectra import GRAVITY, eurocode8, gb50011
+from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.spectrum_compatible import spectrum_compatible_psd
 from tbsym.solve.excitation.tabulated_psd import TabulatedPSD
 
@@ -30,9 +31,13 @@ def test_ec8_case_runs_on_the_spectrum_compatible_psd():
     case = case_from_dict(tiny({"spectrum": EC8_C}), "tiny.toml")
     motion = case.earthquake
     assert isinstance(motion.lateral, TabulatedPSD) and isinstance(motion.vertical, TabulatedPSD)
-    lateral = spectrum_compatible_psd(eurocode8(0.15 * GRAVITY, "C", 1), 10.0, band=TINY_BAND)
+    # the duration alone makes the modulation: Eq. (8) with the paper's rise and decay, a 10 s strong
+    # phase; the PSDs are matched for that modulation
+    assert motion.modulation == Modulation(0.8, 10.8, 0.35)
+    lateral = spectrum_compatible_psd(eurocode8(0.15 * GRAVITY, "C", 1), 10.0, band=TINY_BAND,
+                                      modulation=motion.modulation)
     vertical = spectrum_compatible_psd(eurocode8(0.15 * GRAVITY, "C", 1, component="vertical"), 10.0,
-                                       band=TINY_BAND)
+                                       band=TINY_BAND, modulation=motion.modulation)
     omega = np.linspace(0.5, 30.0, 997)
     matrix = motion.psd_matrix(omega)
     assert np.array_equal(matrix[:, 0, 0], np.where(omega <= 25.0, lateral.psd(omega), 0.0))
@@ -53,7 +58,8 @@ def test_vertical_ratio_scales_the_lateral_psd_by_its_square():
 def test_gb50011_and_table_spectra_and_their_resolved_tables():
     gb = {"code": "GB50011", "site_class": "II", "group": 2, "intensity": 8, "duration": 10.0}
     case = case_from_dict({"excitation": {"earthquake": {"spectrum": gb}}})
-    expected = spectrum_compatible_psd(gb50011(site_class="II", group=2, intensity=8), 10.0)
+    expected = spectrum_compatible_psd(gb50011(site_class="II", group=2, intensity=8), 10.0,
+                                       modulation=case.earthquake.modulation)
     omega = np.geomspace(1.0, 80.0, 40)
     np.testing.assert_array_equal(case.earthquake.lateral.psd(omega), expected.psd(omega))
     resolved = case.resolved["excitation"]["earthquake"]
@@ -91,6 +97,8 @@ def test_paper_case_has_no_design_spectrum():
     (EC8_C, {"S0h": 1e-3}, "excitation.earthquake.spectrum and excitation.earthquake.S0h: give either"),
     (EC8_C, {"target_pga": 1.5}, "excitation.earthquake.spectrum and excitation.earthquake.target_pga: give either"),
     (EC8_C | {"colour": "red"}, {}, "excitation.earthquake.spectrum.colour"),
+    (EC8_C, {"modulation": {"tb": 0.8, "tc": 7.0, "c": 0.35}},
+     "excitation.earthquake.spectrum.duration = 10.0: expected the modulation's strong phase tc − tb = 6.2 s"),
 ])
 def test_bad_spectrum_keys_name_the_field(spectrum, extra, message):
     with pytest.raises(InputError) as error:

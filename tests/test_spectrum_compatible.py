@@ -2,9 +2,9 @@
 
 Acceptance (issue 18, items 2 and 3): the spectrum implied by the PSD within 5 % of the target
 over 0.1-4 s (EC8 Type 1 ground C, a_g = 0.15 g, 5 %, 10 s; GB 50011 8 degrees fortification);
-the mean 5 % spectrum of 200 seeded samples within 10 % over 0.1-4 s for EC8 (over 0.1-3 s for
-the GB 50011 case, see the test; about 5 s per case, so in the default run); a Clough–Penzien fit recovering known
-parameters and meeting the EC8 target within 15 %.
+the mean 5 % spectrum of 200 seeded samples within 10 % over 0.1-4 s for both (and, slow, of
+1000 samples within 7 %); a Clough–Penzien fit recovering known parameters and meeting the EC8
+target within 15 %.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from scipy.integrate import quad
 from tbsym.errors import InputError
 from tbsym.solve.excitation.design_spectra import GRAVITY, eurocode8, gb50011, tabulated
 from tbsym.solve.excitation.ground_motion import GroundMotion
-from tbsym.solve.excitation.modulation import Unmodulated
+from tbsym.solve.excitation.modulation import Modulation, Unmodulated
 from tbsym.solve.excitation.peak_factors import (
     der_kiureghian_peak_factor,
     vanmarcke_equivalent_damping,
@@ -199,15 +199,39 @@ def sampled_mean_spectrum(psd, n_samples):
     return spectra.mean(axis=0), spectra.std(axis=0, ddof=1) / math.sqrt(n_samples)
 
 
-@pytest.mark.parametrize("case, longest", [("ec8", 4.0), ("gb", 3.0)])
-def test_mean_spectrum_of_200_samples(case, longest, request):
+@pytest.mark.parametrize("case", ["ec8", "gb"])
+def test_mean_spectrum_of_200_samples(case, request):
     target, psd = request.getfixturevalue(case)
     mean, _ = sampled_mean_spectrum(psd, 200)
-    inside = CHECK_PERIODS <= longest + 1e-9
-    assert np.max(np.abs(mean / target(CHECK_PERIODS) - 1)[inside]) < 0.10
-    # GB 50011's spectrum stays high to 6 s: at 3.5-4 s the few-cycle, narrow-band response of the
-    # long-period oscillators peaks higher than the theory says (module notes of spectrum_compatible:
-    # +8 % at 3.5 s, +13 % at 4 s with 1000 samples), so its check stops at 3 s.
+    assert np.max(np.abs(mean / target(CHECK_PERIODS) - 1)) < 0.10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["ec8", "gb"])
+def test_the_modulated_theory_is_within_7_percent_of_1000_samples(case, request):
+    # 1000 samples put the standard error of the mean below 1.3 %: what is left is the theory's
+    # bias, which the stationary theory has up to 11 % (GB 50011 at 4 s: too few cycles)
+    target, psd = request.getfixturevalue(case)
+    mean, standard_error = sampled_mean_spectrum(psd, 1000)
+    assert np.all(standard_error / mean < 0.015)
+    assert np.max(np.abs(mean / target(CHECK_PERIODS) - 1)) < 0.07
+    stationary = spectrum_compatible_psd(target, DURATION, theory="stationary")
+    stationary_mean, _ = sampled_mean_spectrum(stationary, 1000)
+    if case == "gb":
+        assert stationary_mean[-1] / target(CHECK_PERIODS[-1]) - 1 > 0.08
+        assert abs(mean[-1] / target(CHECK_PERIODS[-1]) - 1) < 0.07
+
+
+def test_the_match_follows_the_case_modulation(ec8):
+    # matched for the paper's Eq. (8) envelope (6.2 s strong phase and a decay), the PSD is
+    # stronger than for a 10 s window, and the spectrum it implies under that envelope meets the target
+    target, window = ec8
+    eq8 = spectrum_compatible_psd(target, 6.2, modulation=Modulation(0.8, 7.0, 0.35))
+    assert eq8.relative_error() <= 0.05 and eq8.variance() > window.variance()
+    implied = eq8.implied_spectrum(CHECK_PERIODS)
+    assert np.max(np.abs(implied / target(CHECK_PERIODS) - 1)) < 0.05
+    t, a = eq8.samples(2, seed=2)
+    assert t[-1] > 7.0 + math.log(100) / 0.35  # the samples take the matched modulation
 
 
 def test_samples_are_reproducible_one_by_one_and_have_the_psd_variance(ec8):
@@ -240,6 +264,10 @@ def test_der_kiureghian_peak_factor_option(ec8):
     (lambda t: spectrum_compatible_psd(t, 10.0, omega=[5.0, 3.0, 9.0]), r"omega: 3 nodes: expected at least 3 increasing"),
     (lambda t: implied_spectrum(PAPER_LATERAL.psd, [1.0, 0.5], 0.05, 10.0),
      r"periods\[1\] = 0\.5: expected periods strictly increasing"),
+    (lambda t: spectrum_compatible_psd(t, 10.0, theory="exact"),
+     r"theory = 'exact': expected one of modulated, stationary"),
+    (lambda t: spectrum_compatible_psd(t, 10.0, modulation=Modulation(0.8, math.inf, 0.35)),
+     r"modulation = .*: expected an Eq\. \(8\) modulation with a finite tc"),
 ])
 def test_bad_input(call, pattern, ec8):
     target, _ = ec8

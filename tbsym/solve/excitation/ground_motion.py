@@ -101,6 +101,16 @@ _CLOUGH_PENZIEN_KEYS = _PAPER_KEYS + _VERTICAL_RATIO_KEYS + ("lateral", "vertica
 SPECTRUM_TYPES = (CloughPenzien, TabulatedPSD)
 
 
+def _spectrum_modulation(spectrum) -> Modulation:
+    """The modulation of a case that gives none: Eq. (8) with the paper's rise and decay, and a
+    strong phase tc − tb equal to a design spectrum's ``duration`` (s) when it gives a valid one."""
+    duration = spectrum.get("duration") if isinstance(spectrum, dict) else None
+    if isinstance(duration, (int, float)) and not isinstance(duration, bool) and 0.0 < duration < math.inf:
+        rise = _EARTHQUAKE["modulation"]["tb"]
+        return Modulation(rise, rise + float(duration), _EARTHQUAKE["modulation"]["c"])
+    return Modulation()
+
+
 def _eq44_vertical(lateral: CloughPenzien, intensity_ratio: float, frequency_ratio: float) -> CloughPenzien:
     """Vertical spectrum by Eq. (44): S0v = r_S·S0h, ωgv = r_ω·ωgh, ζgv = ζgh, ζfv = ζgv, ωfv/ωgv = ωfh/ωgh."""
     omega_gv = frequency_ratio * lateral.omega_g
@@ -229,7 +239,7 @@ class GroundMotion:
                    for table in ("lateral", "vertical") if table in d}
         modulation = d.get("modulation")
         if modulation is None:
-            modulation = Modulation()
+            modulation = _spectrum_modulation(d.get("spectrum"))
         elif isinstance(modulation, str) and modulation.lower() == "none":
             modulation = Unmodulated()
         elif isinstance(modulation, dict):
@@ -258,9 +268,9 @@ class GroundMotion:
                     band = check_band(d.get("band", _EARTHQUAKE["band"]), "band")
                 except InputError:  # recorded above
                     band = None
-                strong = modulation.tc - modulation.tb if strong_phase else None
                 if band is not None:
-                    design = problems.check(read_spectrum, d["spectrum"], band, strong, key_path(where, "spectrum"))
+                    design = problems.check(read_spectrum, d["spectrum"], band, modulation,
+                                            key_path(where, "spectrum"), "modulation" in d)
         problems.raise_if_any()
         if design is not None:
             return cls(design.lateral_psd, design.vertical_psd, values.get("coherence", EQ9_COHERENCE),

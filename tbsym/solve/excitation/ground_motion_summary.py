@@ -8,14 +8,16 @@
   (``motion.design``), or, for the paper's Clough–Penzien earthquake, which has no code target,
   its own implied spectrum;
 - the spectrum the PSD implies (:func:`~tbsym.solve.excitation.spectrum_compatible.implied_spectrum`:
-  expected peaks of oscillators at rest under the stationary PSD for the strong-motion duration);
+  expected peaks of oscillators at rest under the PSD with the motion's modulation, to the end of
+  the record; :mod:`~tbsym.solve.excitation.modulated_oscillators`);
 - the mean response spectrum of ``n_samples`` seeded samples of the motion at one foundation,
   with the motion's modulation (``GroundMotion.sample``, the samples Monte Carlo uses), each
   followed by 2π/ω_low of zeros so that the oscillators' free vibration counts, as in a record;
 - a Clough–Penzien fit to the lateral target (:func:`~tbsym.solve.excitation.psd_fit.fit_clough_penzien`).
 
-The duration of the implied spectra is the design's ``duration``, else the modulation's strong
-phase tc − tb; the damping the design's, else 5 %. Periods: :data:`PERIODS` (0.05–4 s); the
+The implied spectra use the modulation when it ends (finite tc, c > 0), else a window of the
+design's ``duration`` or the modulation's strong phase tc − tb; the damping is the design's,
+else 5 %. Periods: :data:`PERIODS` (0.05–4 s); the
 band limits the PSD to periods above 2π/ω_high (0.079 s for 80 rad/s), so the implied spectrum
 falls below a code spectrum at the shortest periods. Units SI throughout.
 """
@@ -32,7 +34,7 @@ from tbsym.solve.excitation.ground_motion import GroundMotion
 from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.psd_fit import fit_clough_penzien
 from tbsym.solve.excitation.sdof_response import response_spectrum
-from tbsym.solve.excitation.spectrum_compatible import implied_spectrum
+from tbsym.solve.excitation.spectrum_compatible import StrongPhaseWindow, implied_spectrum
 from tbsym.validation import check_integer
 
 #: Periods (s) of the spectra written: geometric over 0.05–4 s.
@@ -55,6 +57,15 @@ def _duration(motion: GroundMotion) -> float:
                      "duration of the implied spectrum from, or a design spectrum with its duration")
 
 
+def _envelope(motion: GroundMotion, duration: float):
+    """The envelope of the motion's records for the implied spectra: its modulation when that
+    ends, else a window of the duration (s)."""
+    modulation = motion.modulation
+    if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
+        return modulation
+    return StrongPhaseWindow(duration)
+
+
 def _record_end(motion: GroundMotion, duration: float) -> float:
     modulation = motion.modulation
     if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
@@ -75,7 +86,9 @@ def ground_motion_summary(motion: GroundMotion, n_samples: int = 50, seed: int =
     omega = np.geomspace(band[0], band[1], PSD_NODES)
     periods = PERIODS
     spectra = {c: getattr(motion, c) for c in COMPONENTS}
-    implied = {c: implied_spectrum(spectra[c].psd, periods, damping, duration, band=band) for c in COMPONENTS}
+    envelope = _envelope(motion, duration)
+    implied = {c: implied_spectrum(spectra[c].psd, periods, damping, duration, band=band, modulation=envelope)
+               for c in COMPONENTS}
     if design is not None:
         low, high = design.horizontal.period_range
         inside = (periods >= low) & (periods <= high)

@@ -34,31 +34,25 @@ periods take the correction of the nearest matched one. A target no PSD on the b
 (a notch or spike narrower than an oscillator's bandwidth, a spectrum the band cannot reach)
 leaves an error above tolerance after ``max_iterations``: an InputError names the period.
 
-Samples
--------
-:meth:`SpectrumCompatiblePSD.samples` draws seeded accelerations by the spectral representation
-of :mod:`tbsym.solve.excitation.spectral_sampling` (the same lines, generator and stream as the
-earthquake samples of ``GroundMotion``). By default a sample is **stationary over the duration
-s and zero after it** (:class:`StrongPhaseWindow`), the record running on for 2π/ω_low (the
-longest period the band drives) so that the oscillators' free vibration after the shaking is in
-the samples' spectra, as it is in a record's. That is the input the theory describes (a
-stationary input of duration s on oscillators at rest); the peak after the input stops is a
-real peak of the record, and leaving it out (taking the peak over s only) puts the long-period
-samples up to 10 % below the theory, whose equivalent damping is a mean over the build-up.
+The stationary theory above is fast but knows only a duration. By default (``theory =
+"modulated"``) the match is then corrected for the records the PSD will really drive: the
+spectrum implied under the modulation (a window of the duration, or the case's Eq. (8) rise,
+strong phase and decay) with the oscillators' free vibration to the end of the record, from the
+exact evolutionary moments and a non-stationary first passage
+(:mod:`tbsym.solve.excitation.modulated_oscillators`), at :data:`CORRECTION_PERIODS` periods;
+its ratio to the target rescales the stationary goal until the modulated spectrum is within
+``tolerance`` (accepting up to :data:`MODULATED_ACCEPTED` where a steeply falling spectrum cannot
+be met closer, and raising beyond).
 
-Measured (5 %, s = 10 s, 0.1-4 s; the worst period; tests/test_spectrum_compatible.py): for EC8
-Type 1 ground C, a_g = 0.15 g, the mean of 200 samples (seed 1) is within 6.9 % of the target
-(600 samples: the theory is within 7.5 % of the samples everywhere). The theory is weakest for
-long-period oscillators that see only a few cycles of a narrow-band response: for GB 50011
-8 degrees (0.20 g) fortification, group 2, site II, whose spectrum stays high to 6 s, the
-samples are within 4 % up to 3 s but 8 % above the target at 3.5 s and 13 % at 4 s (1000
-samples); for EC8 Type 2 ground A, 10 % below near 2 s. Der Kiureghian's peak factor is
-worse for EC8 Type 1 (14 %), Vanmarcke's from a stationary start too (14 %). Modulated
-instead by the paper's Eq. (8) rise and decay around a strong phase of s
-(:meth:`SpectrumCompatiblePSD.eq8_modulation`, pass it as ``modulation``): EC8 Type 1 within
-5.6 %, but the GB 50011 case 16 % above at 4 s (the 13 s decay tail lets long-period
-oscillators build up further): a case that modulates the PSD that way sees long periods above
-the target.
+Measured (5 %, 0.1-4 s, the worst period; 1000 samples, standard error of the mean 0.4-1.3 %):
+for EC8 Type 1 ground C, a_g = 0.15 g, a 10 s window, the samples' mean is within 6.1 % of the
+target with the modulated match (5.6 % above it near 0.6-0.9 s, 5.3 % below at 4 s), 6.0 % with
+the stationary one; for GB 50011 8 degrees (0.20 g) fortification, group 2, site II, whose
+spectrum stays high to 6 s, within 4.8 % with the modulated match and 10.8 % with the stationary
+one (whose long-period oscillators see too few cycles for its build-up and peak factor). Under
+the paper's Eq. (8) envelope (6.2 s strong phase) the modulated match keeps EC8's samples within
+7 % (400 samples), where a PSD matched for a 10 s stationary input puts them 15 % below at long
+periods. Der Kiureghian's peak factor (``peak_factor``) changes the stationary first step only.
 
 Why not pyRVT
 -------------
@@ -79,6 +73,7 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.excitation.design_spectra import DesignSpectrum, tabulated
+from tbsym.solve.excitation.modulated_oscillators import ModulatedOscillatorBank
 from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.peak_factors import PEAK_FACTORS, peak_factor, vanmarcke_equivalent_damping
 from tbsym.solve.excitation.spectra import cell_integrals
@@ -106,6 +101,16 @@ SAMPLE_DECAY = _EARTHQUAKE["modulation"]["c"]  # 1/s
 _QUADRATURE_POINTS_PER_HALFWIDTH = 20
 _MIN_QUADRATURE_POINTS = 4000
 _START_PEAK_FACTOR = 2.5
+#: How the implied spectrum is computed (spectrum_compatible_psd's ``theory``).
+THEORIES = ("modulated", "stationary")
+#: Periods at which the modulated theory corrects the stationary match, and the rounds allowed.
+CORRECTION_PERIODS = 16
+MAX_CORRECTIONS = 8
+#: The modulated match aims at ``tolerance`` but accepts up to this: a modulated record excites a
+#: long-period oscillator through its rise and decay even where the PSD has little energy, so a
+#: spectrum that falls steeply there (EC8's vertical one beyond 1 s) is met only to a few percent.
+#: The error reached is in the result (``relative_error``) and in `tbsym ground-motion`'s output.
+MODULATED_ACCEPTED = 0.05
 
 
 def as_target_spectrum(target) -> DesignSpectrum:
@@ -161,18 +166,34 @@ class OscillatorBank:
 
 
 def implied_spectrum(psd, periods, damping: float, duration: float, *, band=DEFAULT_BAND,
-                     peak_factor: str = "vanmarcke") -> np.ndarray:
-    """The pseudo-acceleration spectrum (m/s²) a stationary two-sided PSD implies (module notes).
+                     peak_factor: str = "vanmarcke", modulation=None) -> np.ndarray:
+    """The pseudo-acceleration spectrum (m/s²) a two-sided PSD implies (module notes).
 
     ``psd``: a function of ω (rad/s, array) giving the PSD ((m/s²)²·s/rad), e.g. the ``psd``
     method of a :class:`~tbsym.solve.excitation.spectra.CloughPenzien` or of a
     :class:`SpectrumCompatiblePSD`; it is taken as zero outside ``band`` (rad/s).
-    ``periods`` (s), ``damping`` ζ, ``duration`` s (s) of the stationary input.
+    ``periods`` (s), ``damping`` ζ, ``duration`` s (s) of the stationary input. With a
+    ``modulation`` (an envelope that ends, as :func:`spectrum_compatible_psd` takes) the spectrum
+    is that of the modulated record to its end (the "modulated" theory); without, of a stationary
+    input of the duration with ``peak_factor``.
     """
     damping, duration, band = check_match_inputs(damping, duration, band)
     periods = _check_periods(periods)
+    if modulation is not None:
+        modulation = _check_envelope(modulation)
+        bank = ModulatedOscillatorBank(periods, damping, modulation,
+                                       default_record_length(modulation, duration, band), band)
+        return bank.pseudo_acceleration(np.asarray(psd(bank.omega), dtype=float))
     bank = OscillatorBank(periods, damping, duration, band, peak_factor)
     return bank.pseudo_acceleration(np.asarray(psd(bank.omega), dtype=float))
+
+
+def _check_envelope(modulation):
+    if isinstance(modulation, StrongPhaseWindow) or (isinstance(modulation, Modulation)
+                                                     and math.isfinite(modulation.tc) and modulation.c > 0.0):
+        return modulation
+    raise InputError(f"modulation = {modulation!r}: expected an Eq. (8) modulation with a finite tc and "
+                     "a decay c > 0, or a StrongPhaseWindow: a record that never ends has no peak")
 
 
 def check_match_inputs(damping, duration, band):
@@ -218,6 +239,9 @@ class SpectrumCompatiblePSD:
     iterations: int
     target_label: str = ""
     unverified: tuple[str, ...] = field(default=())
+    theory: str = "modulated"
+    modulation: object = None
+    record_length: float | None = None
 
     def psd(self, omega) -> np.ndarray:
         """Two-sided PSD ((m/s²)²·s/rad) at ``omega`` (rad/s, any shape, even in ω)."""
@@ -238,9 +262,11 @@ class SpectrumCompatiblePSD:
         return float(np.max(np.abs(self.implied[inside] / self.target[inside] - 1.0)))
 
     def implied_spectrum(self, periods) -> np.ndarray:
-        """Sa (m/s²) this PSD implies at ``periods`` (s) with its damping, duration and peak factor."""
+        """Sa (m/s²) this PSD implies at ``periods`` (s) by the theory it was matched with: under
+        its modulation to the end of its record ("modulated"), or stationary over its duration."""
         return implied_spectrum(self.psd, periods, self.damping, self.duration, band=self.band,
-                                peak_factor=self.peak_factor)
+                                peak_factor=self.peak_factor,
+                                modulation=self.modulation if self.theory == "modulated" else None)
 
     def eq8_modulation(self) -> Modulation:
         """Eq. (8) with the paper's rise and decay and a strong phase tc − tb equal to the duration."""
@@ -251,11 +277,11 @@ class SpectrumCompatiblePSD:
                 n_frequencies: int = 1024) -> tuple[np.ndarray, np.ndarray]:
         """Seeded acceleration samples ``(t (nt,) s, a (n_samples, nt) m/s²)`` (module notes).
 
-        ``modulation``: a callable ge(t), default :class:`StrongPhaseWindow` (stationary over the
-        duration, zero after); a :class:`~tbsym.solve.excitation.modulation.Modulation` such as
-        :meth:`eq8_modulation` also fits. ``record_length`` (s): default the modulation's end
-        (the duration, or tc + ln(100)/c where the Eq. (8) envelope is below 1 %) plus 2π/ω_low
-        of free vibration. Sample i depends on (seed, i, n_frequencies) only, as the earthquake
+        ``modulation``: a callable ge(t), default the one the PSD was matched for (a
+        :class:`StrongPhaseWindow` of the duration unless another was given); a
+        :class:`~tbsym.solve.excitation.modulation.Modulation` such as :meth:`eq8_modulation` also
+        fits. ``record_length`` (s): default the modulation's end (the duration, or tc + ln(100)/c
+        where the Eq. (8) envelope is below 1 %) plus 2π/ω_low of free vibration. Sample i depends on (seed, i, n_frequencies) only, as the earthquake
         samples of ``GroundMotion``.
         """
         n_samples = check_integer("n_samples", n_samples, 1)
@@ -264,13 +290,10 @@ class SpectrumCompatiblePSD:
         n_frequencies = check_integer("n_frequencies", n_frequencies, 2)
         dt = check_number("dt", dt, minimum=0.0, include_minimum=False)
         if modulation is None:
-            modulation = StrongPhaseWindow(self.duration)
+            modulation = self.modulation if self.modulation is not None else StrongPhaseWindow(self.duration)
         if not callable(modulation):
             raise InputError(f"modulation = {modulation!r}: expected a function of time (a Modulation)")
-        end = self.duration
-        if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
-            end = modulation.tc + math.log(100.0) / modulation.c
-        length = end + 2.0 * math.pi / self.band[0]
+        length = default_record_length(modulation, self.duration, self.band)
         if record_length is not None:
             length = check_number("record_length", record_length, minimum=0.0, include_minimum=False)
         edges, lines = band_lines(self.band, n_frequencies)
@@ -296,6 +319,16 @@ class StrongPhaseWindow:
         return ((t >= 0.0) & (t <= self.duration)).astype(float)
 
 
+def default_record_length(modulation, duration: float, band) -> float:
+    """The end (s) of a record under ``modulation``: where the shaking ends (``duration`` s for a
+    window, tc + ln(100)/c for Eq. (8), where its envelope is below 1 %) plus 2π/ω_low (s) of free
+    vibration, the longest period the band (rad/s) drives."""
+    end = duration
+    if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
+        end = modulation.tc + math.log(100.0) / modulation.c
+    return end + 2.0 * math.pi / band[0]
+
+
 def default_nodes(band=DEFAULT_BAND, count: int = DEFAULT_NODES) -> np.ndarray:
     """Geometric PSD nodes over ``band`` (rad/s)."""
     return np.geomspace(band[0], band[1], count)
@@ -316,18 +349,24 @@ def _matched_periods(target: DesignSpectrum, nodes: np.ndarray, band) -> np.ndar
 
 
 def spectrum_compatible_psd(target, duration: float, damping: float | None = None, *,
-                            omega=None, periods=None, band=DEFAULT_BAND, peak_factor: str = "vanmarcke",
-                            tolerance: float = 0.01, max_iterations: int = 60) -> SpectrumCompatiblePSD:
+                            modulation=None, theory: str = "modulated", omega=None, periods=None,
+                            band=DEFAULT_BAND, peak_factor: str = "vanmarcke", tolerance: float = 0.01,
+                            max_iterations: int = 60) -> SpectrumCompatiblePSD:
     """The stationary two-sided PSD whose implied spectrum matches ``target`` (module notes).
 
     ``target``: a :class:`~tbsym.solve.excitation.design_spectra.DesignSpectrum` or a
     (periods s, Sa m/s²) table; ``duration`` s > 0 (s) the strong-motion duration;
     ``damping``: the oscillators' ζ, default (and if given, equal to) the target's;
+    ``modulation``: the envelope ge(t) the PSD will be used with (a
+    :class:`~tbsym.solve.excitation.modulation.Modulation` with a finite strong phase and decay,
+    or default a :class:`StrongPhaseWindow` of the duration); ``theory``: "modulated" (default:
+    the spectrum implied under that modulation, :mod:`~tbsym.solve.excitation.modulated_oscillators`)
+    or "stationary" (a stationary input of the duration, :class:`OscillatorBank`);
     ``omega``: PSD nodes (rad/s, increasing, inside ``band``; default 300 geometric over the
     band); ``periods``: matched oscillator periods (s, increasing; default the nodes' periods
     geometric over the target's range, :data:`EDGE_MARGIN` from the band edges, as dense as the
-    nodes); ``tolerance`` on
-    ``|implied/target − 1|``; ``peak_factor`` "vanmarcke" or "der_kiureghian".
+    nodes); ``tolerance`` on ``|implied/target − 1|``; ``peak_factor`` "vanmarcke" or
+    "der_kiureghian" (of the stationary theory, the modulated one's first step).
     """
     target = as_target_spectrum(target)
     if damping is None:
@@ -335,6 +374,9 @@ def spectrum_compatible_psd(target, duration: float, damping: float | None = Non
     elif abs(float(check_number("damping", damping)) - target.damping) > 1e-12:
         raise InputError(f"damping = {damping!r}: expected the target spectrum's damping {target.damping:g}")
     damping, duration, band = check_match_inputs(damping, duration, band)
+    if theory not in THEORIES:
+        raise InputError(f"theory = {theory!r}: expected one of {', '.join(THEORIES)}")
+    modulation = StrongPhaseWindow(duration) if modulation is None else _check_envelope(modulation)
     tolerance = check_number("tolerance", tolerance, minimum=1e-6, maximum=0.5)
     max_iterations = check_integer("max_iterations", max_iterations, 1)
     nodes = default_nodes(band) if omega is None else np.asarray(omega, dtype=float)
@@ -348,12 +390,29 @@ def spectrum_compatible_psd(target, duration: float, damping: float | None = Non
         i = int(np.flatnonzero(goal <= 0.0)[0])
         raise InputError(f"target at T = {periods[i]:.4g} s = {float(goal[i])!r} m/s²: expected a spectral "
                          "acceleration > 0 at every matched period")
-    bank = OscillatorBank(periods, damping, duration, (float(nodes[0]), float(nodes[-1])), peak_factor)
+    node_band = (float(nodes[0]), float(nodes[-1]))
+    bank = OscillatorBank(periods, damping, duration, node_band, peak_factor)
+    density, implied, iterations = _stationary_match(bank, nodes, periods, goal, tolerance, max_iterations)
+    record_length = default_record_length(modulation, duration, node_band)
+    if theory == "modulated":
+        density, periods, goal, implied, iterations = _modulated_match(
+            bank, nodes, periods, goal, density, damping, modulation, record_length, tolerance, max_iterations)
+    return SpectrumCompatiblePSD(nodes.copy(), density, damping, duration, peak_factor, node_band, periods, goal,
+                                 implied, iterations, target.label, target.unverified, theory, modulation,
+                                 record_length)
+
+
+def _stationary_match(bank: OscillatorBank, nodes, periods, goal, tolerance, max_iterations, density=None,
+                      strict: bool = True):
+    """Gasparini & Vanmarcke's iteration on the stationary theory (module notes): the PSD at the
+    nodes, the implied Sa (m/s²) at ``periods`` and the iterations used; InputError if it fails
+    (``strict``) or else the last PSD that was finite."""
     # nodes and oscillators in increasing frequency, for the interpolations below
     order = np.argsort(bank.omega_n)
     log_wn, log_nodes = np.log(bank.omega_n[order]), np.log(nodes)
-    start = 2.0 * bank.equivalent_damping * goal**2 / (math.pi * bank.omega_n * _START_PEAK_FACTOR**2)
-    density = np.exp(np.interp(log_nodes, log_wn, np.log(start[order])))
+    if density is None:
+        start = 2.0 * bank.equivalent_damping * goal**2 / (math.pi * bank.omega_n * _START_PEAK_FACTOR**2)
+        density = np.exp(np.interp(log_nodes, log_wn, np.log(start[order])))
     log_grid = np.log(bank.omega)
     for iteration in range(1, max_iterations + 1):
         on_grid = np.exp(np.interp(log_grid, log_nodes, np.log(density)))
@@ -363,15 +422,54 @@ def spectrum_compatible_psd(target, duration: float, damping: float | None = Non
         if not np.all(np.isfinite(error)):
             break
         if error.max() <= tolerance:
-            return SpectrumCompatiblePSD(nodes.copy(), density, damping, duration, peak_factor,
-                                         (float(nodes[0]), float(nodes[-1])), periods, goal, implied,
-                                         iteration, target.label, target.unverified)
-        density = density * np.interp(log_nodes, log_wn, ratio[order]) ** 2
-        if not np.all(np.isfinite(density) & (density > 0.0)):
+            return density, implied, iteration
+        updated = density * np.interp(log_nodes, log_wn, ratio[order]) ** 2
+        if not np.all(np.isfinite(updated) & (updated > 0.0)):
             break
+        density = updated
+    if strict:
+        raise _unmet(periods, goal, implied, error, nodes, iteration, tolerance)
+    return density, implied, iteration
+
+
+def _modulated_match(bank, nodes, periods, goal, density, damping, modulation, record_length, tolerance,
+                     max_iterations):
+    """Correct the stationary match until the spectrum implied under ``modulation`` meets the goal.
+
+    The modulated theory is checked at :data:`CORRECTION_PERIODS` periods over the matched range;
+    its ratio to the goal, interpolated in ln T, rescales the stationary theory's goal, which the
+    stationary iteration then meets again (the correction varies slowly with the PSD, so a few
+    rounds suffice). Returns the PSD at the nodes, the check periods (s), the goal and implied Sa
+    (m/s²) there and the total number of stationary iterations."""
+    check = np.geomspace(periods[0], periods[-1], min(CORRECTION_PERIODS, periods.size))
+    checked_goal = np.interp(np.log(check), np.log(periods), goal)
+    modulated = ModulatedOscillatorBank(check, damping, modulation, record_length, (nodes[0], nodes[-1]))
+    log_grid, log_nodes = np.log(modulated.omega), np.log(nodes)
+    stationary_goal, total, best = goal.copy(), 0, None
+    for _ in range(MAX_CORRECTIONS):
+        implied = modulated.pseudo_acceleration(np.exp(np.interp(log_grid, log_nodes, np.log(density))))
+        error = np.abs(implied / checked_goal - 1.0)
+        if best is None or error.max() < best[0].max():
+            best = (error, density, implied)
+        if error.max() <= tolerance:
+            break
+        correction = np.interp(np.log(periods), np.log(check), checked_goal / implied)
+        stationary_goal = stationary_goal * correction
+        density = density * np.interp(log_nodes, np.log(bank.omega_n[::-1]), correction[::-1]) ** 2
+        # the modulated check decides: the stationary goal is only a means to it
+        density, _, used = _stationary_match(bank, nodes, periods, stationary_goal, tolerance, max_iterations,
+                                             density, strict=False)
+        total += used
+    error, density, implied = best
+    if error.max() > max(tolerance, MODULATED_ACCEPTED):
+        raise _unmet(check, checked_goal, implied, error, nodes, MAX_CORRECTIONS, tolerance, "modulated ")
+    return density, check, checked_goal, implied, total
+
+
+def _unmet(periods, goal, implied, error, nodes, iterations, tolerance, which="") -> InputError:
     worst = int(np.nanargmax(np.where(np.isfinite(error), error, np.inf)))
-    raise InputError(
+    return InputError(
         f"target at T = {periods[worst]:.4g} s = {goal[worst]:.4g} m/s²: expected a spectrum a PSD on "
-        f"[{nodes[0]:g}, {nodes[-1]:g}] rad/s can meet; after {iteration} iterations the implied "
+        f"[{nodes[0]:g}, {nodes[-1]:g}] rad/s can meet; after {iterations} {which}iterations the implied "
         f"spectrum is {implied[worst]:.4g} m/s² there ({100 * error[worst]:.1f} % off, tolerance "
         f"{100 * tolerance:g} %): a notch or peak narrower than an oscillator's bandwidth?")

@@ -14,16 +14,23 @@ spectrum instead of the Clough–Penzien parameters. Keys by ``code``:
   strictly increasing) and ``sa`` (m/s², > 0), ``interpolation`` "loglog" (default) or "linear";
 
 and for every code ``damping`` ζ of the spectrum (default 0.05), ``duration`` the strong-motion
-duration s (s, > 0; default the modulation's strong phase tc − tb), ``vertical_ratio`` r: the
-vertical spectrum is r × the horizontal one (so its PSD is r² × the lateral PSD). Without it
-the vertical spectrum is the code's own (EC8 Table 3.4, GB 50011 §5.3: 0.65 × horizontal with
-T_g of group 1); a ``"table"`` needs ``vertical_ratio``.
+duration s (s, > 0), ``vertical_ratio`` r: the vertical spectrum is r × the horizontal one (so
+its PSD is r² × the lateral PSD). Without it the vertical spectrum is the code's own (EC8
+Table 3.4, GB 50011 §5.3: 0.65 × horizontal with T_g of group 1); a ``"table"`` needs
+``vertical_ratio``.
 
-Each spectrum becomes the stationary two-sided PSD whose implied spectrum matches it
-(:func:`~tbsym.solve.excitation.spectrum_compatible.spectrum_compatible_psd`, on the earthquake's
-band), wrapped as a :class:`~tbsym.solve.excitation.tabulated_psd.TabulatedPSD`; the earthquake
-keeps the case's modulation, coherence, apparent velocity and band. Matches are cached per
-(spectrum, band), so reading a case twice costs one match.
+Duration and modulation are one thing said twice, so a case gives either: with ``duration``
+alone the earthquake's modulation is Eq. (8) with the paper's rise (tb) and decay (c) and the
+strong phase tc − tb = s; with ``modulation`` alone s = tc − tb; with both they must agree.
+
+Each spectrum becomes the two-sided PSD whose implied spectrum under the earthquake's own
+modulation (the record the PEM and the samples use: rise, strong phase, decay, then free
+vibration) matches it (:func:`~tbsym.solve.excitation.spectrum_compatible.spectrum_compatible_psd`
+with ``theory="modulated"``, on the earthquake's band), wrapped as a
+:class:`~tbsym.solve.excitation.tabulated_psd.TabulatedPSD`; a modulation that never ends
+(``"none"``, tc = inf or c = 0) is matched as a window of the duration. The earthquake keeps the
+case's modulation, coherence, apparent velocity and band. Matches are cached per (spectrum,
+band, modulation), so reading a case twice costs one match.
 
 Every bad key is named by its path (``excitation.earthquake.spectrum.ground = 'F': expected one
 of A, B, C, D, E``); a target no PSD can meet names the period where the iteration fails.
@@ -32,6 +39,7 @@ of A, B, C, D, E``); a target no PSD can meet names the period where the iterati
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,7 +57,12 @@ from tbsym.solve.excitation.design_spectra import (
     gb50011,
     tabulated,
 )
-from tbsym.solve.excitation.spectrum_compatible import SpectrumCompatiblePSD, spectrum_compatible_psd
+from tbsym.solve.excitation.modulation import Modulation
+from tbsym.solve.excitation.spectrum_compatible import (
+    SpectrumCompatiblePSD,
+    StrongPhaseWindow,
+    spectrum_compatible_psd,
+)
 from tbsym.solve.excitation.tabulated_psd import TabulatedPSD
 from tbsym.validation import Errors, InputError, check_table, key_path
 
@@ -130,13 +143,19 @@ def _plain_key(table: dict) -> tuple:
     return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in table.items()))
 
 
-def read_spectrum(d, band, strong_phase: float | None, where: str = "earthquake.spectrum") -> SpectrumEarthquake:
+def read_spectrum(d, band, modulation=None, where: str = "earthquake.spectrum",
+                  modulation_given: bool = False) -> SpectrumEarthquake:
     """The :class:`SpectrumEarthquake` of a ``spectrum`` table (module notes).
 
-    ``band`` (rad/s) of the earthquake, on which the PSDs are matched; ``strong_phase`` (s) the
-    modulation's tc − tb, the default duration (None: the modulation has none, ``duration``
-    must be given). Raises one InputError naming every bad key by ``where.key``.
+    ``band`` (rad/s) of the earthquake, on which the PSDs are matched; ``modulation`` the
+    earthquake's envelope ge(t), for which the PSDs are matched when it ends (an Eq. (8)
+    :class:`~tbsym.solve.excitation.modulation.Modulation` with a finite tc and c > 0; otherwise
+    they are matched for a window of the duration); its strong phase tc − tb is the default
+    duration, and when ``modulation_given`` (the case gave it) a ``duration`` must equal it.
+    Raises one InputError naming every bad key by ``where.key``.
     """
+    finite = isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0
+    strong_phase = modulation.tc - modulation.tb if finite else None
     check_table(d, where)
     problems = Errors()
     code = d.get("code")
@@ -159,6 +178,10 @@ def read_spectrum(d, band, strong_phase: float | None, where: str = "earthquake.
         duration = None
     else:
         duration = strong_phase
+    if modulation_given and finite and duration is not None and abs(duration - strong_phase) > 1e-9:
+        problems.add(f"{key_path(where, 'duration')} = {d['duration']!r}: expected the modulation's strong "
+                     f"phase tc − tb = {strong_phase:g} s, or leave out one of the two (the PSD is matched "
+                     "for the modulation the case runs with)")
     table["duration"] = duration
     ratio = problems.number(d, "vertical_ratio", where, None, minimum=0.0, include_minimum=False)
     if ratio is not None:
@@ -169,8 +192,9 @@ def read_spectrum(d, band, strong_phase: float | None, where: str = "earthquake.
     builder = {"EC8": _ec8, "GB50011": _gb50011, "table": _table}[canonical]
     parameters = builder(d, problems, where, table, damping)
     problems.raise_if_any()
+    envelope = modulation if finite else StrongPhaseWindow(float(duration))
     return _matched(canonical, _plain_key(parameters), ratio, float(duration), tuple(float(b) for b in band),
-                    tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in table.items()), where)
+                    tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in table.items()), where, envelope)
 
 
 def _ec8(d, problems: Errors, where: str, table: dict, damping) -> dict:
@@ -250,7 +274,7 @@ def _renamed(message: str, where: str) -> str:
 
 @functools.lru_cache(maxsize=16)
 def _matched(code: str, parameters: tuple, ratio, duration: float, band: tuple, table: tuple,
-             where: str) -> SpectrumEarthquake:
+             where: str, modulation) -> SpectrumEarthquake:
     """Build and match the targets (cached: the case reader may read one table several times)."""
     args = {k: (list(v) if isinstance(v, tuple) else v) for k, v in parameters}
     try:
@@ -264,8 +288,9 @@ def _matched(code: str, parameters: tuple, ratio, duration: float, band: tuple, 
             horizontal = tabulated(args["periods"], args["pseudo_accelerations"], damping=args["damping"],
                                    interpolation=args["interpolation"], label="table")
             vertical = None
-        lateral = spectrum_compatible_psd(horizontal, duration, band=band)
-        vertical_match = None if vertical is None else spectrum_compatible_psd(vertical, duration, band=band)
+        lateral = spectrum_compatible_psd(horizontal, duration, band=band, modulation=modulation)
+        vertical_match = None if vertical is None else spectrum_compatible_psd(vertical, duration, band=band,
+                                                                              modulation=modulation)
     except InputError as error:
         raise InputError(_renamed(str(error), where)) from None
     unverified = tuple(dict.fromkeys(horizontal.unverified + (vertical.unverified if vertical else ())))
