@@ -265,7 +265,7 @@ def test_history_command_writes_csv_netcdf_and_png_atomically(tmp_path, record_f
     header = (out / "history.csv").read_text().splitlines()[0].split(",")
     assert header == ["time [s]"] + [f"{name} [{unit}]" for name, unit in zip(
         OUTPUTS, ["m/s^2", "m", "m", "m/s^2"])]
-    with xr.open_dataset(out / "history.nc", engine="scipy") as dataset:
+    with xr.open_dataset(out / "history.nc", engine="h5netcdf") as dataset:
         dataset = dataset.load()
     np.testing.assert_allclose(dataset["time"].values, np.arange(51) * 0.01, atol=1e-12)
     np.testing.assert_allclose(dataset["response"].values[:, :], np.array([table[n] for n in table.dtype.names[1:]]),

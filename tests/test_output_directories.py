@@ -167,10 +167,10 @@ def test_overwrite_replaces_an_earlier_result_as_a_whole_and_mc_results_are_repr
     assert (first / "results.nc").read_bytes() == (second / "results.nc").read_bytes()
     assert staging_beside(first) == [] and staging_beside(second) == []
 
-    from scipy.io import netcdf_file
+    import h5py
 
-    with netcdf_file(second / "results.nc", "r", mmap=False) as handle:
-        assert not hasattr(handle, "wall_time_s")
+    with h5py.File(second / "results.nc", "r") as handle:
+        assert "wall_time_s" not in handle.attrs and "seed" in handle.attrs
     times = [json.loads((folder / "summary.json").read_text())["wall_time_s"] for folder in (first, second)]
     assert all(value > 0 for value in times)
     assert read_results(second).attrs["wall_time_s"] == times[1]  # put back for readers such as sweeps

@@ -105,7 +105,7 @@ def test_round_trip_keeps_values_coordinates_units_and_attributes(pem_directory,
     assert json.loads(attrs["grid"]) == {"n_omega": 23, "refined": True}
     assert attrs["flag"] == 1
     assert attrs["dt_omega_max"] == 0.25  # netCDF names cannot hold '/'
-    assert dataset["time"].attrs["units"] == "s" and dataset["omega"].attrs["units"] == "rad/s"
+    assert dataset["time"].attrs["units"] == "s" and dataset["omega"].attrs["units"] == "rad s-1"
 
 
 def test_summary_maxima_equal_an_independent_search(pem_directory, pem_response):
@@ -229,7 +229,7 @@ def test_read_results_errors_name_the_directory(tmp_path):
     with pytest.raises(InputError, match="no results.nc"):
         read_results(tmp_path)
     (tmp_path / "results.nc").write_bytes(b"not a netCDF file at all")
-    with pytest.raises(InputError, match="not a readable netCDF3 file"):
+    with pytest.raises(InputError, match="not a readable netCDF file"):
         read_results(tmp_path)
     xr.Dataset({"x": ("time", np.arange(3.0))}).to_netcdf(tmp_path / "results.nc", engine="scipy")
     with pytest.raises(InputError, match="not a tbsym result") as caught:

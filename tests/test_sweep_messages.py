@@ -26,6 +26,7 @@ from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.study import sweep_execution
 from tbsym.solve.io.results import RandomResponse, read_results, to_dataset
+from tbsym.solve.io.netcdf_files import write_netcdf
 from tbsym.solve.study.sweep import run_sweep
 from tbsym.solve.study.sweep_dataset import read_sweep
 from tbsym.solve.study.sweep_spec import load_sweep, sweep_from_dict
@@ -92,8 +93,12 @@ def one_error_line(capsys) -> str:
 # ---------------------------------------------------------------- unreadable files
 
 
-def _results_bytes(tmp_path: Path) -> bytes:
-    to_dataset(synthetic_response()).to_netcdf(tmp_path / "whole.nc", engine="scipy")
+def _results_bytes(tmp_path: Path, file_format: str = "netCDF4") -> bytes:
+    """A whole results.nc as tbsym writes it now (netCDF4/HDF5) or wrote it before (netCDF3)."""
+    if file_format == "netCDF4":
+        write_netcdf(to_dataset(synthetic_response()), tmp_path / "whole.nc")
+    else:
+        to_dataset(synthetic_response()).to_netcdf(tmp_path / "whole.nc", engine="scipy")
     return (tmp_path / "whole.nc").read_bytes()
 
 
@@ -105,16 +110,17 @@ BROKEN = {
 }
 
 
+@pytest.mark.parametrize("file_format", ["netCDF4", "netCDF3"])
 @pytest.mark.parametrize("kind", sorted(BROKEN))
-def test_a_broken_results_nc_is_one_line_naming_the_file(tmp_path, capsys, kind):
+def test_a_broken_results_nc_is_one_line_naming_the_file(tmp_path, capsys, kind, file_format):
     make, reason = BROKEN[kind]
     broken = tmp_path / "broken"
     broken.mkdir()
-    (broken / "results.nc").write_bytes(make(_results_bytes(tmp_path)))
+    (broken / "results.nc").write_bytes(make(_results_bytes(tmp_path, file_format)))
     with pytest.raises(InputError) as caught:
         read_results(broken)
     message = str(caught.value)
-    assert message.startswith(f"{broken / 'results.nc'}: not a tbsym result: not a readable netCDF3 file")
+    assert message.startswith(f"{broken / 'results.nc'}: not a tbsym result: not a readable netCDF file")
     assert reason in message and "\n" not in message
     assert "pip" not in message and "netcdf4" not in message.lower()
 
@@ -171,7 +177,7 @@ def test_a_broken_sweep_nc_is_one_line_naming_the_file_in_report_and_sweep(tmp_p
         reason = "its attribute axes = 'apparent_velocity' is not JSON"
     else:
         path.write_bytes(BROKEN[kind][0](whole))
-        reason = "not a readable netCDF3 file (" + BROKEN[kind][1]
+        reason = "not a readable netCDF file (" + BROKEN[kind][1]
     with pytest.raises(InputError) as caught:
         read_sweep(out)
     message = str(caught.value)

@@ -98,11 +98,10 @@ def _has_marker(path: Path, attribute: str) -> bool:
         except Exception:  # unreadable or not JSON: not tbsym's
             return False
     try:
-        from scipy.io import netcdf_file
+        from tbsym.solve.io.netcdf_files import global_attribute
 
-        with netcdf_file(path, "r", mmap=True) as handle:  # the header only
-            return hasattr(handle, attribute)
-    except Exception:  # unreadable or not netCDF3: not tbsym's
+        return global_attribute(path, attribute) is not None  # netCDF3 or netCDF4, the header only
+    except Exception:  # unreadable or not netCDF: not tbsym's
         return False
 
 

@@ -50,6 +50,7 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.io.files import staged_directory
+from tbsym.solve.io.netcdf_files import cf_attributes, psd_unit, udunits, unit_attributes, unit_power, write_netcdf
 
 if TYPE_CHECKING:
     import xarray
@@ -79,7 +80,8 @@ RESERVED_ATTRIBUTES = (
     "confidence_level",
     "confidence_method",
 )
-_INT32_MAX = 2**31 - 1
+# Entries of RandomResponse.attrs that results.nc does not repeat: the version is tbsym_version.
+DROPPED_ATTRIBUTES = ("tbsym_version_run",)
 
 
 @dataclass
@@ -282,30 +284,40 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
 
     sources = np.array(response.source_names, dtype=object)
     outputs = np.array(response.outputs, dtype=object)
+    output_units = [udunits(unit) for unit in response.units]
+    variance_units = [unit_power(unit, 2) for unit in response.units]
     coords: dict[str, Any] = {
         "source": ("source", sources, {"long_name": "excitation source; 'combined' = all together"}),
         "output": ("output", outputs, {"long_name": "response quantity"}),
         "time": ("time", response.time, {"units": "s", "long_name": "time from the start of the run"}),
+        "unit": ("output", np.array(response.units, dtype=object),
+                 {"long_name": "SI unit of the output, of its sd, mean and extremes (UDUNITS-parsable)"}),
+        "variance_unit": ("output", np.array(variance_units, dtype=object),
+                          {"long_name": "unit of the output's variance (UDUNITS)"}),
     }
+    in_unit = unit_attributes(output_units, "unit")
     source_output_time = ("source", "output", "time")
     data_vars: dict[str, Any] = {
-        "sd": (source_output_time, sd, {"long_name": "standard deviation", "units_from": "unit"}),
-        "variance": (source_output_time, variances, {"long_name": "variance", "units_from": "unit, squared"}),
-        "mean": (("output", "time"), response.mean, {"long_name": "mean (gravity) response", "units_from": "unit"}),
-        "max_sd": (("source", "output"), max_sd, {"long_name": "maximum of sd over time", "units_from": "unit"}),
+        "sd": (source_output_time, sd, {"long_name": "standard deviation", **in_unit}),
+        "variance": (source_output_time, variances,
+                     {"long_name": "variance", **unit_attributes(variance_units, "variance_unit")}),
+        "mean": (("output", "time"), response.mean, {"long_name": "mean (gravity) response", **in_unit}),
+        "max_sd": (("source", "output"), max_sd, {"long_name": "maximum of sd over time", **in_unit}),
         "t_max": (("source", "output"), t_max, {"long_name": "time of max_sd", "units": "s"}),
-        "unit": ("output", np.array(response.units, dtype=object), {"long_name": "SI unit of the output"}),
     }
     if response.psd is not None:
-        coords["omega"] = ("omega", response.omega, {"units": "rad/s", "long_name": "circular frequency"})
+        psd_units = [psd_unit(unit) for unit in response.units]
+        coords["omega"] = ("omega", response.omega, {"units": "rad s-1", "long_name": "circular frequency"})
         coords["psd_time"] = ("psd_time", response.psd_time, {"units": "s", "long_name": "time of the kept PSDs"})
+        coords["psd_unit"] = ("output", np.array(psd_units, dtype=object),
+                                  {"long_name": "unit of the output's PSD, unit squared per rad/s (UDUNITS)"})
         combined_psd = response.psd.sum(axis=0, keepdims=True)
         data_vars["psd"] = (
             ("source", "output", "omega", "psd_time"),
             np.concatenate([response.psd, combined_psd], axis=0),
             {
-                "long_name": "time-dependent PSD",
-                "units_from": "unit, squared, per rad/s",
+                "long_name": "time-dependent PSD, two-sided in omega",
+                **unit_attributes(psd_units, "psd_unit"),
                 "convention": PSD_CONVENTION,
             },
         )
@@ -315,22 +327,32 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
             "confidence_method": str(response.confidence_method),
         }
         for name, bound, which in (("sd_lower", response.sd_lower, "lower"), ("sd_upper", response.sd_upper, "upper")):
-            data_vars[name] = (source_output_time, bound, {"long_name": f"{which} confidence bound of sd", **band})
+            data_vars[name] = (source_output_time, bound,
+                               {"long_name": f"{which} confidence bound of sd", **in_unit, **band})
 
     if response.sample_max is not None:
         coords["sample"] = ("sample", np.arange(response.sample_max.shape[2], dtype=np.int32),
-                            {"long_name": "sample index; sample i depends on (seed, i) only"})
+                            {"long_name": "sample index; sample i depends on (seed, i) only", "units": "1"})
         for name, values, which in (("sample_max", response.sample_max, "maximum"),
                                     ("sample_min", response.sample_min, "minimum")):
             data_vars[name] = (("source", "output", "sample"), values,
-                               {"long_name": f"{which} over time of mean + response of each sample",
-                                "units_from": "unit"})
+                               {"long_name": f"{which} over time of mean + response of each sample", **in_unit})
 
     attrs: dict[str, Any] = {}
     for key, value in response.attrs.items():
         name = _attribute_name(key)
-        if name not in RESERVED_ATTRIBUTES:
+        if name not in RESERVED_ATTRIBUTES and name not in DROPPED_ATTRIBUTES:
             attrs[name] = _netcdf_attribute(value)
+    described = {"pem": "the time-dependent pseudo-excitation method (PEM)",
+                 "monte_carlo": "Monte Carlo simulation on the same Newmark engine"}[response.method]
+    written_by = {"pem": "`tbsym run` or tbsym.run_pem_case", "monte_carlo": "`tbsym mc` or tbsym.run_mc_case"}
+    attrs.update(cf_attributes(
+        title=f"Non-stationary random response of a train crossing a bridge: {', '.join(response.sources)} "
+              f"({response.method})",
+        history=f"written by tbsym {__version__} ({written_by[response.method]}); no time stamp, so that the "
+                "file is byte-identical for the same case and tbsym version (the wall time is in summary.json)",
+        source=f"tbsym {__version__}, {described}",
+    ))
     attrs.update(
         tbsym_result_format=RESULT_FORMAT,
         tbsym_version=__version__,
@@ -342,8 +364,7 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
     if response.n_samples is not None:
         attrs["n_samples"] = _netcdf_attribute(int(response.n_samples))
     if response.seed is not None:
-        # Decimal text: a seed may exceed netCDF3's 32-bit integers; read_results turns it back.
-        attrs["seed"] = str(int(response.seed))
+        attrs["seed"] = _netcdf_attribute(int(response.seed))  # an integer (text only beyond 64 bits)
     if response.sd_lower is not None:
         attrs["confidence_level"] = float(response.confidence_level)
         attrs["confidence_method"] = str(response.confidence_method)
@@ -357,12 +378,16 @@ def _attribute_name(key) -> str:
 
 
 def _netcdf_attribute(value):
-    """``value`` in a type netCDF3 stores: str, float, 32-bit int or a numeric array; booleans
-    become 0/1, larger integers decimal text, anything else (dicts, None, mixed lists) JSON text."""
+    """``value`` in a type a netCDF4 attribute stores: str, float, a 64-bit (or, above 2⁶³,
+    unsigned 64-bit) integer or a numeric array; booleans become 0/1, integers beyond 64 bits
+    decimal text, anything else (dicts, None, mixed lists) JSON text."""
     if isinstance(value, (bool, np.bool_)):
-        return int(value)
+        return np.int8(value)
     if isinstance(value, (int, np.integer)):
-        return int(value) if abs(int(value)) <= _INT32_MAX else str(int(value))
+        value = int(value)
+        if -(2**63) <= value < 2**63:
+            return np.int64(value)
+        return np.uint64(value) if 0 <= value < 2**64 else str(value)
     if isinstance(value, (float, np.floating)):
         return float(value)
     if isinstance(value, str):
@@ -371,8 +396,8 @@ def _netcdf_attribute(value):
         array = np.asarray(value)
         if array.ndim == 1 and array.size and array.dtype.kind == "f":
             return array.astype(float)
-        if array.ndim == 1 and array.size and array.dtype.kind in "iu" and np.all(np.abs(array) <= _INT32_MAX):
-            return array.astype(np.int32)
+        if array.ndim == 1 and array.size and array.dtype.kind in "iu" and np.all(np.abs(array) < 2**63):
+            return array.astype(np.int64)
     return json.dumps(_json_safe(value))
 
 
@@ -514,7 +539,7 @@ def write_result_files(
     with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
         json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
         handle.write("\n")
-    dataset.to_netcdf(folder / RESULTS_FILE, engine="scipy")
+    write_netcdf(dataset, folder / RESULTS_FILE)
 
 
 def _wall_time(response: RandomResponse) -> float:

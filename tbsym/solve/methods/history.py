@@ -43,6 +43,7 @@ from tbsym.errors import InputError, positive_finite
 from tbsym.solve.config.case import STEP_PER_RADIAN, Case
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.io.files import staged_directory
+from tbsym.solve.io.netcdf_files import write_netcdf
 from tbsym.solve.excitation.inputs import GroundHistory, IrregularityProfiles, ProfileTable
 from tbsym.solve.excitation.records import STEP_TOLERANCE, GroundRecord, read_columns, read_ground_motion, strictly_increasing
 from tbsym.solve.methods.problem import TrainBridgeProblem
@@ -273,19 +274,38 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
 
 
 def to_dataset(result: HistoryResult):
-    """An xarray Dataset: ``response`` and ``gravity`` (output, time) in each output's unit,
-    ``unit`` (output), the time in s, and the run's attributes."""
+    """An xarray Dataset (``history.nc``): ``response`` and ``gravity`` (output, time) in each
+    output's unit, the coordinates ``time`` (s), ``output`` and ``unit`` (output; UDUNITS-parsable),
+    the CF attributes (:func:`~tbsym.solve.io.netcdf_files.cf_attributes`, no time stamp) and the
+    run's attributes (numbers typed, anything else as text)."""
     import xarray as xr
 
+    from tbsym import __version__
+    from tbsym.solve.io.netcdf_files import cf_attributes, udunits, unit_attributes
+
     attrs = {key: (value if isinstance(value, (str, int, float)) else str(value)) for key, value in result.attrs.items()}
+    inputs = " and ".join(name for name, key in (("a recorded ground motion", "ground_motion"),
+                                                  ("a measured irregularity profile", "irregularity"))
+                          if attrs.get(key)) or "gravity alone"
+    attrs = cf_attributes(
+        title=f"Deterministic time histories of a train crossing a bridge under {inputs}",
+        history=f"written by tbsym {__version__} (`tbsym history` or tbsym.run_history); no time stamp",
+        source=f"tbsym {__version__}, Newmark integration of the coupled train-bridge system",
+    ) | attrs
+    in_unit = unit_attributes([udunits(unit) for unit in result.units], "unit")
     return xr.Dataset(
         {
             "response": (("output", "time"), result.response,
-                         {"long_name": "total absolute response: gravity mean + inputs"}),
-            "gravity": (("output", "time"), result.gravity, {"long_name": "response to gravity alone (the mean)"}),
-            "unit": (("output",), np.array(result.units, dtype=object)),
+                         {"long_name": "total absolute response: gravity mean + inputs", **in_unit}),
+            "gravity": (("output", "time"), result.gravity,
+                        {"long_name": "response to gravity alone (the mean)", **in_unit}),
         },
-        coords={"time": ("time", result.time, {"units": "s"}), "output": ("output", np.array(result.outputs, dtype=object))},
+        coords={
+            "time": ("time", result.time, {"units": "s", "long_name": "time from the start of the run"}),
+            "output": ("output", np.array(result.outputs, dtype=object), {"long_name": "response quantity"}),
+            "unit": ("output", np.array(result.units, dtype=object),
+                     {"long_name": "SI unit of the output (UDUNITS-parsable)"}),
+        },
         attrs=attrs,
     )
 
@@ -322,7 +342,7 @@ def plot_history(result: HistoryResult, path) -> None:
 
 
 def write_history(result: HistoryResult, directory, *, overwrite: bool = False) -> Path:
-    """Write ``DIR/history.csv``, ``DIR/history.nc`` (netCDF3, xarray's scipy engine) and
+    """Write ``DIR/history.csv``, ``DIR/history.nc`` (netCDF4, :func:`~tbsym.solve.io.netcdf_files.write_netcdf`) and
     ``DIR/history.png``: all into a staging folder first, published in one step
     (:func:`~tbsym.solve.io.files.staged_directory`), so an error or a kill leaves ``DIR`` as it was.
     ``DIR`` must be new or empty or, with ``overwrite``, an earlier tbsym result, which is then
@@ -332,5 +352,5 @@ def write_history(result: HistoryResult, directory, *, overwrite: bool = False) 
     with staged_directory(directory, "history", overwrite=bool(overwrite), field="--out") as staging:
         plot_history(result, staging / HISTORY_PNG)
         write_csv(result, staging / HISTORY_CSV)
-        to_dataset(result).to_netcdf(staging / HISTORY_NC, engine="scipy")
+        write_netcdf(to_dataset(result), staging / HISTORY_NC)
     return directory

@@ -1,10 +1,12 @@
 """The combined Dataset of a sweep (``OUT/sweep.nc``): combined from the cases' results, written, read.
 
-Layout of ``sweep.nc`` (netCDF3, scipy engine). Case dimensions: in product mode one dimension
+Layout of ``sweep.nc`` (netCDF4/HDF5 with the CF attributes and units of
+:mod:`tbsym.solve.io.netcdf_files`; earlier sweeps' netCDF3 files read too). Case dimensions: in product mode one dimension
 per axis, named by the field's last component (``apparent_velocity``, ``speed_kmh``, ``sources``;
 the whole path with ``_`` for ``.`` when two axes share it), its coordinate the axis values
 (numbers as floats, ``inf`` included; lists of names joined by ``+``; anything else as JSON text)
-with the field path in the attribute ``field``; in list mode one dimension ``case`` with the axes
+with the field path in the attribute ``field`` and, for numbers, ``units`` (UDUNITS, e.g.
+"km h-1", "m s-1"); in list mode one dimension ``case`` with the axes
 as coordinates along it. Then, with C the case dimensions:
 
 - ``max_sd`` and ``t_max`` (C…, source, output): maximum over time of the SD (the output's unit)
@@ -20,8 +22,10 @@ as coordinates along it. Then, with C the case dimensions:
   time of that case's maximum combined SD of that output (the full S(ω, t) of a case stays in
   its ``results.nc``);
 - ``wall_time_s`` (C…), s; ``case_dir`` (C…) the case directory under ``OUT/cases``;
-  ``unit`` (output);
-- attributes: ``sweep_name``, ``sweep_toml`` (the sweep file), ``sweep_mode``, ``axes`` (JSON: dimension
+  coordinates ``unit`` (output, the output's unit) and ``psd_unit`` (output, of ``psd_at``);
+  ``max_sd``, ``sd`` and ``psd_at`` carry ``units`` when all outputs share one;
+- attributes: the CF ones (``Conventions``, ``title``, ``history``, ``source``, ``references``),
+  ``sweep_name``, ``sweep_toml`` (the sweep file), ``sweep_mode``, ``axes`` (JSON: dimension
   → field path), ``base_source`` and ``base_toml`` (the base case), ``tbsym_version``,
   ``psd_convention``, ``time_layout``, ``figures_omega_max`` (rad/s).
 
@@ -38,6 +42,7 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.io.files import staged_file
+from tbsym.solve.io.netcdf_files import cf_attributes, psd_unit, udunits, unit_attributes, write_netcdf
 from tbsym.solve.study.sweep_spec import Sweep
 from tbsym.solve.io.toml_writer import toml_text
 
@@ -111,25 +116,30 @@ def combine(sweep: Sweep, directories: Sequence[str | Path]) -> "xarray.Dataset"
     def arranged(array):
         return array[order].reshape(*shape, *array.shape[1:])
 
+    unit_list = [units[o] for o in outputs]
+    output_units = [udunits(unit) for unit in unit_list]
+    in_unit = unit_attributes(output_units, "unit")
+    psd_units = [psd_unit(unit) for unit in unit_list]
     coords: dict[str, Any] = {}
-    if sweep.mode == "product":
-        for axis in sweep.axes:
-            coords[axis.dim] = (axis.dim, axis.coordinate, {"field": axis.path})
-    else:
-        for axis in sweep.axes:
-            coords[axis.dim] = ("case", axis.coordinate, {"field": axis.path})
-    coords["source"] = ("source", np.array(sources, dtype=object))
-    coords["output"] = ("output", np.array(outputs, dtype=object))
+    for axis in sweep.axes:
+        coords[axis.dim] = (axis.dim if sweep.mode == "product" else "case", axis.coordinate, _axis_attributes(axis))
+    coords["source"] = ("source", np.array(sources, dtype=object),
+                        {"long_name": "excitation source; 'combined' = all together"})
+    coords["output"] = ("output", np.array(outputs, dtype=object), {"long_name": "response quantity"})
+    coords["unit"] = ("output", np.array(unit_list, dtype=object),
+                      {"long_name": "SI unit of the output, of its sd and max_sd (UDUNITS-parsable)"})
+    coords["psd_unit"] = ("output", np.array(psd_units, dtype=object),
+                          {"long_name": "unit of the output's PSD, unit squared per rad/s (UDUNITS)"})
     coords["time"] = ((*dims, "step"), arranged(time), {"units": "s", "long_name": "time of each case's steps"})
-    coords["omega"] = ((*dims, "frequency"), arranged(omega), {"units": "rad/s",
+    coords["omega"] = ((*dims, "frequency"), arranged(omega), {"units": "rad s-1",
                                                                "long_name": "each case's frequency grid"})
     case_dims = (*dims, "source", "output")
     data_vars = {
-        "max_sd": (case_dims, arranged(max_sd), {"long_name": "maximum of sd over time", "units_from": "unit"}),
+        "max_sd": (case_dims, arranged(max_sd), {"long_name": "maximum of sd over time", **in_unit}),
         "t_max": (case_dims, arranged(t_max), {"long_name": "time of max_sd", "units": "s"}),
-        "sd": ((*case_dims, "step"), arranged(sd), {"long_name": "standard deviation", "units_from": "unit"}),
+        "sd": ((*case_dims, "step"), arranged(sd), {"long_name": "standard deviation", **in_unit}),
         "psd_at": ((*case_dims, "frequency"), arranged(psd_at), {
-            "long_name": "two-sided PSD at psd_at_time", "units_from": "unit, squared, per rad/s",
+            "long_name": "two-sided PSD at psd_at_time", **unit_attributes(psd_units, "psd_unit"),
             "convention": PSD_CONVENTION}),
         "psd_at_time": ((*dims, "output"), arranged(psd_at_time), {
             "long_name": "time of psd_at: kept PSD time nearest to "
@@ -139,13 +149,18 @@ def combine(sweep: Sweep, directories: Sequence[str | Path]) -> "xarray.Dataset"
         "wall_time_s": (dims, arranged(wall), {"long_name": "wall time of the case's run", "units": "s"}),
         "case_dir": (dims, arranged(np.array([Path(d).name for d in directories], dtype=object)),
                      {"long_name": "the case's directory under OUT/cases"}),
-        "unit": ("output", np.array([units[o] for o in outputs], dtype=object), {"long_name": "SI unit of the output"}),
     }
-    attrs = {
+    attrs = cf_attributes(
+        title=f"Parameter study {sweep.name!r} of a train crossing a bridge: maxima, SD and PSD per case",
+        history=f"written by tbsym {__version__} (`tbsym sweep` or tbsym.run_sweep) from the cases' results.nc; "
+                "no time stamp",
+        source=f"tbsym {__version__}, one PEM or Monte Carlo run per case",
+    )
+    attrs.update({
         "sweep_name": sweep.name,
         "sweep_description": sweep.description,
         "sweep_toml": sweep.text,
-        "sweep_mode": sweep.mode,  # not "mode": scipy.io.netcdf_file keeps attributes as its own attributes
+        "sweep_mode": sweep.mode,  # not "mode": scipy.io.netcdf_file (earlier files) keeps attributes as its own
         "axes": json.dumps({axis.dim: axis.path for axis in sweep.axes}),
         "base_source": sweep.base_source,
         "base_toml": toml_text(sweep.base),
@@ -153,8 +168,37 @@ def combine(sweep: Sweep, directories: Sequence[str | Path]) -> "xarray.Dataset"
         "psd_convention": PSD_CONVENTION,
         "time_layout": TIME_LAYOUT,
         "figures_omega_max": sweep.omega_max,
-    }
+    })
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def _axis_attributes(axis) -> dict[str, str]:
+    """``field`` (the axis's case-file path), ``long_name`` and, for a numeric axis, ``units``
+    (UDUNITS) from the case-file unit table (:data:`tbsym.solve.model.defaults.UNITS`); a numeric
+    field the table does not name is dimensionless ("1")."""
+    attributes = {"field": axis.path, "long_name": f"swept case field {axis.path}"}
+    if axis.numeric:
+        unit = _field_unit(axis.path)
+        if unit is not None:
+            attributes["units"] = udunits(unit)
+    return attributes
+
+
+def _field_unit(path: str) -> str | None:
+    """The unit of the case-file field ``path`` ("1" when it has none; None when it is the
+    output's unit, which differs per output)."""
+    from fnmatch import fnmatchcase
+
+    from tbsym.solve.model.defaults import UNITS
+
+    if path.endswith("_kmh"):  # e.g. train.speed_kmh, the speed given in km/h
+        return "km/h"
+    for pattern, unit in UNITS.items():
+        if fnmatchcase(path, pattern):
+            if unit == "the output's unit":
+                return None
+            return "1" if unit == "variance share" else unit
+    return "1"
 
 
 def _case_order(sweep: Sweep) -> np.ndarray:
@@ -172,11 +216,11 @@ def _union(names: Iterable[str]) -> list[str]:
 
 
 def write_sweep_dataset(dataset: "xarray.Dataset", path: str | Path) -> Path:
-    """Write ``dataset`` to ``path`` (netCDF3, scipy engine) through a temporary file: a crash
-    leaves the previous file or none."""
+    """Write ``dataset`` to ``path`` (netCDF4, :func:`~tbsym.solve.io.netcdf_files.write_netcdf`)
+    through a temporary file: a crash leaves the previous file or none."""
     path = Path(path)
     with staged_file(path) as temporary:
-        dataset.to_netcdf(temporary, engine="scipy")
+        write_netcdf(dataset, temporary)
     return path
 
 

@@ -126,18 +126,10 @@ def finished(directory: str | Path, digest: str) -> bool:
     path = Path(directory) / "results.nc"
     if not path.is_file():
         return False
-    from scipy.io import netcdf_file
+    from tbsym.solve.io.netcdf_files import global_attribute
 
-    from tbsym.solve.io.netcdf_files import ENGINE_ERRORS
-
-    try:
-        with netcdf_file(path, "r") as handle:  # memory-mapped: only the header is read
-            recorded = getattr(handle, DIGEST_ATTRIBUTE, None)
-    except ENGINE_ERRORS:  # unreadable: not finished
-        return False
-    if isinstance(recorded, bytes):
-        recorded = recorded.decode("utf-8", "replace")
-    return recorded == digest
+    # netCDF3 (earlier tbsym) or netCDF4, the header only; None when unreadable: not finished
+    return global_attribute(path, DIGEST_ATTRIBUTE) == digest
 
 
 def finished_directory(cases_dir: Path, case: SweepCase) -> Path | None:
