@@ -25,6 +25,7 @@ COMMANDS = {
     "history": "history",
     "mc": "mc",
     "compare": "compare",
+    "export": "export",
     "sweep": "sweep",
     "report": "report",
 }

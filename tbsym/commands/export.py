@@ -1,0 +1,30 @@
+"""``tbsym export DIR [--csv] -o OUT [-q] [--json]``: a result directory's numbers as CSV files."""
+
+HELP = ("export a result directory (of run, mc or history) to CSV: SD(t), max SD, mean and PSD of "
+        "results.nc, the histories of history.nc, one long-format file per quantity")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("directory", metavar="DIR", help="result directory: the --out of `tbsym run`, `tbsym mc` "
+                                                         "or `tbsym history`")
+    parser.add_argument("--csv", action="store_true",
+                        help="write CSV files (the one format, also the default): a header row naming the "
+                             "columns and units, numbers exact (the shortest decimal that reads back the same)")
+    parser.add_argument("-o", "--out", required=True, metavar="OUT",
+                        help="a new or empty directory for the CSV files (written in one step)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    parser.add_argument("--json", action="store_true", help="print {file: data rows} as JSON on stdout")
+
+
+def run(args) -> int:
+    import json
+
+    from tbsym.solve.io.csv_export import export_csv
+
+    rows = export_csv(args.directory, args.out)
+    if args.json:
+        print(json.dumps({"out": str(args.out), "files": rows}, indent=1))
+    elif not args.quiet:
+        for name, count in rows.items():
+            print(f"wrote {args.out}/{name} ({count} rows)")
+    return 0
