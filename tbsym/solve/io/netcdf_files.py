@@ -1,10 +1,10 @@
 """The netCDF files tbsym writes (``results.nc``, ``history.nc``, ``sweep.nc``): their common CF
 attributes and units, writing them, and reading them with the toolkit's error conventions.
 
-Writing (:func:`write_netcdf`): netCDF4/HDF5 through xarray's h5netcdf engine, every numeric data
-variable gzip-compressed (level 4) with the shuffle filter, strings as variable-length strings,
-no ``_FillValue`` on coordinates nor on data variables without missing values (a data variable
-that holds NaN, e.g. the padding of ``sweep.nc``, keeps NaN as its fill value). HDF5 keeps no
+Writing (:func:`write_netcdf`): netCDF4/HDF5 through xarray's h5netcdf engine, every numeric
+variable but the dimension coordinates gzip-compressed (level 4) with the shuffle filter,
+strings as variable-length strings, no ``_FillValue`` on coordinates nor on data variables
+without missing values (a data variable that holds NaN, e.g. the padding of ``sweep.nc``, keeps NaN as its fill value). HDF5 keeps no
 object time stamps here (h5py creates datasets without ``track_times``), so a file depends on its
 content, h5py and HDF5 alone: two writes of the same Dataset are byte-identical.
 
@@ -147,8 +147,8 @@ def write_netcdf(dataset: "xarray.Dataset", path) -> None:
             dataset[name] = variable.copy(data=values.astype(object))
             values = dataset[name].values
         options: dict[str, Any] = {}
-        if values.dtype.kind in "fiu" and values.size > 1 and name not in dataset.coords:
-            options.update(COMPRESSION)
+        if values.dtype.kind in "fiu" and values.size > 1 and name not in dataset.dims:
+            options.update(COMPRESSION)  # all but the (small, 1-D) dimension coordinates
         if values.dtype.kind in "fc":
             keeps_nan = name not in dataset.coords and bool(np.isnan(values).any())
             if not keeps_nan:
