@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -64,10 +65,57 @@ def dimension(units: str) -> tuple[int, ...]:
     return tuple(int(value) for value in total)
 
 
-@pytest.fixture(scope="module")
-def written(tmp_path_factory) -> dict[str, Path]:
-    """The four kinds of file, written by the commands."""
-    root = tmp_path_factory.mktemp("files")
+def synthetic_files(root: Path) -> dict[str, Path]:
+    """The four kinds of file through tbsym's own writers (to_dataset + write_netcdf, the sweep by
+    run_sweep over finished cases), with synthetic numbers: seconds, not a run."""
+    from tbsym.solve.io import results
+    from tbsym.solve.io.netcdf_files import write_netcdf
+    from tbsym.solve.methods import history
+    from tbsym.solve.study.sweep import run_sweep
+    from tbsym.solve.study.sweep_spec import sweep_from_dict
+    from tbsym.solve.study.sweep_tasks import DIGEST_ATTRIBUTE
+
+    t = np.linspace(0.0, 1.0, 41)
+    omega = np.linspace(0.5, 60.0, 17)
+    variance = (1.0 + np.arange(3.0))[None, :, None] * (1.0 + np.sin(3 * t)) ** 2
+
+    def response(method: str, attrs: dict | None = None, scale: float = 1.0):
+        common = dict(time=t, sources=("earthquake",), outputs=OUTPUTS, units=("m/s^2", "rad", "m"),
+                      variance=scale * variance, mean=np.zeros((3, t.size)), method=method, case_text=TINY_CASE,
+                      attrs={"tbsym_version_run": tbsym.__version__, **(attrs or {})})
+        if method == "pem":
+            return results.RandomResponse(**common, omega=omega, psd_time=t[::10],
+                                          psd=np.ones((1, 3, omega.size, t[::10].size)))
+        sd = np.sqrt(np.concatenate([variance, variance]))
+        return results.RandomResponse(**common, n_samples=3, seed=SEED, sd_lower=0.9 * sd, sd_upper=1.1 * sd,
+                                      sample_max=np.ones((2, 3, 3)), sample_min=-np.ones((2, 3, 3)),
+                                      confidence_level=0.95, confidence_method="chi-square")
+
+    paths = {"run": root / "run" / "results.nc", "mc": root / "mc" / "results.nc",
+             "history": root / "history" / "history.nc", "sweep": root / "sweep" / "sweep.nc"}
+    for kind in ("run", "mc"):
+        paths[kind].parent.mkdir()
+        write_netcdf(results.to_dataset(response("pem" if kind == "run" else "monte_carlo")), paths[kind])
+    paths["history"].parent.mkdir()
+    record = history.HistoryResult(time=t, outputs=OUTPUTS, units=("m/s^2", "rad", "m"),
+                                   response=np.cos(t)[None] * [[1.0], [2.0], [3.0]], gravity=np.zeros((3, t.size)),
+                                   attrs={"tbsym_version": tbsym.__version__, "ground_motion": "record.csv",
+                                          "irregularity": "", "dt_s": 0.025})
+    write_netcdf(history.to_dataset(record), paths["history"])
+    base = tomllib.loads(TINY_CASE)
+    sweep = sweep_from_dict({"name": "tiny_sweep", "base": base, "axes": {
+        "excitation.earthquake.apparent_velocity": [600.0, "inf"], "train.speed_kmh": [150.0]}}, "tiny_sweep.toml")
+    for k, case in enumerate(sweep.cases):
+        folder = paths["sweep"].parent / "cases" / case.name
+        folder.mkdir(parents=True)
+        write_netcdf(results.to_dataset(response("pem", {DIGEST_ATTRIBUTE: case.digest}, 1.0 + k)),
+                     folder / "results.nc")
+    assert run_sweep(sweep, paths["sweep"].parent, serial=True, figures=False).computed == []
+    return paths
+
+
+def command_files(root: Path) -> dict[str, Path]:
+    """The four kinds of file, written by the commands on the tiny case."""
     case = root / "tiny.toml"
     case.write_text(TINY_CASE)
     record = root / "record.csv"
@@ -87,6 +135,16 @@ def written(tmp_path_factory) -> dict[str, Path]:
             "history": root / "history" / "history.nc", "sweep": root / "sweep" / "sweep.nc"}
 
 
+@pytest.fixture(scope="module")
+def written(tmp_path_factory) -> dict[str, Path]:
+    return synthetic_files(tmp_path_factory.mktemp("files"))
+
+
+@pytest.fixture(scope="module")
+def commands_written(tmp_path_factory) -> dict[str, Path]:
+    return command_files(tmp_path_factory.mktemp("commands"))
+
+
 def open_with(path: Path, engine: str) -> xr.Dataset:
     with xr.open_dataset(path, engine=engine, decode_times=False) as opened:
         return opened.load()
@@ -95,7 +153,17 @@ def open_with(path: Path, engine: str) -> xr.Dataset:
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("kind", ["run", "mc", "history", "sweep"])
 def test_every_file_is_cf_with_units_and_long_names_through_two_engines(written, kind, engine):
-    path = written[kind]
+    check_cf_file(written[kind], kind, engine)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["run", "mc", "history", "sweep"])
+def test_the_files_the_commands_write_are_cf_through_two_engines(commands_written, kind):
+    for engine in ENGINES:
+        check_cf_file(commands_written[kind], kind, engine)
+
+
+def check_cf_file(path: Path, kind: str, engine: str) -> None:
     assert path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n"  # netCDF4/HDF5
     dataset = open_with(path, engine)
 
