@@ -3,32 +3,42 @@
 ``tbsym run`` (PEM) and ``tbsym mc`` (Monte Carlo) both hand a :class:`RandomResponse` to
 :func:`write_results`; ``tbsym compare`` and users read it back with :func:`read_results`.
 
-Layout of ``DIR/results.nc`` (netCDF3 written by xarray's scipy engine, so no netCDF library is
-needed; netCDF3 has no complex numbers, no 64-bit integers and no booleans, hence the attribute
-encoding of :func:`_netcdf_attribute`):
+Layout of ``DIR/results.nc``: netCDF4/HDF5, CF-1.10, written by
+:func:`~tbsym.solve.io.netcdf_files.write_netcdf` (compressed, variable-length strings, no fill
+value on coordinates); the netCDF3 files of earlier tbsym versions, with ``unit`` a data
+variable, read as before. Every variable and coordinate has a ``long_name``, every numeric one
+its ``units`` (UDUNITS: "s", "rad s-1", "m s-2", …):
 
-- dims ``source`` (the run's sources, then ``"combined"``), ``output``, ``time``, and for PEM
-  ``omega`` and ``psd_time``;
+- dims ``source`` (the run's sources, then ``"combined"``), ``output``, ``time`` (s), and for PEM
+  ``omega`` (rad s-1) and ``psd_time`` (s);
+- coordinates along ``output``: ``unit`` the SI unit of every output (tbsym's notation, e.g.
+  "m/s^2", which UDUNITS parses), ``variance_unit`` (unit², UDUNITS) and, for PEM, ``psd_unit``
+  (unit² per rad/s = unit² s, the radian dropped; "m2 s-3" for an acceleration); as coordinates
+  they stay with a selection (``ds.sd.sel(output=…)`` keeps its ``unit``);
 - ``sd`` (source, output, time) and ``variance`` (idem) in the output's unit and unit²;
 - ``psd`` (source, output, omega, psd_time), two-sided in ω, unit² per rad/s;
 - ``mean`` (output, time) the deterministic (gravity) response, unit;
 - ``max_sd`` and ``t_max`` (source, output): the maximum over time of ``sd`` and its time (s);
-- ``unit`` (output): the SI unit string of every output;
+- a variable in the output's unit (or its square, or per rad/s) has ``units`` when every output
+  shares one unit, and always ``units_coordinate`` naming the coordinate that holds them;
 - Monte Carlo only: ``sd_lower``/``sd_upper`` (source, output, time), the confidence band of ``sd``;
   and, when the run recorded them, ``sample_max``/``sample_min`` (source, output, sample): every
   sample's maximum and minimum over time of mean + response, unit (dim ``sample``, the sample
   index 0 … N − 1). Optional variables: a result without them (PEM, or a Monte Carlo result of an
   earlier tbsym) reads as before, and an earlier reader ignores them, so the format stays 1;
-- attributes: ``tbsym_result_format``, ``tbsym_version``, ``psd_convention``, ``method``,
-  ``combined_rule``, ``case_toml`` and every entry of :attr:`RandomResponse.attrs`.
+- attributes: the CF ones (``Conventions``, ``title``, ``history`` — without a time stamp —,
+  ``source``, ``references``: the paper), ``tbsym_result_format``, ``tbsym_version`` (the one
+  version attribute), ``psd_convention``, ``method``, ``combined_rule``, ``case_toml``, for Monte
+  Carlo ``n_samples`` and ``seed`` (integers; 64-bit, text only for a seed beyond 2⁶⁴), and every
+  entry of :attr:`RandomResponse.attrs` (booleans as 0/1, tables as JSON text).
 
 The run's wall time is kept out of ``results.nc``, in ``summary.json`` only (``wall_time_s``, s;
 :func:`read_results` puts it back among the dataset's attributes), so that ``results.nc`` depends
 on the case, the method's settings (seed, sample count) and the tbsym version alone: two
-same-seed Monte Carlo runs, or two PEM runs of one case, give byte-identical ``results.nc``
-(and ``assessment.json``; the figures too with the same matplotlib). ``summary.json`` differs
-only in ``wall_time_s``. Results of earlier versions, with ``wall_time_s`` in ``results.nc``,
-read as before.
+same-seed Monte Carlo runs, or two PEM runs of one case, give byte-identical ``results.nc`` with
+the same h5py and HDF5 (HDF5 keeps no time stamps here), ``assessment.json`` too, the figures
+with the same matplotlib. ``summary.json`` differs only in ``wall_time_s``. Results of earlier
+versions, with ``wall_time_s`` in ``results.nc``, read as before.
 
 The combined source is the sum of the sources' variances and PSDs (Eq. 41: the sources are
 independent) unless the run supplies its own combined variance (a Monte Carlo ensemble driven by

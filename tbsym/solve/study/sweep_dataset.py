@@ -1,13 +1,13 @@
 """The combined Dataset of a sweep (``OUT/sweep.nc``): combined from the cases' results, written, read.
 
 Layout of ``sweep.nc`` (netCDF4/HDF5 with the CF attributes and units of
-:mod:`tbsym.solve.io.netcdf_files`; earlier sweeps' netCDF3 files read too). Case dimensions: in product mode one dimension
-per axis, named by the field's last component (``apparent_velocity``, ``speed_kmh``, ``sources``;
-the whole path with ``_`` for ``.`` when two axes share it), its coordinate the axis values
-(numbers as floats, ``inf`` included; lists of names joined by ``+``; anything else as JSON text)
-with the field path in the attribute ``field`` and, for numbers, ``units`` (UDUNITS, e.g.
-"km h-1", "m s-1"); in list mode one dimension ``case`` with the axes
-as coordinates along it. Then, with C the case dimensions:
+:mod:`tbsym.solve.io.netcdf_files`; the netCDF3 files of earlier sweeps read too). Case
+dimensions: in product mode one dimension per axis, named by the field's last component
+(``apparent_velocity``, ``speed_kmh``, ``sources``; the whole path with ``_`` for ``.`` when two
+axes share it), its coordinate the axis values (numbers as floats, ``inf`` included; lists of
+names joined by ``+``; anything else as JSON text) with the field path in the attribute ``field``,
+a ``long_name`` and, for numbers, ``units`` (UDUNITS, e.g. "km h-1", "m s-1"; "1" for a field
+without a unit); in list mode one dimension ``case`` with the axes as coordinates along it. Then, with C the case dimensions:
 
 - ``max_sd`` and ``t_max`` (C…, source, output): maximum over time of the SD (the output's unit)
   and its time (s); ``source`` is the union of the cases' sources plus ``combined``; NaN where a
