@@ -10,6 +10,7 @@ The public face, one function per thing a user does (each mirrors a command):
 - :func:`run_monte_carlo` the Monte Carlo analysis (``tbsym mc``);
 - :func:`history` deterministic time histories under a record (``tbsym history``);
 - :func:`read_results` a result directory back as an xarray Dataset;
+- :func:`export_csv` a result directory as CSV files (``tbsym export``);
 - :func:`compare` the SD curves of two results (``tbsym compare``).
 
 Quantities are SI throughout: s, m, rad, m/s, m/s², N; PSDs two-sided in ω (rad/s).
@@ -44,6 +45,7 @@ __all__ = [
     "run_monte_carlo",
     "history",
     "read_results",
+    "export_csv",
     "compare",
     "Case",
     "RandomResponse",
@@ -287,7 +289,10 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     """The result in ``directory`` (the ``out`` of :func:`run` or :func:`run_monte_carlo`, the
     ``--out`` of ``tbsym run`` or ``tbsym mc``) as an xarray Dataset, loaded into memory.
 
-    Coordinates ``time`` (s), ``source`` (the sources and ``"combined"``), ``output``; variables
+    Coordinates ``time`` (s), ``source`` (the sources and ``"combined"``), ``output``, and along
+    ``output`` the units: ``unit`` (kept by a selection), ``variance_unit``, ``psd_unit``
+    (UDUNITS); CF-1.10 attributes (``Conventions``, ``title``, ``history``, ``source``,
+    ``references``) and ``units``/``long_name`` on every variable. Variables
     ``sd`` (source, output, time) in each output's ``unit``, ``variance`` (unit²), ``mean`` (the
     gravity response, unit), ``max_sd`` and ``t_max`` (s) per source and output, and for PEM
     ``psd`` (unit²·s/rad, two-sided, over ``omega`` in rad/s at ``psd_time`` in s); the case's
@@ -314,6 +319,35 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     from tbsym.solve.io.results import read_results as _read
 
     return _read(directory)
+
+
+def export_csv(directory: str | os.PathLike, out: str | os.PathLike) -> dict[str, int]:
+    """Export the result in ``directory`` (of :func:`run`, :func:`run_monte_carlo` or
+    :func:`history`) to CSV files in ``out``, a new or empty directory, as ``tbsym export`` does:
+    ``sd.csv``, ``max_sd.csv``, ``mean.csv``, ``psd.csv`` (PEM) from ``results.nc`` and
+    ``history.csv`` from ``history.nc``, one long-format file per quantity with a header row
+    naming the columns and units (s, rad/s, each row's unit), every number exact (it reads back
+    as the same float). Returns {file name: data rows}; :class:`InputError` naming the directory
+    when it holds no tbsym result or ``out`` is not new or empty, and nothing is written then.
+
+    >>> import csv, tempfile, numpy as np, tbsym
+    >>> from pathlib import Path
+    >>> from tbsym.solve.io.results import write_results
+    >>> root = Path(tempfile.mkdtemp())
+    >>> t = np.linspace(0.0, 1.0, 5)
+    >>> result = tbsym.RandomResponse(time=t, sources=("earthquake",), outputs=("locomotive.roll_displacement",),
+    ...     units=("rad",), variance=(1e-3 * (1 + t))[None, None] ** 2, mean=np.zeros((1, 5)), method="pem",
+    ...     omega=np.array([1.0, 2.0]), psd_time=t[::2], psd=np.ones((1, 1, 2, 3)))
+    >>> _ = write_results(result, root / "run")
+    >>> tbsym.export_csv(root / "run", root / "csv")
+    {'sd.csv': 10, 'max_sd.csv': 2, 'mean.csv': 5, 'psd.csv': 12}
+    >>> rows = list(csv.reader(open(root / "csv" / "max_sd.csv")))
+    >>> rows[0], rows[1]
+    (['source', 'output', 'unit', 'max_sd [unit]', 't_max [s]'], ['earthquake', 'locomotive.roll_displacement', 'rad', '0.002', '1.0'])
+    """
+    from tbsym.solve.io.csv_export import export_csv as _export
+
+    return _export(directory, out)
 
 
 def _as_dataset(result, letter: str):

@@ -13,7 +13,7 @@ import pytest
 import tbsym
 from tbsym.errors import InputError
 
-ENTRY_POINTS = ("load_case", "run", "run_monte_carlo", "history", "read_results", "compare")
+ENTRY_POINTS = ("load_case", "run", "run_monte_carlo", "history", "read_results", "export_csv", "compare")
 
 
 def test_import_is_light():

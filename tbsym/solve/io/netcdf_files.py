@@ -221,10 +221,25 @@ def read_netcdf(path, what: str, expected: str) -> "xarray.Dataset":
         raise InputError(f"{path}: not a {what}: not a readable {readable} file ({reason}); expected {expected}")
     try:
         with xr.open_dataset(path, engine=engine, decode_times=False, decode_timedelta=False, **options) as opened:
-            return opened.load()
+            dataset = opened.load()
     except errors as error:
         raise InputError(f"{path}: not a {what}: not a readable {readable} file (truncated or damaged); "
                          f"expected {expected}") from error
+    return _python_strings(dataset)
+
+
+def _python_strings(dataset: "xarray.Dataset") -> "xarray.Dataset":
+    """``dataset`` with its fixed-width numpy strings (as h5netcdf hands variable-length strings
+    over) as arrays of Python ``str``, as the netCDF3 reader gives them: ``list(ds.output.values)``
+    is a list of plain names."""
+    texts = {name: variable for name, variable in dataset.variables.items() if variable.dtype.kind == "U"}
+    if not texts:
+        return dataset
+    as_objects = {name: (variable.dims, variable.values.astype(object), variable.attrs)
+                  for name, variable in texts.items()}
+    coordinates = {name: value for name, value in as_objects.items() if name in dataset.coords}
+    data = {name: value for name, value in as_objects.items() if name not in dataset.coords}
+    return dataset.assign_coords(coordinates).assign(data)
 
 
 def require_contents(dataset: "xarray.Dataset", path, what: str, expected: str, *,
