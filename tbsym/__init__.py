@@ -321,13 +321,14 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     return _read(directory)
 
 
-def export_csv(directory: str | os.PathLike, out: str | os.PathLike) -> dict[str, int]:
+def export_csv(directory: str | os.PathLike, out: str | os.PathLike, psd_times=None) -> dict[str, int]:
     """Export the result in ``directory`` (of :func:`run`, :func:`run_monte_carlo` or
     :func:`history`) to CSV files in ``out``, a new or empty directory, as ``tbsym export`` does:
     ``sd.csv``, ``max_sd.csv``, ``mean.csv``, ``psd.csv`` (PEM) from ``results.nc`` and
     ``history.csv`` from ``history.nc``, one long-format file per quantity with a header row
     naming the columns and units (s, rad/s, each row's unit), every number exact (it reads back
-    as the same float). Returns {file name: data rows}; :class:`InputError` naming the directory
+    as the same float); ``psd_times`` (s): the PSD only at the kept times nearest to these.
+    Returns {file name: data rows}; :class:`InputError` naming the directory
     when it holds no tbsym result or ``out`` is not new or empty, and nothing is written then.
 
     >>> import csv, tempfile, numpy as np, tbsym
@@ -347,7 +348,7 @@ def export_csv(directory: str | os.PathLike, out: str | os.PathLike) -> dict[str
     """
     from tbsym.solve.io.csv_export import export_csv as _export
 
-    return _export(directory, out)
+    return _export(directory, out, psd_times)
 
 
 def _as_dataset(result, letter: str):

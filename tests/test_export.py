@@ -183,7 +183,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
 def test_a_failure_while_writing_leaves_no_output_directory(tmp_path, monkeypatch):
     directory = result_directory(tmp_path)
 
-    def fail(dataset, folder):
+    def fail(dataset, folder, psd_times=None):
         (folder / "sd.csv").write_text("half")
         raise OSError(28, "No space left on device")
 
@@ -201,3 +201,25 @@ def test_the_reader_of_history_files_names_what_is_missing(tmp_path):
     with pytest.raises(InputError, match=r"history\.nc: not a tbsym history result: a netCDF file with no "
                                          r"attribute tbsym_version; no variable time, output, unit, gravity"):
         csv_export.read_result_directory(folder)
+
+
+def test_psd_time_keeps_the_nearest_kept_times_and_is_checked_before_writing(tmp_path, capsys):
+    directory = result_directory(tmp_path)
+    kept = read_results(directory)["psd_time"].values
+    wanted = [kept[1] + 0.3 * (kept[2] - kept[1]), kept[3], kept[3] + 1e-9]  # the last two: one time
+    out = tmp_path / "some"
+    assert main(["export", str(directory), "-o", str(out), "-q", *[f"--psd-time={float(t)!r}" for t in wanted]]) == 0
+    _, rows = read_csv(out / "psd.csv")
+    assert sorted({float(row[4]) for row in rows}) == [kept[1], kept[3]]
+    assert len(rows) == 3 * 2 * 7 * 2  # sources + combined, outputs, omegas, two times
+    dataset = read_results(directory)
+    for row in rows:
+        point = dict(source=row[0], output=row[1], omega=float(row[3]), psd_time=float(row[4]))
+        assert float(row[5]) == float(dataset["psd"].sel(point))
+    for bad, message in ((str(kept[-1] + 1.0), "--psd-time = "), ("soon", "expected a number")):
+        assert main(["export", str(directory), "-o", str(tmp_path / "none"), "--psd-time", bad]) == 2
+        assert message in one_line(capsys)
+    mc = result_directory(tmp_path, "monte_carlo")
+    assert main(["export", str(mc), "-o", str(tmp_path / "none"), "--psd-time", "0.1"]) == 2
+    assert "keeps no PSD" in one_line(capsys)
+    assert not (tmp_path / "none").exists()

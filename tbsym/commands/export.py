@@ -1,4 +1,5 @@
-"""``tbsym export DIR [--csv] -o OUT [-q] [--json]``: a result directory's numbers as CSV files."""
+"""``tbsym export DIR [--csv] -o OUT [--psd-time T ...] [-q] [--json]``: a result directory's
+numbers as CSV files."""
 
 HELP = ("export a result directory (of run, mc or history) to CSV: SD(t), max SD, mean and PSD of "
         "results.nc, the histories of history.nc, one long-format file per quantity")
@@ -12,6 +13,9 @@ def add_arguments(parser) -> None:
                              "columns and units, numbers exact (the shortest decimal that reads back the same)")
     parser.add_argument("-o", "--out", required=True, metavar="OUT",
                         help="a new or empty directory for the CSV files (written in one step)")
+    parser.add_argument("--psd-time", action="append", default=None, metavar="T", dest="psd_times",
+                        help="export the PSD only at the kept PSD time nearest to T (s); repeat for several "
+                             "(default: every kept time, which for the paper's case is some 450 MB)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     parser.add_argument("--json", action="store_true", help="print {file: data rows} as JSON on stdout")
 
@@ -21,7 +25,7 @@ def run(args) -> int:
 
     from tbsym.solve.io.csv_export import export_csv
 
-    rows = export_csv(args.directory, args.out)
+    rows = export_csv(args.directory, args.out, args.psd_times)
     if args.json:
         print(json.dumps({"out": str(args.out), "files": rows}, indent=1))
     elif not args.quiet:

@@ -9,7 +9,9 @@ From ``results.nc`` (``tbsym run`` or ``tbsym mc``):
 - ``mean.csv``: ``output, unit, time [s], mean [unit]``, the deterministic (gravity) response;
 - ``psd.csv`` (PEM): ``source, output, psd_unit, omega [rad/s], psd_time [s], psd [psd_unit]``,
   two-sided in ω, the output's unit squared per rad/s (``psd_unit`` in UDUNITS form, e.g.
-  "m2 s-3" for an acceleration);
+  "m2 s-3" for an acceleration); every kept PSD time, or only the kept times nearest to the
+  ``psd_times`` asked for (the full S(ω, t) of the paper's Sect. 6.1 case is about 4.6 million
+  rows, some 450 MB);
 
 from ``history.nc`` (``tbsym history``):
 
@@ -36,6 +38,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.io.files import staged_directory
 from tbsym.solve.io.netcdf_files import psd_unit, read_netcdf, require_contents
+from tbsym.validation import check_number
 
 if TYPE_CHECKING:
     import xarray
@@ -71,9 +74,27 @@ def _strings(values) -> list[str]:
     return [str(value) for value in np.asarray(values).ravel()]
 
 
-def write_results_csv(dataset: "xarray.Dataset", folder: Path) -> dict[str, int]:
+def kept_psd_times(dataset: "xarray.Dataset", psd_times=None) -> np.ndarray:
+    """The indices along ``psd_time`` to export: all, or those nearest to each of ``psd_times``
+    (s, within the kept range; repeats once). InputError naming ``--psd-time`` otherwise."""
+    if psd_times is None:
+        return np.arange(dataset.sizes.get("psd_time", 0))
+    if "psd" not in dataset:
+        raise InputError(f"--psd-time {psd_times[0]}: this result keeps no PSD (a Monte Carlo result); "
+                         "leave --psd-time out")
+    kept = dataset["psd_time"].values
+    chosen = []
+    for value in psd_times:
+        time = check_number("--psd-time", value, minimum=float(kept[0]), maximum=float(kept[-1]), text=True,
+                            why="(s, within the kept PSD times)")
+        chosen.append(int(np.argmin(np.abs(kept - time))))
+    return np.array(sorted(set(chosen)))
+
+
+def write_results_csv(dataset: "xarray.Dataset", folder: Path, psd_times=None) -> dict[str, int]:
     """Write ``sd.csv``, ``max_sd.csv``, ``mean.csv`` and (PEM) ``psd.csv`` of a ``results.nc``
-    Dataset into ``folder``; returns {file name: data rows}."""
+    Dataset into ``folder`` (the PSD at the kept times nearest to ``psd_times``, s, or at all);
+    returns {file name: data rows}."""
     sources, outputs, units = _strings(dataset["source"].values), _strings(dataset["output"].values), \
         _strings(dataset["unit"].values)
     time = dataset["time"].values
@@ -110,9 +131,10 @@ def write_results_csv(dataset: "xarray.Dataset", folder: Path) -> dict[str, int]
         # files of earlier tbsym versions have no psd_unit coordinate: derived from the unit
         psd_units = (_strings(dataset["psd_unit"].values) if "psd_unit" in dataset.variables
                      else [psd_unit(unit) for unit in units])
-        omega, psd_time = dataset["omega"].values, dataset["psd_time"].values
+        chosen = kept_psd_times(dataset, psd_times)
+        omega, psd_time = dataset["omega"].values, dataset["psd_time"].values[chosen]
         omega_grid, time_grid = np.meshgrid(omega, psd_time, indexing="ij")
-        psd = dataset["psd"].transpose("source", "output", "omega", "psd_time")
+        psd = dataset["psd"].transpose("source", "output", "omega", "psd_time").isel(psd_time=chosen)
         header = ["source", "output", "psd_unit", "omega [rad/s]", "psd_time [s]", "psd [psd_unit]"]
         with _open(folder / "psd.csv", header) as handle:
             count = 0
@@ -159,12 +181,18 @@ def read_result_directory(directory) -> dict[str, "xarray.Dataset"]:
     return found
 
 
-def export_csv(directory, out) -> dict[str, int]:
+def export_csv(directory, out, psd_times=None) -> dict[str, int]:
     """Export the result directory ``directory`` to CSV files in the new or empty directory
-    ``out`` (published in one rename); returns {file name: data rows}. InputError, before
-    anything is written, when ``directory`` is no tbsym result or ``out`` is unusable (exists and
-    is not an empty directory, or lies inside ``directory``)."""
+    ``out`` (published in one rename); ``psd_times`` (s): export the PSD only at the kept times
+    nearest to these (default all). Returns {file name: data rows}. InputError, before anything
+    is written, when ``directory`` is no tbsym result, ``psd_times`` are outside the kept times
+    or ``out`` is unusable (exists and is not an empty directory, or lies inside ``directory``)."""
     datasets = read_result_directory(directory)
+    if psd_times is not None:
+        if RESULTS_FILE not in datasets:
+            raise InputError(f"--psd-time {psd_times[0]}: {directory} holds a history, which keeps no PSD; "
+                             "leave --psd-time out")
+        kept_psd_times(datasets[RESULTS_FILE], psd_times)  # checked before anything is written
     target = Path(out)
     if str(out).strip() and Path(directory).resolve() in [target.resolve(), *target.resolve().parents]:
         raise InputError(f"--out {out}: inside the result directory {directory}, which holds tbsym's files "
@@ -175,7 +203,7 @@ def export_csv(directory, out) -> dict[str, int]:
     rows: dict[str, int] = {}
     with staged_directory(target, "CSV files", overwrite=False, field="--out") as staging:
         if RESULTS_FILE in datasets:
-            rows |= write_results_csv(datasets[RESULTS_FILE], staging)
+            rows |= write_results_csv(datasets[RESULTS_FILE], staging, psd_times)
         if HISTORY_FILE in datasets:
             rows |= write_history_csv(datasets[HISTORY_FILE], staging)
     return rows
