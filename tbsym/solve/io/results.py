@@ -355,7 +355,7 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
             attrs[name] = _netcdf_attribute(value)
     described = {"pem": "the time-dependent pseudo-excitation method (PEM)",
                  "monte_carlo": "Monte Carlo simulation on the same Newmark engine"}[response.method]
-    written_by = {"pem": "`tbsym run` or tbsym.run_pem_case", "monte_carlo": "`tbsym mc` or tbsym.run_mc_case"}
+    written_by = {"pem": "`tbsym run` or tbsym.run", "monte_carlo": "`tbsym mc` or tbsym.run_monte_carlo"}
     attrs.update(cf_attributes(
         title=f"Non-stationary random response of a train crossing a bridge: {', '.join(response.sources)} "
               f"({response.method})",

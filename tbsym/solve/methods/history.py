@@ -289,7 +289,7 @@ def to_dataset(result: HistoryResult):
                           if attrs.get(key)) or "gravity alone"
     attrs = cf_attributes(
         title=f"Deterministic time histories of a train crossing a bridge under {inputs}",
-        history=f"written by tbsym {__version__} (`tbsym history` or tbsym.run_history); no time stamp",
+        history=f"written by tbsym {__version__} (`tbsym history` or tbsym.history); no time stamp",
         source=f"tbsym {__version__}, Newmark integration of the coupled train-bridge system",
     ) | attrs
     in_unit = unit_attributes([udunits(unit) for unit in result.units], "unit")

@@ -152,7 +152,7 @@ def combine(sweep: Sweep, directories: Sequence[str | Path]) -> "xarray.Dataset"
     }
     attrs = cf_attributes(
         title=f"Parameter study {sweep.name!r} of a train crossing a bridge: maxima, SD and PSD per case",
-        history=f"written by tbsym {__version__} (`tbsym sweep` or tbsym.run_sweep) from the cases' results.nc; "
+        history=f"written by tbsym {__version__} (`tbsym sweep`) from the cases' results.nc; "
                 "no time stamp",
         source=f"tbsym {__version__}, one PEM or Monte Carlo run per case",
     )
