@@ -186,10 +186,10 @@ def global_attribute(path, name: str):
 
 def _has_h5netcdf() -> bool:
     try:
-        import h5netcdf  # noqa: F401
+        import h5netcdf
     except ImportError:
         return False
-    return True
+    return h5netcdf is not None  # a dependency; the check keeps a broken install's message clear
 
 
 def read_netcdf(path, what: str, expected: str) -> "xarray.Dataset":
