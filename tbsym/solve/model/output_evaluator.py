@@ -51,6 +51,21 @@ def constant_output_rows(system: TrainBridgeSystem, outputs: list[Output]) -> np
     return rows
 
 
+def ground_at(foundation_x: np.ndarray, x: float, direction: str) -> np.ndarray:
+    """(N, 2) weights on each foundation's (uy, uz) of the ground motion at deck position ``x``
+    (m) in ``direction``: linear between the two foundations that enclose x (at ``foundation_x``,
+    ascending, m); none for the torsional direction (the ground does not rotate)."""
+    weights = np.zeros((foundation_x.size, 2))
+    if direction == "torsional":
+        return weights
+    column = 0 if direction == "lateral" else 1
+    right = int(np.clip(np.searchsorted(foundation_x, x, side="right"), 1, foundation_x.size - 1))
+    left = right - 1
+    share = (x - foundation_x[left]) / (foundation_x[right] - foundation_x[left])
+    weights[left, column], weights[right, column] = 1.0 - share, share
+    return weights
+
+
 class OutputEvaluator:
     """Values of ``outputs`` (:class:`~tbsym.solve.model.response.Output`) of ``system`` (module notes)."""
 
@@ -67,7 +82,10 @@ class OutputEvaluator:
         for i, o in enumerate(self.outputs):
             if o.x is not None:
                 values = system.bridge.deck_support_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
-                self.quasi_rows[i] = values[system.bridge.foundation_support_index].ravel()
+                rows = values[system.bridge.foundation_support_index]  # (N, 2): per uy, uz of each foundation
+                if o.relative:
+                    rows = rows - ground_at(system.bridge.foundation_x, o.x, o.direction)
+                self.quasi_rows[i] = rows.ravel()
         self.deck_by_quantity = [np.flatnonzero((self.quantity == q) & self.quasi_rows.any(axis=1))
                                  for q in range(3)]
         self.has_deck = any(index.size for index in self.deck_by_quantity)

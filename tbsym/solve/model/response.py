@@ -25,6 +25,9 @@ UNITS = {
 }
 
 
+#: Prefix of a deck output relative to the ground at its point (``bridge_midpoint.relative_lateral_displacement``).
+RELATIVE_PREFIX = "relative_"
+
 #: Wheel–rail force outputs ``POINT.WHEEL.KIND`` (N): Q, P, and the derailment margin
 #: D = Q − c·P, with c the derailment limit: for P > 0, Q/P > c exactly when D > 0.
 WHEEL_KINDS = CONTACT_KINDS
@@ -44,7 +47,10 @@ class Output:
     for a deck output; ``direction`` (lateral, vertical, roll, yaw, pitch for vehicles; lateral,
     torsional, vertical for the deck); ``quantity`` 0, 1, 2 = displacement, velocity,
     acceleration. Vehicle coordinates are absolute; deck outputs add the quasi-static seismic
-    field to the modal part.
+    field to the modal part. A ``relative`` deck output (named ``POINT.relative_DIRECTION_QUANTITY``)
+    is the deck's motion minus the ground's at the point, interpolated linearly between the two
+    foundations that enclose it (the abutments and the pier bases): the deformation the bearings,
+    piers and deck take, zero for a rigid bridge moving with uniform ground.
     """
 
     name: str
@@ -54,6 +60,7 @@ class Output:
     body: str = "c"
     x: float | None = None
     wheel_weights: tuple[float, ...] | None = None  # (16,) on the vehicle's wheel forces (Q, P per wheel)
+    relative: bool = False  # deck outputs: minus the ground motion interpolated between the enclosing foundations
 
     @property
     def unit(self) -> str:
@@ -95,7 +102,8 @@ def _wheel_output(name: str, where: dict, wheel: str, kind: str, n_vehicles: int
 
 def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_length: float,
                  derailment_limit: float = DEFAULT_DERAILMENT_LIMIT) -> Output:
-    """An :class:`Output` from a name ``POINT.DIRECTION_QUANTITY`` or ``POINT.WHEEL.KIND``.
+    """An :class:`Output` from a name ``POINT.DIRECTION_QUANTITY``, ``POINT.relative_DIRECTION_QUANTITY``
+    (deck points) or ``POINT.WHEEL.KIND``.
 
     ``points`` maps point names to ``{"vehicle": i, "body": "c"}`` or ``{"x": metres}``;
     ``vehicleN`` needs no entry. Wheel outputs (N): WHEEL one of ``vehicle_schema.WHEELS``
@@ -110,6 +118,11 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
     if "." in measure:
         wheel, _, kind = measure.partition(".")
         return _wheel_output(name, where, wheel, kind, n_vehicles, derailment_limit)
+    relative = measure.startswith(RELATIVE_PREFIX)
+    if relative:
+        measure = measure[len(RELATIVE_PREFIX):]
+        if "x" not in where:
+            raise InputError(f"outputs: {name!r}: relative outputs are deck outputs; {point!r} is a vehicle point")
     direction, _, quantity = measure.partition("_")
     if quantity not in QUANTITIES:
         raise InputError(f"outputs: {name!r}: quantity {quantity!r}; allowed {', '.join(QUANTITIES)}")
@@ -119,7 +132,7 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
         x = float(where["x"])
         if not (0.0 <= x <= bridge_length):
             raise InputError(f"outputs: point {point!r} x = {x!r}: expected 0 <= x <= {bridge_length:g} m")
-        return Output(name, direction, QUANTITIES[quantity], x=x)
+        return Output(name, direction, QUANTITIES[quantity], x=x, relative=relative)
     if direction not in VEHICLE_DIRECTIONS:
         raise InputError(
             f"outputs: {name!r}: vehicle direction {direction!r}; allowed {', '.join(VEHICLE_DIRECTIONS)}"
