@@ -12,6 +12,10 @@ Support DOFs Xs (Eq. 2) are the restrained ones, grouped by foundation in ascend
 end (ux, uy, uz, θx), each pier base (all six), the right deck end (uy, uz, θx); everything else is
 free (Xb). The earthquake later drives uy and uz of the N foundations
 (:attr:`BridgeModel.foundation_support_index`); the other support DOFs stay fixed.
+
+This module is one producer of an :class:`~tbsym.solve.model.assembled_bridge.AssembledBridge`
+(mesh and assembly); the partition, modes, quasi-static field and deck interpolation are those of
+every bridge, in :class:`~tbsym.solve.model.fe_bridge.FEBridge`.
 """
 
 from __future__ import annotations
@@ -20,38 +24,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from tbsym.solve.model import beam
-from tbsym.validation import Errors, InputError, check_choice, check_integer, check_number, check_table
+from tbsym.solve.model.assembled_bridge import DOF_NAMES, DOFS_PER_NODE, RX, RY, RZ, UX, UY, UZ, AssembledBridge
+from tbsym.solve.model.fe_bridge import DECK_COMPONENTS, MODE_DIRECTIONS, FEBridge
+from tbsym.validation import Errors, check_choice, check_integer, check_number, check_table
 
-DOFS_PER_NODE = 6
-UX, UY, UZ, RX, RY, RZ = range(DOFS_PER_NODE)
-DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
-DECK_COMPONENTS = ("lateral", "torsion", "vertical")  # axis 1 of deck_*_values: Yb, θb, Zb
-# Deck DOF groups whose kinetic energy decides a mode's label. For a straight deck along x the
-# consistent mass couples no two groups, so the four shares add up to the deck's total.
-MODE_DIRECTIONS = {
-    "longitudinal": (UX,),
-    "lateral": (UY, RZ),
-    "vertical": (UZ, RY),
-    "torsional": (RX,),
-}
 LONGITUDINAL_RESTRAINTS = ("left", "right", "both")
-
-# DOFs of a deck element (offsets from its left node's first DOF) that give, per row, the lateral
-# Yb (Hermite on uy, θz), torsion θb (linear on θx, two zero-weight pads) and vertical Zb (Hermite
-# on uz, θy; rotational columns negated because w' = −θy in a right-handed frame).
-_DECK_DOF_OFFSETS = np.array(
-    [
-        [UY, RZ, DOFS_PER_NODE + UY, DOFS_PER_NODE + RZ],
-        [RX, DOFS_PER_NODE + RX, RX, DOFS_PER_NODE + RX],
-        [UZ, RY, DOFS_PER_NODE + UZ, DOFS_PER_NODE + RY],
-    ]
-)
-_VERTICAL_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+# re-exported: the names the rest of tbsym has always imported from here
+__all__ = ["DOF_NAMES", "DOFS_PER_NODE", "DECK_COMPONENTS", "MODE_DIRECTIONS", "RX", "RY", "RZ", "UX", "UY", "UZ",
+           "BridgeModel", "BridgeSpec", "PierSection", "Section", "build_bridge"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -305,46 +288,31 @@ class BridgeSpec:
 # --------------------------------------------------------------------------------------------
 
 
-class BridgeModel:
-    """Assembled FE model of a :class:`BridgeSpec`, its support partition and modal reduction.
+class BridgeModel(FEBridge):
+    """The FE model of a :class:`BridgeSpec`: its mesh, assembled into an :class:`AssembledBridge`
+    and handed to :class:`~tbsym.solve.model.fe_bridge.FEBridge` (partition, modes, support
+    response, deck interpolation; its attributes are documented there).
 
-    Attributes (SI; "free" = Xb, "support" = Xs, both in global DOF order, see the module doc):
-
-    - ``length`` L (m); ``deck_x`` deck node positions (m); ``pier_x`` pier axes (m);
-      ``foundation_x`` (N,) the left end, the piers, the right end, ascending (m).
-    - ``K`` (N/m …), ``M`` (kg …): full sparse CSR matrices over all DOFs;
-      ``Kbb, Kbs, Mbb, Mbs`` their free/free and free/support blocks; ``free_dofs``,
-      ``support_dofs`` global indices; ``support_labels`` ``(foundation k, dof name)`` per Xs entry.
-    - ``foundation_support_index`` (N, 2) int: positions in Xs of foundation k's uy and uz.
-    - ``omega`` (n_modes,) rad/s ascending; ``mode_shapes`` (n_free, n_modes), Φᵀ·Mbb·Φ = I
-      (modal coordinates in √kg·m); ``mode_labels`` dominant deck motion.
-    - ``modal_damping`` (n_modes,) 1/s = diag(Φᵀ·C·Φ), C = αM + βK; ``damping_ratio`` (–).
-    - ``static_influence`` (n_free, n_support) = −Kbb⁻¹·Kbs (m/m, rad/m …), full FE model.
-    - ``earthquake_modal_load`` (n_modes, n_support) = −Φᵀ·(Mbb·static_influence + Mbs), the modal
-      force per unit support acceleration (Eq. 17).
+    Mesh attributes besides: ``spec``; ``element_length`` deck element (m); ``pier_x`` pier axes
+    (m); ``pier_top_nodes``, ``pier_base_nodes`` node indices; ``deck_element_nodes``,
+    ``pier_element_nodes`` (n, 2) node pairs.
     """
 
     def __init__(self, spec: BridgeSpec | None = None):
         self.spec = spec if spec is not None else BridgeSpec.paper()
         self._build_mesh()
-        self._assemble()
-        self._partition()
-        self._extract_modes()
-        self._support_response()
+        super().__init__(self._assemble(), self.spec.n_modes)
 
     # -- mesh ---------------------------------------------------------------------------------
     def _build_mesh(self) -> None:
         spec = self.spec
-        self.length = spec.length
-        self.element_length = self.length / spec.deck_elements  # m, deck
+        self.element_length = spec.length / spec.deck_elements  # m, deck
         n_deck_nodes = spec.deck_elements + 1
-        self.deck_x = np.linspace(0.0, self.length, n_deck_nodes)
-        joints = np.cumsum(spec.spans)[:-1]
-        self.pier_x = np.asarray(joints, float)
+        deck_x = np.linspace(0.0, spec.length, n_deck_nodes)
+        self.pier_x = np.asarray(np.cumsum(spec.spans)[:-1], float)
         self.pier_top_nodes = np.rint(self.pier_x / self.element_length).astype(int)
-        self.foundation_x = np.concatenate([[0.0], self.pier_x, [self.length]])
 
-        coordinates = [np.column_stack([self.deck_x, np.zeros(n_deck_nodes), np.zeros(n_deck_nodes)])]
+        coordinates = [np.column_stack([deck_x, np.zeros(n_deck_nodes), np.zeros(n_deck_nodes)])]
         deck_elements = np.column_stack([np.arange(spec.deck_elements), np.arange(1, n_deck_nodes)])
         pier_elements = []
         self.pier_base_nodes = np.zeros(spec.n_piers, int)
@@ -357,16 +325,14 @@ class BridgeModel:
             pier_elements.append(np.column_stack([chain[:-1], chain[1:]]))
             self.pier_base_nodes[p] = nodes[-1]
             next_node += spec.pier_elements
-        self.node_xyz = np.vstack(coordinates)  # (n_nodes, 3) m
+        self._mesh_xyz = np.vstack(coordinates)  # (n_nodes, 3) m
         self.deck_element_nodes = deck_elements
         self.pier_element_nodes = (
             np.vstack(pier_elements) if pier_elements else np.zeros((0, 2), int)
         )
-        self.n_nodes = next_node
-        self.n_dof = DOFS_PER_NODE * self.n_nodes
 
     # -- assembly -----------------------------------------------------------------------------
-    def _assemble(self) -> None:
+    def _assemble(self) -> AssembledBridge:
         spec = self.spec
         deck, pier = spec.deck, spec.pier
         # Deck: local axes = global (x along the deck, y lateral, z down), so local Iz bends
@@ -391,187 +357,47 @@ class BridgeModel:
             (self.deck_element_nodes, beam.to_global(k_deck, deck_axes), beam.to_global(m_deck, deck_axes)),
             (self.pier_element_nodes, beam.to_global(k_pier, pier_axes), beam.to_global(m_pier, pier_axes)),
         ]
+        n_nodes = len(self._mesh_xyz)
+        n_dof = DOFS_PER_NODE * n_nodes
         # K (N/m, N, N·m), M (kg, kg·m, kg·m²): n_dof × n_dof, global DOF order (module docstring).
-        self.K = self._assemble_groups([(nodes, k) for nodes, k, _ in groups])
-        self.M = self._assemble_groups([(nodes, m) for nodes, _, m in groups])
+        K = _assemble_groups([(nodes, k) for nodes, k, _ in groups], n_dof)
+        M = _assemble_groups([(nodes, m) for nodes, _, m in groups], n_dof)
         # Deck-only mass, for labelling modes by the deck's motion.
-        self._M_deck = self._assemble_groups([(self.deck_element_nodes, groups[0][2])])
+        self._M_deck = _assemble_groups([(self.deck_element_nodes, groups[0][2])], n_dof)
 
-    def _assemble_groups(self, groups) -> sp.csr_matrix:
-        rows, cols, vals = [], [], []
-        for element_nodes, matrix in groups:
-            if len(element_nodes) == 0:
-                continue
-            # element DOFs (n_elements, 12): node 1's six then node 2's six, global numbering
-            dofs = (DOFS_PER_NODE * element_nodes[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 12)
-            rows.append(np.repeat(dofs, 12, axis=1).ravel())
-            cols.append(np.tile(dofs, (1, 12)).ravel())
-            vals.append(np.broadcast_to(matrix.ravel(), (len(dofs), 144)).ravel())
-        coo = sp.coo_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n_dof, self.n_dof)
-        )
-        return coo.tocsr()
-
-    # -- partition ----------------------------------------------------------------------------
-    def _partition(self) -> None:
-        spec = self.spec
-        left, right = 0, spec.deck_elements
-        left_dofs = [UY, UZ, RX]
-        right_dofs = [UY, UZ, RX]
+        left_dofs, right_dofs = [UY, UZ, RX], [UY, UZ, RX]
         if spec.longitudinal_restraint in ("left", "both"):
             left_dofs = [UX] + left_dofs
         if spec.longitudinal_restraint in ("right", "both"):
             right_dofs = [UX] + right_dofs
-        foundations = [(left, left_dofs)]
-        foundations += [(int(base), list(range(DOFS_PER_NODE))) for base in self.pier_base_nodes]
-        foundations += [(right, right_dofs)]
+        foundations = [(0, tuple(left_dofs))]
+        foundations += [(int(base), tuple(range(DOFS_PER_NODE))) for base in self.pier_base_nodes]
+        foundations += [(spec.deck_elements, tuple(right_dofs))]
+        return AssembledBridge(
+            node_xyz=self._mesh_xyz,
+            dof_map=np.arange(n_dof).reshape(n_nodes, DOFS_PER_NODE),
+            M=M, K=K,
+            deck_nodes=np.arange(spec.deck_elements + 1),
+            foundations=tuple(foundations),
+            rayleigh=(spec.rayleigh_alpha, spec.rayleigh_beta),
+            label_mass=self._M_deck,
+            source="bridge",
+        )
 
-        support, labels, index = [], [], np.zeros((len(foundations), 2), int)
-        for k, (node, dofs) in enumerate(foundations):
-            for dof in dofs:
-                if dof == UY:
-                    index[k, 0] = len(support)
-                if dof == UZ:
-                    index[k, 1] = len(support)
-                support.append(DOFS_PER_NODE * node + dof)
-                labels.append((k, DOF_NAMES[dof]))
-        self.support_dofs = np.asarray(support, int)
-        self.support_labels = labels
-        self.foundation_support_index = index
-        is_free = np.ones(self.n_dof, bool)
-        is_free[self.support_dofs] = False
-        self.free_dofs = np.flatnonzero(is_free)
-        self.n_free = len(self.free_dofs)
-        self.n_support = len(self.support_dofs)
 
-        # Kbb, Mbb: rows and columns in free_dofs order; Kbs, Mbs: rows free_dofs, columns support_dofs.
-        K_csc, M_csc = self.K.tocsc(), self.M.tocsc()
-        self.Kbb = K_csc[self.free_dofs][:, self.free_dofs].tocsc()
-        self.Kbs = K_csc[self.free_dofs][:, self.support_dofs].tocsc()
-        self.Mbb = M_csc[self.free_dofs][:, self.free_dofs].tocsc()
-        self.Mbs = M_csc[self.free_dofs][:, self.support_dofs].tocsc()
-        self._Kbb_factor = spla.splu(self.Kbb)
-
-    # -- modes --------------------------------------------------------------------------------
-    def _extract_modes(self) -> None:
-        spec = self.spec
-        n_modes = spec.n_modes
-        self.n_modes = n_modes
-        if n_modes < self.n_free - 1:
-            # Shift-invert about 0 with the sparse LU of Kbb: the lowest modes converge first.
-            factor = self._Kbb_factor
-            inverse = spla.LinearOperator(self.Kbb.shape, matvec=factor.solve, dtype=float)
-            # a fixed start vector: ARPACK's random one would make two builds differ in rounding
-            start = np.random.default_rng(0).standard_normal(self.Kbb.shape[0])
-            eigenvalues, vectors = spla.eigsh(
-                self.Kbb, k=n_modes, M=self.Mbb, sigma=0.0, which="LM", OPinv=inverse, tol=1e-12, v0=start
-            )
-        else:  # eigsh needs k < n - 1: a full dense solve for (nearly) all modes of a tiny mesh
-            eigenvalues, vectors = scipy.linalg.eigh(self.Kbb.toarray(), self.Mbb.toarray())
-            eigenvalues, vectors = eigenvalues[:n_modes], vectors[:, :n_modes]
-        order = np.argsort(eigenvalues)
-        eigenvalues, vectors = eigenvalues[order], vectors[:, order]
-        # Re-normalise to Φᵀ·Mbb·Φ = I and fix the sign: the largest component is positive.
-        modal_mass = np.einsum("im,im->m", vectors, self.Mbb @ vectors)
-        vectors = vectors / np.sqrt(modal_mass)
-        largest = np.argmax(np.abs(vectors), axis=0)
-        vectors = vectors * np.sign(vectors[largest, np.arange(n_modes)])
-        self.omega = np.sqrt(np.clip(eigenvalues, 0.0, None))  # rad/s
-        self.mode_shapes = vectors
-
-        # C over the free DOFs (1/s on the mass-normalised modes): C = αM + βK.
-        C_bb = spec.rayleigh_alpha * self.Mbb + spec.rayleigh_beta * self.Kbb
-        self.modal_damping = np.einsum("im,im->m", vectors, C_bb @ vectors)
-        self.damping_ratio = self.modal_damping / (2.0 * self.omega)
-        self.mode_labels = self._label_modes()
-
-    def _label_modes(self) -> list[str]:
-        shapes = self.full_vector(self.mode_shapes)  # (n_dof, n_modes)
-        deck_nodes = np.arange(self.spec.deck_elements + 1)
-        energies = []
-        for dofs in MODE_DIRECTIONS.values():
-            index = (DOFS_PER_NODE * deck_nodes[:, None] + np.asarray(dofs)).ravel()
-            part = shapes[index]
-            energies.append(np.einsum("im,im->m", part, self._M_deck[index][:, index] @ part))
-        names = list(MODE_DIRECTIONS)
-        return [names[i] for i in np.argmax(np.vstack(energies), axis=0)]
-
-    # -- support motion -----------------------------------------------------------------------
-    def _support_response(self) -> None:
-        # Quasi-static field of the free DOFs per unit support displacement, from the full FE
-        # model (docs/model.md §8: a projection on the modes would miss much of it).
-        self.static_influence = -self._Kbb_factor.solve(self.Kbs.toarray())
-        # Eq. (17): modal load per unit support acceleration. The damping term −Φᵀ(Cbb·R + Cbs)·ẋs
-        # is neglected as in the paper; with Rayleigh damping and R = −Kbb⁻¹Kbs its β-part vanishes
-        # identically (Kbb·R + Kbs = 0) and only α·Φᵀ(Mbb·R + Mbs)·ẋs is dropped.
-        inertia = self.Mbb @ self.static_influence + self.Mbs.toarray()
-        self.earthquake_modal_load = -self.mode_shapes.T @ inertia
-        # Full-DOF fields used by the deck interpolation: modes (zero on the supports) and the
-        # quasi-static field [static_influence; I] including the prescribed support DOFs.
-        self._modes_full = self.full_vector(self.mode_shapes)
-        self._support_full = np.zeros((self.n_dof, self.n_support))
-        self._support_full[self.free_dofs] = self.static_influence
-        self._support_full[self.support_dofs, np.arange(self.n_support)] = 1.0
-
-    def full_vector(self, free_values: np.ndarray, support_values: np.ndarray | None = None) -> np.ndarray:
-        """Scatter free-DOF values (n_free, …) and optional support values (n_support, …) into the
-        global DOF numbering (n_dof, …); support DOFs default to 0. Units as given."""
-        free_values = np.asarray(free_values)
-        out = np.zeros((self.n_dof,) + free_values.shape[1:], dtype=free_values.dtype)
-        out[self.free_dofs] = free_values
-        if support_values is not None:
-            out[self.support_dofs] = support_values
-        return out
-
-    # -- deck interpolation -------------------------------------------------------------------
-    def _deck_weights(self, x) -> tuple[np.ndarray, np.ndarray, int]:
-        """Global DOF indices (nx, 3, 4) and weights (nx, 3, 4) that give (Yb, θb, Zb) at x (m,
-        array-like, flattened), per :data:`_DECK_DOF_OFFSETS`; InputError outside [0, L]."""
-        x = np.atleast_1d(np.asarray(x, float))
-        if x.ndim != 1:
-            x = x.ravel()
-        slack = 1e-9 * self.length
-        bad = ~np.isfinite(x) | (x < -slack) | (x > self.length + slack)
-        if bad.any():
-            raise InputError(
-                f"deck position x = {float(x[bad][0])!r} m: expected a finite number with 0 ≤ x ≤ {self.length:g} m"
-            )
-        x = np.clip(x, 0.0, self.length)
-        h = self.element_length
-        element = np.minimum((x / h).astype(int), self.spec.deck_elements - 1)
-        xi = (x - self.deck_x[element]) / h
-        nx = len(x)
-        dofs = DOFS_PER_NODE * element[:, None, None] + _DECK_DOF_OFFSETS
-        weights = np.zeros((nx, 3, 4))
-        n = beam.hermite(xi, h)  # (nx, 4)
-        weights[:, 0] = n
-        weights[:, 1, 0] = 1.0 - xi
-        weights[:, 1, 1] = xi
-        weights[:, 2] = n * _VERTICAL_SIGNS
-        return dofs, weights, nx
-
-    def _interpolate(self, full_field: np.ndarray, x) -> np.ndarray:
-        dofs, weights, _ = self._deck_weights(x)
-        return np.matmul(weights[:, :, None, :], full_field[dofs])[:, :, 0, :]
-
-    def deck_modal_values(self, x) -> np.ndarray:
-        """Deck (Yb m, θb rad, Zb m positive down) at positions x (m, 0 ≤ x ≤ L) per unit modal
-        coordinate: (nx, 3, n_modes). These are R' = Φᵀ·R of the Appendix, transposed."""
-        return self._interpolate(self._modes_full, x)
-
-    def deck_support_values(self, x) -> np.ndarray:
-        """Quasi-static deck (Yb m, θb rad, Zb m) at x (m) per unit support displacement (m or
-        rad): (nx, 3, n_support), interpolating [static_influence; I] so the prescribed support
-        DOFs at the deck ends enter the end elements (docs/model.md §3)."""
-        return self._interpolate(self._support_full, x)
-
-    def deck_dof_interpolation(self, x) -> sp.csr_matrix:
-        """Sparse (3·nx, n_dof) matrix W with ``(W @ u).reshape(nx, 3)`` = (Yb, θb, Zb) at x (m)
-        for a full global DOF vector u (m, rad); row 3i + c is component c at x[i]."""
-        dofs, weights, nx = self._deck_weights(x)
-        rows = np.broadcast_to(np.arange(3 * nx).reshape(nx, 3, 1), dofs.shape)
-        matrix = sp.coo_matrix((weights.ravel(), (rows.ravel(), dofs.ravel())), shape=(3 * nx, self.n_dof))
-        return matrix.tocsr()
+def _assemble_groups(groups, n_dof: int) -> sp.csr_matrix:
+    """Sum of element matrices (12×12, one per group) over their node pairs (n, 2), global order."""
+    rows, cols, vals = [], [], []
+    for element_nodes, matrix in groups:
+        if len(element_nodes) == 0:
+            continue
+        # element DOFs (n_elements, 12): node 1's six then node 2's six, global numbering
+        dofs = (DOFS_PER_NODE * element_nodes[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 12)
+        rows.append(np.repeat(dofs, 12, axis=1).ravel())
+        cols.append(np.tile(dofs, (1, 12)).ravel())
+        vals.append(np.broadcast_to(matrix.ravel(), (len(dofs), 144)).ravel())
+    coo = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_dof, n_dof))
+    return coo.tocsr()
 
 
 def build_bridge(spec: BridgeSpec | None = None) -> BridgeModel:
