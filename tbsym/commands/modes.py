@@ -10,7 +10,8 @@ def add_arguments(parser) -> None:
         "case",
         nargs="?",
         metavar="CASE",
-        help="TOML case file; its [bridge] table describes the bridge (default: the paper's bridge)",
+        help="TOML case file; its [bridge] table describes the bridge: parametric keys, model = FOLDER or "
+        "opensees = SCRIPT (default: the paper's bridge)",
     )
     parser.add_argument(
         "--n",
@@ -58,7 +59,10 @@ def run(args) -> int:
     from dataclasses import replace
 
     from tbsym.errors import InputError
+    from pathlib import Path
+
     from tbsym.solve.model.bridge import BridgeSpec, build_bridge
+    from tbsym.solve.model.bridge_import import bridge_spec_from_dict
 
     n_modes = _mode_count(args.n_modes)
     if args.case is None:
@@ -66,7 +70,7 @@ def run(args) -> int:
     else:
         table = read_bridge_table(args.case)
         try:
-            spec = BridgeSpec.from_dict(table, where="bridge")
+            spec = bridge_spec_from_dict(table, "bridge", Path(args.case).parent)
         except InputError as error:
             raise InputError(f"{args.case}: {error}") from None
     if n_modes is not None:

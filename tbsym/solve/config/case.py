@@ -4,7 +4,8 @@ Sections (every key optional; absent keys take the paper's Sect. 6.1 values, all
 :mod:`tbsym.solve.model.defaults` or, for the bridge, :class:`~tbsym.solve.model.bridge.BridgeSpec`)::
 
     [case]                     name, description
-    [bridge]                   see BridgeSpec.from_dict ([bridge.deck], [bridge.pier])
+    [bridge]                   see BridgeSpec.from_dict ([bridge.deck], [bridge.pier]), or model = folder /
+                               opensees = script.py (tbsym.solve.model.bridge_import)
     [train]                    vehicles = [...] names or .toml paths (from the case file's folder),
                                front first; [] is the bridge alone
                                speed (m/s) or speed_kmh, lead_in (m), ground = "moving" | "rigid"
@@ -54,6 +55,7 @@ from tbsym.solve.model.assessment_spec import (
     contact_output_name,
 )
 from tbsym.solve.model.bridge import BridgeSpec
+from tbsym.solve.model.bridge_import import bridge_spec_from_dict
 from tbsym.solve.excitation.coherency import SPATIAL_KEYS, SpatialGroundMotion
 from tbsym.solve.model.defaults import CASE as DEFAULTS
 from tbsym.solve.model.defaults import EARTHQUAKE as EARTHQUAKE_DEFAULTS
@@ -92,7 +94,7 @@ class Case:
     """A validated case. Quantities in SI: speed m/s, times s, lengths m."""
 
     name: str
-    bridge: BridgeSpec
+    bridge: BridgeSpec  # or an ImportedBridgeSpec ([bridge] model or opensees)
     vehicles: tuple[str, ...]
     speed: float
     lead_in: float
@@ -276,7 +278,7 @@ def _resolved_earthquake(case: Case, written: dict) -> dict:
 
 def _resolved(case: Case, meta: dict, earthquake: dict) -> dict:
     """``case`` as a case file with every default filled in (module notes)."""
-    bridge = asdict(case.bridge)
+    bridge = case.bridge.to_table() if hasattr(case.bridge, "to_table") else asdict(case.bridge)
     points = {}
     for name, where in case.points.items():
         points[name] = ({"x": where["x"]} if "x" in where
@@ -316,7 +318,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     errors = Errors(where)
     errors.keys(data, ("case", "bridge") + tuple(k for k in SECTION_KEYS if k != "case"), "", what="table")
     meta = errors.keys(data.get("case", {}), SECTION_KEYS["case"], "case")
-    bridge = errors.delegate(BridgeSpec.from_dict, data.get("bridge", {}), "bridge")
+    bridge = errors.delegate(bridge_spec_from_dict, data.get("bridge", {}), "bridge", base_dir)
 
     train = errors.keys(data.get("train", {}), SECTION_KEYS["train"], "train")
     vehicles = train.get("vehicles", list(DEFAULTS["train"]["vehicles"]))
@@ -352,7 +354,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     spatial = None
     if spatial_keys and bridge is not None:
         # incoherence or site effects: the full 2N × 2N cross-PSD matrix of the foundations
-        foundation_x = np.concatenate([[0.0], np.cumsum(bridge.spans)])
+        foundation_x = bridge.foundation_x
         spatial = errors.delegate(SpatialGroundMotion.from_dict, base_table | {
             k: earthquake_table[k] for k in SPATIAL_KEYS if k in earthquake_table}, foundation_x,
             "excitation.earthquake")

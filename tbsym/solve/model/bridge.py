@@ -234,6 +234,11 @@ class BridgeSpec:
         return float(sum(self.spans))
 
     @property
+    def foundation_x(self) -> np.ndarray:
+        """Foundation positions (m): the left end, the piers, the right end."""
+        return np.concatenate([[0.0], np.cumsum(self.spans)])
+
+    @property
     def n_piers(self) -> int:
         return len(self.spans) - 1
 
@@ -400,6 +405,9 @@ def _assemble_groups(groups, n_dof: int) -> sp.csr_matrix:
     return coo.tocsr()
 
 
-def build_bridge(spec: BridgeSpec | None = None) -> BridgeModel:
-    """Assemble, partition and reduce the bridge of ``spec`` (default: the paper's bridge)."""
-    return BridgeModel(spec)
+def build_bridge(spec=None) -> FEBridge:
+    """Assemble, partition and reduce the bridge of ``spec``: a :class:`BridgeSpec` (default: the
+    paper's bridge) or an imported spec with a ``build()`` (:mod:`tbsym.solve.model.bridge_import`)."""
+    if spec is None or isinstance(spec, BridgeSpec):
+        return BridgeModel(spec)
+    return spec.build()
