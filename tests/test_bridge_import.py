@@ -1,11 +1,16 @@
 """Bridges from outside tbsym: the exchange folder (round trip of the built-in bridge, an
-independently assembled beam, damping matrices, bad folders) and the ``[bridge] model`` case key."""
+independently assembled beam, damping matrices, bad folders), the ``[bridge] model`` case key, and
+openseespy scripts (the paper's bridge in examples/opensees against the built-in one, fixities,
+bad scripts). The openseespy tests skip, saying why, where openseespy cannot run."""
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,8 +57,14 @@ def test_round_trip_of_the_built_in_bridge_keeps_its_modes(paper, tmp_path, matr
         paper.deck_modal_values(x)).max()
 
 
-def test_round_trip_gives_the_small_case_sds_to_1e_9(small_case, paper_folder):
-    built_in = run_pem_case(small_case())
+@pytest.fixture(scope="module")
+def small_built_in(small_case):
+    """The shared small PEM case on the built-in bridge."""
+    return run_pem_case(small_case())
+
+
+def test_round_trip_gives_the_small_case_sds_to_1e_9(small_case, small_built_in, paper_folder):
+    built_in = small_built_in
     imported_case = small_case(bridge={"model": str(paper_folder), "n_modes": 10})
     assert imported_case.bridge.length == 400.0
     imported = run_pem_case(imported_case)
@@ -204,3 +215,122 @@ def test_modes_and_run_commands_read_the_model_key(paper, paper_folder, tmp_path
     err = capsys.readouterr().err.strip()
     assert "deck_line: node 3" in err and len(err.splitlines()) == 1
     assert not out.exists() and not [p for p in tmp_path.iterdir() if "partial" in p.name]
+
+
+# --- OpenSeesPy ---------------------------------------------------------------------------------
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "opensees"
+
+
+def _openseespy_problem() -> str:
+    """'' if openseespy loads here (checked in a child: OpenSees stays out of the test process)."""
+    done = subprocess.run([sys.executable, "-c", "from tbsym.solve.model.opensees_export import load_openseespy\n"
+                           "load_openseespy()"], capture_output=True, text=True, timeout=120)
+    return "" if done.returncode == 0 else (done.stderr.strip().splitlines() or ["unknown error"])[-1]
+
+
+OPENSEESPY_PROBLEM = _openseespy_problem()
+needs_openseespy = pytest.mark.skipif(bool(OPENSEESPY_PROBLEM),
+                                      reason=f"openseespy cannot run here: {OPENSEESPY_PROBLEM}")
+
+
+@needs_openseespy
+def test_opensees_paper_bridge_has_the_built_in_frequencies(paper, capsys):
+    assert main(["modes", str(EXAMPLES / "case.toml"), "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    omega = np.array([m["omega"] for m in modes[:24]])
+    # acceptance: 0.1 %; both are the same Euler–Bernoulli frame with consistent masses
+    np.testing.assert_allclose(omega, paper.omega[:24], rtol=1e-3)
+    assert [m["direction"] for m in modes[:24]] == paper.mode_labels[:24]
+
+
+@needs_openseespy
+def test_opensees_paper_bridge_gives_the_small_case_sds(small_case, small_built_in):
+    built_in = small_built_in
+    imported = run_pem_case(small_case(bridge={"opensees": str(EXAMPLES / "paper_bridge.py"), "n_modes": 10}))
+    sd, sd_built_in = np.sqrt(imported.variance), np.sqrt(built_in.variance)
+    peak = sd_built_in.max(axis=-1)
+    assert peak.min() > 0
+    np.testing.assert_allclose(sd.max(axis=-1), peak, rtol=1e-2)
+
+
+@needs_openseespy
+@pytest.mark.slow
+def test_opensees_example_case_gives_the_default_case_max_sds(tmp_path):
+    """`tbsym run examples/opensees/case.toml` against `tbsym run` (the default case): max SDs within 1 %."""
+    import xarray as xr
+
+    assert main(["run", str(EXAMPLES / "case.toml"), "--out", str(tmp_path / "opensees")]) == 0
+    assert main(["run", "--out", str(tmp_path / "default")]) == 0
+    with xr.open_dataset(tmp_path / "opensees" / "results.nc") as a, \
+            xr.open_dataset(tmp_path / "default" / "results.nc") as b:
+        sd_a, sd_b = (np.sqrt(d["variance"].values).max(axis=-1) for d in (a, b))
+    np.testing.assert_allclose(sd_a, sd_b, rtol=1e-2)
+
+
+_TWO_SPAN = '''
+import openseespy.opensees as ops
+ops.wipe()
+ops.model("basic", "-ndm", 3, "-ndf", 6)
+for i in range(9):
+    ops.node(i + 1, 4.0 * i, 0.0, 0.0)
+ops.geomTransf("Linear", 1, 0.0, 0.0, 1.0)
+for e in range(8):
+    ops.element("elasticBeamColumn", e + 1, e + 1, e + 2, 12.83, 2.5e10, 1.04e10, 51.9, 19.2, 134.0, 1,
+                "-mass", 32075.0, "-cMass")
+ops.fix(1, 1, 1, 1, 1, 0, 0)
+ops.fix(5, 0, 1, 1, 0, 0, 0)
+ops.fix(9, 0, 1, 1, 1, 0, 0)
+deck_line = list(range(1, 10))
+foundations = [1, 5, 9]
+'''
+
+
+@needs_openseespy
+def test_opensees_script_fixities_become_foundations_and_supports(tmp_path):
+    script = tmp_path / "two_span.py"
+    script.write_text(_TWO_SPAN)
+    spec = bridge_spec_from_dict({"opensees": "two_span.py", "n_modes": 6}, base_dir=tmp_path)
+    bridge = build_bridge(spec)
+    assert bridge.support_labels == [(0, "ux"), (0, "uy"), (0, "uz"), (0, "rx"), (1, "uy"), (1, "uz"),
+                                     (2, "uy"), (2, "uz"), (2, "rx")]
+    np.testing.assert_allclose(bridge.foundation_x, [0.0, 16.0, 32.0])
+    # two equal simply supported spans, continuous: the first vertical mode is the single span's
+    deck = BridgeSpec.paper().deck
+    first_vertical = [w for w, lab in zip(bridge.omega, bridge.mode_labels) if lab == "vertical"][0]
+    exact = (math.pi / 16.0) ** 2 * math.sqrt(deck.youngs_modulus * deck.I_vertical / (deck.density * deck.area))
+    assert first_vertical == pytest.approx(exact, rel=1e-3)
+
+
+@needs_openseespy
+@pytest.mark.parametrize(
+    "script, keys, fragment",
+    [
+        (_TWO_SPAN + "x = 1 / 0\n", {}, f"the script failed (line {_TWO_SPAN.count(chr(10)) + 1}): ZeroDivisionError"),
+        ("import openseespy.opensees as ops\nops.wipe()\n", {}, "the script builds no model"),
+        (_TWO_SPAN, {"deck_line": [1, 2, 99]}, "deck_line: node 99 does not exist"),
+        (_TWO_SPAN, {"deck_line": [1, 3, 2, 4]}, "deck_line: node 2 at x = 4 m follows node 3 at x = 8 m"),
+        (_TWO_SPAN, {"foundations": [1, 4, 9]}, "foundations: node 4 is not fixed"),
+        (_TWO_SPAN.replace("ops.fix(9, 0, 1, 1, 1, 0, 0)", "ops.fix(9, 0, 1, 0, 1, 0, 0)"), {},
+         "foundations: node 9 restrains ['uy', 'rx']: expected uy and uz"),
+    ],
+)
+def test_bad_opensees_script_is_one_line_exit_2(tmp_path, capsys, script, keys, fragment):
+    (tmp_path / "bridge.py").write_text(script)
+    table = "".join(f"{key} = {value}\n" for key, value in keys.items())
+    case = tmp_path / "case.toml"
+    case.write_text(f'[bridge]\nopensees = "bridge.py"\nn_modes = 4\n{table}')
+    assert main(["modes", str(case)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and "bridge.py" in err and len(err.splitlines()) == 1
+
+
+def test_openseespy_that_does_not_load_is_an_input_error(tmp_path, monkeypatch):
+    fake = tmp_path / "fake" / "openseespy"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("")
+    (fake / "opensees.py").write_text("raise ImportError('libblas.so.3: cannot open shared object file')\n")
+    monkeypatch.setenv("PYTHONPATH", str(fake.parent))
+    (tmp_path / "bridge.py").write_text(_TWO_SPAN)
+    with pytest.raises(InputError, match=r"bridge.py: openseespy is installed but does not load \(libblas"):
+        bridge_spec_from_dict({"opensees": "bridge.py"}, base_dir=tmp_path)

@@ -123,7 +123,10 @@ def assemble_opensees(script: Path, deck_line, foundations, rayleigh) -> Assembl
         if done.returncode != 0:
             last = (done.stderr.strip().splitlines() or ["no message"])[-1]
             raise InputError(f"{script}: the OpenSees run failed (exit {done.returncode}): {last}")
-        bridge = read_bridge_folder(folder, rayleigh)
+        try:
+            bridge = read_bridge_folder(folder, rayleigh)
+        except InputError as error:  # the script's model, not the temporary folder, is the user's
+            raise InputError(str(error).replace(str(Path(folder) / DESCRIPTION), str(script))) from None
     if rayleigh is None and bridge.damping is None:
         paper = BridgeSpec.paper()
         bridge = replace(bridge, rayleigh=(paper.rayleigh_alpha, paper.rayleigh_beta))

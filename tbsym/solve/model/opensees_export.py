@@ -87,7 +87,7 @@ def export(script: Path, folder: Path, request: dict) -> None:
     ops.wipe()
     sys.argv = [str(script)]
     try:
-        names = runpy.run_path(str(script), run_name="__main__")
+        names = runpy.run_path(str(script), init_globals={"__tbsym__": True}, run_name="__main__")
     except SystemExit as error:
         if error.code not in (None, 0):
             raise _ScriptError(f"the script exited with status {error.code!r}") from None
