@@ -1,4 +1,5 @@
-"""``tbsym modes [CASE] [--n N] [--json]``: the bridge's natural frequencies and mode labels."""
+"""``tbsym modes [CASE] [--n N] [--json] [--out DIR]``: the bridge's natural frequencies and mode
+labels, and with ``--out`` its mode shapes as data and a figure."""
 
 from __future__ import annotations
 
@@ -21,6 +22,9 @@ def add_arguments(parser) -> None:
         help="number of modes to extract and print (default: the case's n_modes, 60 for the paper)",
     )
     parser.add_argument("--json", action="store_true", help='print {"modes": [{"omega", "hz", "direction"}, ...]}')
+    parser.add_argument("--out", metavar="DIR", default=None,
+                        help="also write the mode shapes at every node (modes.nc), the table (modes.json) and a "
+                             "figure of the first modes (modes.png) into DIR, a new or empty directory")
 
 
 def read_bridge_table(path: str) -> dict:
@@ -65,6 +69,10 @@ def run(args) -> int:
     from tbsym.solve.model.bridge_import import bridge_spec_from_dict
 
     n_modes = _mode_count(args.n_modes)
+    if args.out is not None:
+        from tbsym.solve.io.files import check_output_directory
+
+        check_output_directory(args.out, False, field="--out")  # fails now, not after computing
     if args.case is None:
         spec = BridgeSpec.paper()
     else:
@@ -85,10 +93,24 @@ def run(args) -> int:
         {"omega": float(omega), "hz": float(omega) / (2.0 * math.pi), "direction": label}
         for omega, label in zip(model.omega, model.mode_labels)
     ]
+    if args.out is not None:
+        _write_shapes(model, args.out, args.case or "the paper's bridge")
     if args.json:
         print(json.dumps({"modes": rows}, indent=1))
         return 0
     print(f"{'mode':>4}  {'omega (rad/s)':>13}  {'f (Hz)':>8}  direction")
     for number, row in enumerate(rows, start=1):
         print(f"{number:>4}  {row['omega']:>13.4f}  {row['hz']:>8.4f}  {row['direction']}")
+    if args.out is not None:
+        print(f"wrote {args.out}")
     return 0
+
+
+def _write_shapes(model, out: str, source: str) -> None:
+    from tbsym.solve.io.mode_shapes import mode_shape_dataset, write_mode_shapes
+
+    assembled = model.assembled
+    dataset = mode_shape_dataset(
+        model.omega, model.mode_labels, model.damping_ratio, assembled.tags, model.node_xyz,
+        assembled.tags[model.deck_nodes], model.node_mode_shapes(), model.node_connections(), source)
+    write_mode_shapes(dataset, out)

@@ -209,6 +209,26 @@ class FEBridge:
             out[self.support_dofs] = support_values
         return out
 
+    # -- shapes at the nodes (tbsym modes --out) ----------------------------------------------
+    def node_mode_shapes(self) -> np.ndarray:
+        """Mode shapes at every node: (n_modes, n_nodes, 6) [ux, uy, uz, θx, θy, θz] per unit modal
+        coordinate (m/(√kg·m), rad/(√kg·m)); NaN for a DOF a node lacks, 0 on supports."""
+        dof_map = np.asarray(self.assembled.dof_map, int)
+        values = self._modes_full[np.maximum(dof_map, 0)]  # (n_nodes, 6, n_modes)
+        values[dof_map < 0] = np.nan
+        return np.moveaxis(values, -1, 0)
+
+    def node_connections(self) -> np.ndarray:
+        """Node index pairs (n, 2), i < j, whose translations K couples: the members to draw."""
+        dof_map = np.asarray(self.assembled.dof_map, int)
+        node_of = np.full(self.n_dof, -1)
+        translations = dof_map[:, :3]
+        node_of[translations[translations >= 0]] = np.nonzero(translations >= 0)[0]
+        coupling = self.K.tocoo()
+        a, b = node_of[coupling.row], node_of[coupling.col]
+        keep = (a >= 0) & (b >= 0) & (a < b) & (coupling.data != 0.0)
+        return np.unique(np.column_stack([a[keep], b[keep]]), axis=0)
+
     # -- deck interpolation -------------------------------------------------------------------
     def _deck_element(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Deck element index, its length h (m) and the local ξ ∈ [0, 1] at track positions x (m)."""
