@@ -169,7 +169,7 @@ def _swap_deck_nodes(d, folder):
     [
         (_asymmetric, "K is not symmetric"),
         (_smaller_mass, "M is 744 × 744: expected 750 × 750"),
-        (_swap_deck_nodes, "deck_line: node 3 at x = 12 m follows node 4 at x = 16 m"),
+        (_swap_deck_nodes, "deck_line: node 3 at x = 12 m follows node 4 at x = 16 m: expected the deck nodes in ascending x"),
         (lambda d, f: d["deck_line"].append(999), "deck_line[101] = 999: no such node tag"),
         (lambda d, f: d["foundations"][0].update(restrained=["ux", "uz"]),
          "foundations: node 0 restrains ['ux', 'uz']: expected uy and uz restrained"),

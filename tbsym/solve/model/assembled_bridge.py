@@ -17,7 +17,8 @@ The contents, SI units, the project's frame (x forward, y lateral, z down):
   C = α·M + β·K;
 - ``deck_nodes``: the node indices (rows of ``node_xyz``) along the track in ascending x; the
   deck between two consecutive ones is a straight frame element (Hermite in bending, linear in
-  torsion), every deck node has all six DOFs;
+  torsion), every deck node has all six DOFs; two nodes at one x are a joint between two spans
+  (a wheel there is on the right span's end);
 - ``foundations``: (node index, restrained DOFs) pairs; the ground drives uy and uz of each, so
   both must be restrained; the other restrained DOFs of a foundation are held fixed;
 - ``fixed_dofs``: global DOFs held at zero that no foundation owns (eliminated);
@@ -143,11 +144,18 @@ def check_assembled(bridge: AssembledBridge) -> AssembledBridge:
     if len(deck) < 2:
         _fail(source, f"deck_line = {list(tags[deck]) if len(deck) else []}: expected at least two deck nodes")
     x = xyz[deck, 0]
-    backwards = np.flatnonzero(np.diff(x) <= 0.0)
+    step = np.diff(x)
+    # two nodes at one x are a joint (the end of one span, the start of the next), never three,
+    # and never at the deck's ends
+    same = step == 0.0
+    backwards = np.flatnonzero((step < 0.0) | (same & (np.r_[False, same[:-1]] | np.r_[same[1:], False])))
+    if same[0] or same[-1]:
+        backwards = np.r_[np.flatnonzero(same)[:1], backwards]
     if len(backwards):
         i = backwards[0]
         _fail(source, f"deck_line: node {tags[deck[i + 1]]} at x = {x[i + 1]:g} m follows node {tags[deck[i]]} "
-                      f"at x = {x[i]:g} m: expected the deck nodes in strictly ascending x")
+                      f"at x = {x[i]:g} m: expected the deck nodes in ascending x (two at one x only at a joint of "
+                      "two spans, not at a deck end)")
     missing = [tags[n] for n in deck if np.any(dof_map[n] < 0)]
     if missing:
         _fail(source, f"deck_line: node {missing[0]} lacks some of ux … rz: expected six DOFs at every deck node")

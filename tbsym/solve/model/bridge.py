@@ -24,10 +24,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-import scipy.sparse as sp
 
-from tbsym.solve.model import beam
-from tbsym.solve.model.assembled_bridge import DOF_NAMES, DOFS_PER_NODE, RX, RY, RZ, UX, UY, UZ, AssembledBridge
+from tbsym.solve.model.assembled_bridge import DOF_NAMES, DOFS_PER_NODE, RX, RY, RZ, UX, UY, UZ
+from tbsym.solve.model.bridge_mesh import BEARING_KEYS, CONTINUOUS, JOINTS, SIMPLY_SUPPORTED, assemble_spec, build_mesh
+from tbsym.solve.model.bridge_sections import _NON_NEGATIVE, _POSITIVE, PierSection, Section
 from tbsym.solve.model.fe_bridge import DECK_COMPONENTS, MODE_DIRECTIONS, FEBridge
 from tbsym.validation import Errors, check_choice, check_integer, check_number, check_table
 
@@ -41,104 +41,14 @@ __all__ = ["DOF_NAMES", "DOFS_PER_NODE", "DECK_COMPONENTS", "MODE_DIRECTIONS", "
 # Description of the bridge (validated input)
 # --------------------------------------------------------------------------------------------
 
-_POSITIVE = dict(minimum=0.0, include_minimum=False)
-_NON_NEGATIVE = dict(minimum=0.0)
-_POISSON = dict(minimum=-1.0, maximum=0.5, include_minimum=False, include_maximum=False)
-
-
-def _free_dofs(n_spans: int, deck_elements: int, pier_elements: int, longitudinal_restraint: str) -> tuple[int, int]:
-    """(free, support) DOF counts of a mesh: the support DOFs are those of the module notes."""
+def _free_dofs(n_spans: int, deck_elements: int, pier_elements: int, longitudinal_restraint: str,
+               simply_supported: int = 0) -> tuple[int, int]:
+    """(free, support) DOF counts of a mesh: the support DOFs are those of the module notes;
+    ``simply_supported`` joints add two nodes each (bridge_mesh)."""
     n_piers = n_spans - 1
     support = 6 + (2 if longitudinal_restraint == "both" else 1) + DOFS_PER_NODE * n_piers
-    nodes = deck_elements + 1 + n_piers * pier_elements
+    nodes = deck_elements + 1 + n_piers * pier_elements + 2 * simply_supported
     return DOFS_PER_NODE * nodes - support, support
-
-
-class _SectionChecks:
-    """Validation shared by the deck and pier sections (field names = TOML keys)."""
-
-    @classmethod
-    def _checked(cls, values: dict, where: str, errors: Errors) -> dict:
-        """``values`` (one per field) as floats, each bad one recorded under ``where.field``."""
-        out = dict(values)
-        for f in fields(cls):
-            limits = _POISSON if f.name == "poisson_ratio" else _POSITIVE
-            checked = errors.delegate(check_number, f"{where}.{f.name}", values[f.name], **limits)
-            if checked is not None:
-                out[f.name] = checked
-        return out
-
-    def __post_init__(self) -> None:
-        errors = Errors()
-        checked = self._checked({f.name: getattr(self, f.name) for f in fields(self)}, type(self).__name__, errors)
-        errors.raise_if_any()
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def _read(cls, d, where: str, errors: Errors):
-        """The section of a TOML table (absent keys take the paper's value), or None with every bad
-        field recorded in ``errors``."""
-        known = [f.name for f in fields(cls)]
-        d = errors.keys(d, known, where)
-        paper = cls.paper()
-        before = len(errors)
-        values = cls._checked({key: d.get(key, getattr(paper, key)) for key in known}, where, errors)
-        return cls(**values) if len(errors) == before else None
-
-    @classmethod
-    def from_dict(cls, d: dict, where: str):
-        """Section from a TOML table; absent keys take the paper's value; errors name ``where.key``."""
-        errors = Errors()
-        section = cls._read(d, where, errors)
-        errors.raise_if_any()
-        return section
-
-
-@dataclass(frozen=True)
-class Section(_SectionChecks):
-    """Deck cross-section and material (SI). Paper values (Sect. 6) by :meth:`paper`.
-
-    ``I_lateral`` (m⁴) is the bending inertia for lateral (y) deflection — about the vertical axis,
-    the paper's Iz = 134.0; ``I_vertical`` (m⁴) for vertical (z) deflection, the paper's Iy = 19.2.
-    ``torsion_constant`` J (m⁴) sets both the torsional stiffness G·J and the torsional mass ρ·J.
-    """
-
-    area: float  # m²
-    I_lateral: float  # m⁴
-    I_vertical: float  # m⁴
-    torsion_constant: float  # m⁴
-    youngs_modulus: float  # Pa
-    density: float  # kg/m³
-    poisson_ratio: float  # –, G = E / (2(1 + ν))
-
-    @classmethod
-    def paper(cls) -> "Section":
-        """The deck of Sect. 6 (docs/model.md §4)."""
-        return cls(12.83, 134.0, 19.2, 51.9, 2.5e10, 2500.0, 0.2)
-
-
-@dataclass(frozen=True)
-class PierSection(_SectionChecks):
-    """Pier cross-section and material (SI). A separate class from :class:`Section` because a
-    vertical member bends laterally and longitudinally, not vertically.
-
-    ``I_lateral`` (m⁴) governs the pier's lateral (y) sway — the paper's Ipz = 28.7;
-    ``I_longitudinal`` (m⁴) its longitudinal (x) sway — the paper's Ipy = 2.4 (docs/model.md §4, *checked*).
-    """
-
-    area: float  # m²
-    I_lateral: float  # m⁴
-    I_longitudinal: float  # m⁴
-    torsion_constant: float  # m⁴
-    youngs_modulus: float  # Pa
-    density: float  # kg/m³
-    poisson_ratio: float  # –
-
-    @classmethod
-    def paper(cls) -> "PierSection":
-        """The piers of Sect. 6 (docs/model.md §4)."""
-        return cls(6.2, 28.7, 2.4, 10.17, 2.5e10, 2500.0, 0.2)
 
 
 def _checked_spans(spans, where: str, errors: Errors) -> tuple[float, ...] | None:
@@ -150,6 +60,52 @@ def _checked_spans(spans, where: str, errors: Errors) -> tuple[float, ...] | Non
         return None
     checked = [errors.delegate(check_number, f"{where}.spans[{i}]", s, **_POSITIVE) for i, s in enumerate(spans)]
     return None if None in checked else tuple(checked)
+
+
+def _checked_per_span(values: dict, out: dict, spans, where: str, errors: Errors):
+    """Check the per-span, per-pier and per-joint fields into ``out``; the joints (or None)."""
+    n_spans = len(spans) if spans is not None else None
+    expected = {"deck_sections": (n_spans, "span"), "pier_sections": (None if n_spans is None else n_spans - 1, "pier"),
+                "pier_heights": (None if n_spans is None else n_spans - 1, "pier"),
+                "joints": (None if n_spans is None else n_spans - 1, "interior joint")}
+    joints = ()
+    for name, (count, per) in expected.items():
+        value = values[name]
+        if not isinstance(value, (list, tuple)):
+            errors.add(f"{where}.{name} = {value!r}: expected a list, one per {per}")
+            joints = None if name == "joints" else joints
+            continue
+        if value and count is not None and len(value) != count:
+            errors.add(f"{where}.{name} = {list(value)!r}: expected {count} entries, one per {per} (or none)")
+            joints = None if name == "joints" else joints
+            continue
+        if name in ("deck_sections", "pier_sections"):
+            kind = Section if name == "deck_sections" else PierSection
+            bad = [i for i, v in enumerate(value) if not isinstance(v, kind)]
+            if bad:
+                errors.add(f"{where}.{name}[{bad[0]}] = {value[bad[0]]!r}: expected a {kind.__name__} (a table)")
+        elif name == "pier_heights":
+            checked = [errors.delegate(check_number, f"{where}.pier_heights[{i}]", v, **_POSITIVE)
+                       for i, v in enumerate(value)]
+            if None not in checked:
+                out[name] = tuple(checked)
+        else:
+            checked = [errors.delegate(check_choice, f"{where}.joints[{i}]", v, JOINTS) for i, v in enumerate(value)]
+            joints = tuple(checked) if None not in checked else None
+            if joints is not None:
+                out[name] = joints
+    stiffness = values["bearing_stiffness"]
+    if not isinstance(stiffness, (list, tuple)) or len(stiffness) != len(BEARING_KEYS):
+        errors.add(f"{where}.bearing_stiffness = {stiffness!r}: expected a table of {', '.join(BEARING_KEYS)} "
+                   "(N/m, N/m, N/m, N·m/rad)")
+    else:
+        checked = [errors.delegate(check_number, f"{where}.bearing_stiffness.{key}", v, **_POSITIVE)
+                   for key, v in zip(BEARING_KEYS, stiffness)]
+        if None not in checked:
+            out["bearing_stiffness"] = tuple(checked)
+    if joints is not None and not joints and n_spans is not None:
+        joints = (CONTINUOUS,) * (n_spans - 1)
+    return joints
 
 
 def _checked_spec(values: dict, where: str, errors: Errors) -> dict:
@@ -184,8 +140,9 @@ def _checked_spec(values: dict, where: str, errors: Errors) -> dict:
     restraint = errors.delegate(check_choice, f"{where}.longitudinal_restraint", values["longitudinal_restraint"],
                                 LONGITUDINAL_RESTRAINTS)
     n_modes = errors.delegate(check_integer, f"{where}.n_modes", values["n_modes"], 1)
-    if None not in (n_modes, spans, deck_elements, pier_elements, restraint):
-        n_free, _ = _free_dofs(len(spans), deck_elements, pier_elements, restraint)
+    joints = _checked_per_span(values, out, spans, where, errors)
+    if None not in (n_modes, spans, deck_elements, pier_elements, restraint, joints):
+        n_free, _ = _free_dofs(len(spans), deck_elements, pier_elements, restraint, joints.count(SIMPLY_SUPPORTED))
         if n_modes > n_free:
             errors.add(f"{where}.n_modes = {n_modes}: expected at most {n_free}, the number of free "
                        "DOFs of this mesh")
@@ -217,10 +174,21 @@ class BridgeSpec:
     rayleigh_beta: float = 0.1583e-2
     # Which deck end is restrained longitudinally (ux); y, z and torsion are restrained at both.
     longitudinal_restraint: str = "left"
+    # Per span, per pier, per joint (bridge_mesh); empty: ``deck``, ``pier_height``, ``pier`` and
+    # continuous joints everywhere. TOML: lists, the sections as tables over [bridge.deck]/[bridge.pier].
+    deck_sections: tuple[Section, ...] = ()  # one per span
+    pier_heights: tuple[float, ...] = ()  # m, one per pier
+    pier_sections: tuple[PierSection, ...] = ()  # one per pier
+    joints: tuple[str, ...] = ()  # one per interior joint: "continuous" or "simply_supported"
+    # bearings of simply supported joints: longitudinal, lateral, vertical (N/m), torsion (N·m/rad);
+    # TOML: a table with those keys. Default: stiff (a 32 m box span is about 1e9 N/m at midspan).
+    bearing_stiffness: tuple[float, float, float, float] = (1e12, 1e12, 1e12, 1e13)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.spans, (str, bytes, Mapping)) and hasattr(self.spans, "__iter__"):
-            object.__setattr__(self, "spans", tuple(self.spans))
+        for name in ("spans", "deck_sections", "pier_heights", "pier_sections", "joints", "bearing_stiffness"):
+            value = getattr(self, name)
+            if not isinstance(value, (str, bytes, Mapping)) and hasattr(value, "__iter__"):
+                object.__setattr__(self, name, tuple(value))
         errors = Errors()
         checked = _checked_spec({f.name: getattr(self, f.name) for f in fields(self)}, "BridgeSpec", errors)
         errors.raise_if_any()
@@ -245,12 +213,32 @@ class BridgeSpec:
     @property
     def n_support(self) -> int:
         """Number of support (restrained) DOFs Xs."""
-        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[1]
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint,
+                          self.joint_types.count(SIMPLY_SUPPORTED))[1]
 
     @property
     def n_free(self) -> int:
         """Number of free DOFs Xb."""
-        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[0]
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint,
+                          self.joint_types.count(SIMPLY_SUPPORTED))[0]
+
+    @property
+    def joint_types(self) -> tuple[str, ...]:
+        """Per interior joint: "continuous" or "simply_supported"."""
+        return self.joints or (CONTINUOUS,) * self.n_piers
+
+    @property
+    def pier_heights_m(self) -> tuple[float, ...]:
+        """Per pier: its height (m), deck centroid to base."""
+        return self.pier_heights or (self.pier_height,) * self.n_piers
+
+    def span_section(self, span: int) -> Section:
+        """The deck section of span ``span`` (0-based, left to right)."""
+        return self.deck_sections[span] if self.deck_sections else self.deck
+
+    def pier_section(self, pier: int) -> PierSection:
+        """The section of pier ``pier`` (0-based, ascending x)."""
+        return self.pier_sections[pier] if self.pier_sections else self.pier
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -275,6 +263,16 @@ class BridgeSpec:
         # a bad section is recorded by _read; the paper's stands in so the rest is still checked
         values["deck"] = Section._read(d.get("deck", {}), f"{where}.deck", errors) or paper.deck
         values["pier"] = PierSection._read(d.get("pier", {}), f"{where}.pier", errors) or paper.pier
+        for name, kind, base in (("deck_sections", Section, values["deck"]), ("pier_sections", PierSection, values["pier"])):
+            entries = values[name]
+            if isinstance(entries, list):  # tables over the common section; a bad one is recorded
+                values[name] = tuple(kind._read(entry, f"{where}.{name}[{i}]", errors, base) or base
+                                     for i, entry in enumerate(entries))
+        stiffness = values["bearing_stiffness"]
+        if isinstance(stiffness, Mapping):
+            errors.keys(stiffness, BEARING_KEYS, f"{where}.bearing_stiffness")
+            default = paper.bearing_stiffness
+            values["bearing_stiffness"] = tuple(stiffness.get(key, default[i]) for i, key in enumerate(BEARING_KEYS))
         checked = _checked_spec(values, where, errors)
         alpha, beta = checked["rayleigh_alpha"], checked["rayleigh_beta"]
         if alpha == 0.0 and beta == 0.0:
@@ -294,115 +292,24 @@ class BridgeSpec:
 
 
 class BridgeModel(FEBridge):
-    """The FE model of a :class:`BridgeSpec`: its mesh, assembled into an :class:`AssembledBridge`
-    and handed to :class:`~tbsym.solve.model.fe_bridge.FEBridge` (partition, modes, support
-    response, deck interpolation; its attributes are documented there).
+    """The FE model of a :class:`BridgeSpec`: its mesh (:mod:`tbsym.solve.model.bridge_mesh`),
+    assembled into an :class:`AssembledBridge` and handed to
+    :class:`~tbsym.solve.model.fe_bridge.FEBridge` (partition, modes, support response, deck
+    interpolation; its attributes are documented there).
 
     Mesh attributes besides: ``spec``; ``element_length`` deck element (m); ``pier_x`` pier axes
     (m); ``pier_top_nodes``, ``pier_base_nodes`` node indices; ``deck_element_nodes``,
-    ``pier_element_nodes`` (n, 2) node pairs.
+    ``pier_element_nodes``, ``bearing_nodes`` (n, 2) node pairs.
     """
 
     def __init__(self, spec: BridgeSpec | None = None):
         self.spec = spec if spec is not None else BridgeSpec.paper()
-        self._build_mesh()
-        super().__init__(self._assemble(), self.spec.n_modes)
-
-    # -- mesh ---------------------------------------------------------------------------------
-    def _build_mesh(self) -> None:
-        spec = self.spec
-        self.element_length = spec.length / spec.deck_elements  # m, deck
-        n_deck_nodes = spec.deck_elements + 1
-        deck_x = np.linspace(0.0, spec.length, n_deck_nodes)
-        self.pier_x = np.asarray(np.cumsum(spec.spans)[:-1], float)
-        self.pier_top_nodes = np.rint(self.pier_x / self.element_length).astype(int)
-
-        coordinates = [np.column_stack([deck_x, np.zeros(n_deck_nodes), np.zeros(n_deck_nodes)])]
-        deck_elements = np.column_stack([np.arange(spec.deck_elements), np.arange(1, n_deck_nodes)])
-        pier_elements = []
-        self.pier_base_nodes = np.zeros(spec.n_piers, int)
-        next_node = n_deck_nodes
-        depths = np.linspace(0.0, spec.pier_height, spec.pier_elements + 1)[1:]
-        for p, (x, top) in enumerate(zip(self.pier_x, self.pier_top_nodes)):
-            nodes = np.arange(next_node, next_node + spec.pier_elements)
-            coordinates.append(np.column_stack([np.full_like(depths, x), np.zeros_like(depths), depths]))
-            chain = np.concatenate([[top], nodes])
-            pier_elements.append(np.column_stack([chain[:-1], chain[1:]]))
-            self.pier_base_nodes[p] = nodes[-1]
-            next_node += spec.pier_elements
-        self._mesh_xyz = np.vstack(coordinates)  # (n_nodes, 3) m
-        self.deck_element_nodes = deck_elements
-        self.pier_element_nodes = (
-            np.vstack(pier_elements) if pier_elements else np.zeros((0, 2), int)
-        )
-
-    # -- assembly -----------------------------------------------------------------------------
-    def _assemble(self) -> AssembledBridge:
-        spec = self.spec
-        deck, pier = spec.deck, spec.pier
-        # Deck: local axes = global (x along the deck, y lateral, z down), so local Iz bends
-        # towards y (I_lateral) and local Iy towards z (I_vertical).
-        deck_axes = np.eye(3)
-        k_deck = beam.local_stiffness(
-            self.element_length, deck.youngs_modulus, beam.shear_modulus(deck.youngs_modulus, deck.poisson_ratio),
-            deck.area, deck.torsion_constant, deck.I_vertical, deck.I_lateral,
-        )
-        m_deck = beam.local_mass(self.element_length, deck.density, deck.area, deck.torsion_constant)
-        # Pier: local x down the pier (+z), local y = global y, so local Iz bends towards y
-        # (I_lateral, lateral sway) and local Iy towards local z = −global x (I_longitudinal).
-        pier_length = spec.pier_height / spec.pier_elements
-        pier_axes = beam.local_axes(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
-        k_pier = beam.local_stiffness(
-            pier_length, pier.youngs_modulus, beam.shear_modulus(pier.youngs_modulus, pier.poisson_ratio),
-            pier.area, pier.torsion_constant, pier.I_longitudinal, pier.I_lateral,
-        )
-        m_pier = beam.local_mass(pier_length, pier.density, pier.area, pier.torsion_constant)
-
-        groups = [
-            (self.deck_element_nodes, beam.to_global(k_deck, deck_axes), beam.to_global(m_deck, deck_axes)),
-            (self.pier_element_nodes, beam.to_global(k_pier, pier_axes), beam.to_global(m_pier, pier_axes)),
-        ]
-        n_nodes = len(self._mesh_xyz)
-        n_dof = DOFS_PER_NODE * n_nodes
-        # K (N/m, N, N·m), M (kg, kg·m, kg·m²): n_dof × n_dof, global DOF order (module docstring).
-        K = _assemble_groups([(nodes, k) for nodes, k, _ in groups], n_dof)
-        M = _assemble_groups([(nodes, m) for nodes, _, m in groups], n_dof)
-        # Deck-only mass, for labelling modes by the deck's motion.
-        self._M_deck = _assemble_groups([(self.deck_element_nodes, groups[0][2])], n_dof)
-
-        left_dofs, right_dofs = [UY, UZ, RX], [UY, UZ, RX]
-        if spec.longitudinal_restraint in ("left", "both"):
-            left_dofs = [UX] + left_dofs
-        if spec.longitudinal_restraint in ("right", "both"):
-            right_dofs = [UX] + right_dofs
-        foundations = [(0, tuple(left_dofs))]
-        foundations += [(int(base), tuple(range(DOFS_PER_NODE))) for base in self.pier_base_nodes]
-        foundations += [(spec.deck_elements, tuple(right_dofs))]
-        return AssembledBridge(
-            node_xyz=self._mesh_xyz,
-            dof_map=np.arange(n_dof).reshape(n_nodes, DOFS_PER_NODE),
-            M=M, K=K,
-            deck_nodes=np.arange(spec.deck_elements + 1),
-            foundations=tuple(foundations),
-            rayleigh=(spec.rayleigh_alpha, spec.rayleigh_beta),
-            label_mass=self._M_deck,
-            source="bridge",
-        )
-
-
-def _assemble_groups(groups, n_dof: int) -> sp.csr_matrix:
-    """Sum of element matrices (12×12, one per group) over their node pairs (n, 2), global order."""
-    rows, cols, vals = [], [], []
-    for element_nodes, matrix in groups:
-        if len(element_nodes) == 0:
-            continue
-        # element DOFs (n_elements, 12): node 1's six then node 2's six, global numbering
-        dofs = (DOFS_PER_NODE * element_nodes[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 12)
-        rows.append(np.repeat(dofs, 12, axis=1).ravel())
-        cols.append(np.tile(dofs, (1, 12)).ravel())
-        vals.append(np.broadcast_to(matrix.ravel(), (len(dofs), 144)).ravel())
-    coo = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_dof, n_dof))
-    return coo.tocsr()
+        mesh = build_mesh(self.spec)
+        for name in ("element_length", "pier_x", "pier_top_nodes", "pier_base_nodes", "deck_element_nodes",
+                     "pier_element_nodes", "bearing_nodes"):
+            setattr(self, name, mesh[name])
+        assembled, self._M_deck = assemble_spec(self.spec, mesh)
+        super().__init__(assembled, self.spec.n_modes)
 
 
 def build_bridge(spec=None) -> FEBridge:
