@@ -90,6 +90,13 @@ class ImportedBridgeSpec:
     def n_free(self) -> int:
         return self.assembled().n_free
 
+    @property
+    def n_piers(self) -> int:
+        """Foundations off the deck line (the piers of ``pierN.…`` outputs)."""
+        bridge = self.assembled()
+        deck = set(int(n) for n in bridge.deck_nodes)
+        return sum(node not in deck for node, _ in bridge.foundations)
+
     def build(self) -> FEBridge:
         """Partition, modes and support response of the imported bridge."""
         bridge = FEBridge(self.assembled(), self.n_modes)

@@ -209,6 +209,39 @@ class FEBridge:
             out[self.support_dofs] = support_values
         return out
 
+    # -- pier base forces ---------------------------------------------------------------------
+    @property
+    def pier_foundations(self) -> list[int]:
+        """Foundation indices (ascending x) whose node is off the deck line: the piers, in order."""
+        deck = set(int(n) for n in self.deck_nodes)
+        return [k for k, (node, _) in enumerate(self.assembled.ordered_foundations) if node not in deck]
+
+    @property
+    def n_piers(self) -> int:
+        return len(self.pier_foundations)
+
+    def _pier_base_rows(self, pier: int) -> np.ndarray:
+        """(6, n_dof) rows of K at pier ``pier``'s base node, about global x, y, z: K·u there is the
+        force and moment (N, N·m) the foundation exerts on the structure at a displacement u (m,
+        rad), the elastic part of the element forces (the base node's own inertia left out)."""
+        node, _ = self.assembled.ordered_foundations[self.pier_foundations[pier]]
+        dofs = np.asarray(self.assembled.dof_map, int)[node]
+        rows = np.zeros((DOFS_PER_NODE, self.n_dof))
+        present = dofs >= 0
+        rows[present] = self.K[dofs[present]].toarray()
+        return rows
+
+    def pier_base_modal_rows(self, pier: int) -> np.ndarray:
+        """(6, n_modes): pier base force (N) and moment (N·m) about global x, y, z per unit modal
+        coordinate (the foundation on the pier, elastic part of the element forces)."""
+        return self._pier_base_rows(pier) @ self._modes_full
+
+    def pier_base_support_rows(self, pier: int) -> np.ndarray:
+        """(6, 2N): the same per unit displacement of the foundations' uy and uz (columns
+        foundation by foundation, uy then uz), through the quasi-static field."""
+        rows = self._pier_base_rows(pier) @ self._support_full
+        return rows[:, self.foundation_support_index.ravel()]
+
     # -- shapes at the nodes (tbsym modes --out) ----------------------------------------------
     def node_mode_shapes(self) -> np.ndarray:
         """Mode shapes at every node: (n_modes, n_nodes, 6) [ux, uy, uz, θx, θy, θz] per unit modal

@@ -25,6 +25,23 @@ UNITS = {
 }
 
 
+#: Pier base force outputs ``pierN.base_shear_D`` (N) and ``pierN.base_moment_D`` (N·m), N = 1 …
+#: the number of piers (foundations off the deck line, ascending x), D = longitudinal (x),
+#: lateral (y), vertical (z, down): the force and moment the foundation exerts on the pier, about
+#: the global axes (base_moment_lateral bends the pier laterally: about x; _vertical is the torque).
+PIER_FORCES = {
+    "base_shear_longitudinal": 0, "base_shear_lateral": 1, "base_shear_vertical": 2,
+    "base_moment_lateral": 3, "base_moment_longitudinal": 4, "base_moment_vertical": 5,
+}
+
+
+def pier_number_point(point: str, n_piers: int) -> int | None:
+    """``pierN`` (N = 1 … n_piers) names pier N: its 0-based index, else None."""
+    if point.startswith("pier") and point[4:].isdigit() and 1 <= int(point[4:]) <= n_piers:
+        return int(point[4:]) - 1
+    return None
+
+
 #: Wheel–rail force outputs ``POINT.WHEEL.KIND`` (N): Q, P, and the derailment margin
 #: D = Q − c·P, with c the derailment limit: for P > 0, Q/P > c exactly when D > 0.
 WHEEL_KINDS = CONTACT_KINDS
@@ -54,9 +71,12 @@ class Output:
     body: str = "c"
     x: float | None = None
     wheel_weights: tuple[float, ...] | None = None  # (16,) on the vehicle's wheel forces (Q, P per wheel)
+    pier: int | None = None  # 0-based pier of a pier base force; direction then a PIER_FORCES key
 
     @property
     def unit(self) -> str:
+        if self.pier is not None:
+            return "N*m" if PIER_FORCES[self.direction] >= 3 else "N"
         return "N" if self.wheel_weights is not None else unit_of(self.direction, self.quantity)
 
     def state_index(self) -> int:
@@ -94,19 +114,26 @@ def _wheel_output(name: str, where: dict, wheel: str, kind: str, n_vehicles: int
 
 
 def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_length: float,
-                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT) -> Output:
+                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT, n_piers: int = 0) -> Output:
     """An :class:`Output` from a name ``POINT.DIRECTION_QUANTITY`` or ``POINT.WHEEL.KIND``.
 
     ``points`` maps point names to ``{"vehicle": i, "body": "c"}`` or ``{"x": metres}``;
     ``vehicleN`` needs no entry. Wheel outputs (N): WHEEL one of ``vehicle_schema.WHEELS``
     (w11L … w22R), KIND ``lateral_force`` Q, ``vertical_force`` P or ``derailment_margin``
-    Q − c·P with c = ``derailment_limit`` (–).
+    Q − c·P with c = ``derailment_limit`` (–). Pier base forces ``pierN.KIND`` (N = 1 …
+    ``n_piers``), KIND a key of :data:`PIER_FORCES`.
     """
     point, _, measure = name.partition(".")
+    pier = pier_number_point(point, n_piers) if point not in points else None
+    if pier is not None:
+        if measure not in PIER_FORCES:
+            raise InputError(f"outputs: {name!r}: pier quantity {measure!r}; allowed {', '.join(PIER_FORCES)}")
+        return Output(name, measure, 0, pier=pier)
     where = points.get(point) or vehicle_number_point(point, n_vehicles)
     if where is None:
+        piers = f", pier1 … pier{n_piers}" if n_piers else ""
         raise InputError(f"outputs: {name!r}: unknown point {point!r}; known points {', '.join(sorted(points))} "
-                         f"and vehicle1 … vehicle{n_vehicles}")
+                         f"and vehicle1 … vehicle{n_vehicles}{piers}")
     if "." in measure:
         wheel, _, kind = measure.partition(".")
         return _wheel_output(name, where, wheel, kind, n_vehicles, derailment_limit)

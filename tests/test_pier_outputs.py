@@ -1,0 +1,120 @@
+"""Pier base forces as outputs (``pierN.base_shear_D``, ``pierN.base_moment_D``): element-force
+equilibrium of a pier under a static deck load, global equilibrium of the reactions, and PEM
+against a Monte Carlo estimate on the bridge under the earthquake."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from tbsym.errors import InputError
+from tbsym.solve.methods.montecarlo import run_mc_case
+from tbsym.solve.methods.montecarlo_statistics import chi_square_band
+from tbsym.solve.methods.runner import run_pem_case
+from tbsym.solve.model import beam
+from tbsym.solve.model.bridge import BridgeSpec, build_bridge
+from tbsym.solve.model.response import PIER_FORCES, parse_output
+
+pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return build_bridge(BridgeSpec(n_modes=12))
+
+
+def _static_field(bridge, x: float, component: int, load: float) -> np.ndarray:
+    """Full static displacement (m, rad) under a deck point load (N) at x (m), component 0 y / 2 z."""
+    w = bridge.deck_dof_interpolation([x])
+    force = w.T @ (load * np.eye(3)[component])  # consistent nodal loads
+    free = spla.spsolve(bridge.Kbb.tocsc(), force[bridge.free_dofs])
+    return bridge.full_vector(free), force
+
+
+def _base_forces(bridge, pier: int, u: np.ndarray) -> np.ndarray:
+    """The six base outputs of ``pier`` (N, N·m) at a full displacement u: the rows the modal and
+    quasi-static output rows are made of, applied to u itself (a static field is not modal)."""
+    return bridge._pier_base_rows(pier) @ u
+
+
+@pytest.mark.parametrize("component", [0, 2])
+def test_pier_base_forces_balance_the_pier_top_forces(paper, component):
+    u, _ = _static_field(paper, 168.0 + 13.0, component, 1.0e6)
+    pier = 2  # pier3, at x = 168 m
+    base = _base_forces(paper, pier, u)
+    # the pier's top element, from beam.py alone: the force the deck exerts on the pier top
+    spec = paper.spec
+    top = paper.pier_top_nodes[pier]
+    first = paper.pier_element_nodes[paper.pier_element_nodes[:, 0] == top][0]
+    length = spec.pier_height / spec.pier_elements
+    axes = beam.local_axes(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+    p = spec.pier
+    k = beam.to_global(beam.local_stiffness(length, p.youngs_modulus, beam.shear_modulus(p.youngs_modulus, p.poisson_ratio),
+                                            p.area, p.torsion_constant, p.I_longitudinal, p.I_lateral), axes)
+    element_dofs = np.concatenate([6 * first[0] + np.arange(6), 6 * first[1] + np.arange(6)])
+    top_force = (k @ u[element_dofs])[:6]
+    assert top == first[0]
+    # free body of the pier (no load along it): forces cancel, moments about the base cancel
+    arm = paper.node_xyz[top] - paper.node_xyz[paper.pier_base_nodes[pier]]  # (0, 0, −h)
+    scale = np.abs(base[:3]).max()
+    assert scale > 1e3
+    np.testing.assert_allclose(base[:3] + top_force[:3], 0.0, atol=1e-8 * scale)
+    np.testing.assert_allclose(base[3:] + top_force[3:] + np.cross(arm, top_force[:3]), 0.0, atol=1e-8 * scale * 16)
+    # a lateral load bends the pier laterally (moment about x); a vertical one compresses it
+    if component == 0:
+        assert abs(base[PIER_FORCES["base_moment_lateral"]]) > 10 * abs(base[PIER_FORCES["base_moment_longitudinal"]])
+    else:
+        assert base[PIER_FORCES["base_shear_vertical"]] < 0  # the foundation pushes up (−z) on the pier
+
+
+def test_reactions_of_piers_and_abutments_balance_the_load(paper):
+    load = 2.0e6
+    u, _ = _static_field(paper, 250.0, 0, load)
+    lateral = PIER_FORCES["base_shear_lateral"]
+    piers = sum(_base_forces(paper, p, u)[lateral] for p in range(paper.n_piers))
+    abutments = sum((paper.K[6 * node + 1] @ u).item() for node in (0, 100))
+    assert piers + abutments == pytest.approx(-load, rel=1e-9)
+
+
+def test_modal_and_quasi_static_rows_are_the_base_rows_on_the_fields(paper):
+    rows = paper._pier_base_rows(3)
+    np.testing.assert_allclose(paper.pier_base_modal_rows(3), rows @ paper.full_vector(paper.mode_shapes))
+    unit = np.zeros(paper.n_support)
+    unit[paper.foundation_support_index[4, 0]] = 1.0  # pier5's base moves 1 m laterally
+    quasi = paper.full_vector(paper.static_influence @ unit, unit)
+    np.testing.assert_allclose(paper.pier_base_support_rows(3)[:, 2 * 4], rows @ quasi)
+
+
+def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
+    names = ["pier3.base_shear_lateral", "pier3.base_moment_lateral", "pier1.base_shear_vertical",
+             "pier5.base_moment_longitudinal"]
+    case = small_case("monte_carlo", train__vehicles=[], excitation__sources=["earthquake"], outputs__names=names)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pem = run_pem_case(case)
+        mc = run_mc_case(case, 200, seed=3)
+    assert [pem.units[pem.outputs.index(n)] for n in names] == ["N", "N*m", "N", "N*m"]
+    sd_pem, sd_mc = np.sqrt(pem.all_variances()[-1]), np.sqrt(mc.all_variances()[-1])
+    assert np.all(sd_pem.max(axis=-1) > 0)
+    checks = []
+    for o in range(len(names)):
+        live = np.flatnonzero(sd_pem[o] > 0.2 * sd_pem[o].max())
+        checks += [(o, step) for step in set(live[np.linspace(0, live.size - 1, 5).astype(int)])]
+    o, step = np.array(checks).T
+    lower, upper = chi_square_band(sd_mc[o, step], 200, 1.0 - 0.05 / len(checks))
+    assert np.all((lower <= sd_pem[o, step]) & (sd_pem[o, step] <= upper))
+
+
+@pytest.mark.parametrize(
+    "name, fragment",
+    [
+        ("pier7.base_shear_lateral", "unknown point 'pier7'"),
+        ("pier3.base_torque", "pier quantity 'base_torque'; allowed base_shear_longitudinal"),
+    ],
+)
+def test_bad_pier_output_names(name, fragment):
+    with pytest.raises(InputError, match=fragment):
+        parse_output(name, {}, 0, 400.0, n_piers=6)
