@@ -1,5 +1,6 @@
-"""Pier base forces as outputs (``pierN.base_shear_D``, ``pierN.base_moment_D``): element-force
-equilibrium of a pier under a static deck load, global equilibrium of the reactions, and PEM
+"""Pier base and bearing forces as outputs (``pierN.base_shear_D``, ``pierN.base_moment_D``,
+``bearingN.force_D``): element-force equilibrium of a pier under a static deck load, global
+equilibrium of the reactions, the statics of a simply supported span on its bearings, and PEM
 against a Monte Carlo estimate on the bridge under the earthquake."""
 
 from __future__ import annotations
@@ -118,3 +119,39 @@ def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
 def test_bad_pier_output_names(name, fragment):
     with pytest.raises(InputError, match=fragment):
         parse_output(name, {}, 0, 400.0, n_piers=6)
+
+
+SS = "simply_supported"
+
+
+@pytest.mark.parametrize("component, kind", [(2, "force_vertical"), (0, "force_lateral")])
+def test_a_simply_supported_span_puts_half_a_load_on_each_bearing(component, kind):
+    spec = BridgeSpec(spans=(32.0, 32.0, 32.0), deck_elements=24, pier_heights=(8.0, 20.0), joints=(SS, SS),
+                      bearing_stiffness=(3e9, 5e9, 7e9, 2e10), n_modes=6)
+    bridge = build_bridge(spec)
+    assert bridge.n_bearings == 4 == spec.n_bearings
+    load = 1.0e6
+    u, _ = _static_field(bridge, 32.0 + 11.0, component, load)  # on the middle span, off centre
+    forces = [bridge.member_force_row("bearing", b, kind) @ u for b in range(4)]
+    # the middle span rests on bearing2 (joint 1, right-span start) and bearing3 (joint 2, left-span
+    # end) and turns freely on them: statically determinate, whatever the bearing stiffness
+    np.testing.assert_allclose(forces[1] + forces[2], -load, rtol=1e-9)
+    np.testing.assert_allclose(forces[1] * 32.0, -load * (32.0 - 11.0), rtol=1e-6)
+    # the outer spans only follow the piers' motion as rigid bodies
+    assert max(abs(forces[0]), abs(forces[3])) < 1e-6 * load
+
+
+def test_bearing_outputs_run_through_pem(small_case):
+    names = ["bearing1.force_lateral", "bearing2.force_vertical", "bearing2.force_longitudinal",
+             "bearing1.force_longitudinal"]
+    case = small_case("pem", bridge={"spans": [32, 32], "deck_elements": 16, "joints": [SS], "n_modes": 8},
+                      train__vehicles=[], outputs__names=names)
+    response = run_pem_case(case)
+    sd = np.sqrt(response.all_variances()[-1]).max(axis=-1)
+    assert response.units[:4] == ("N", "N", "N", "N")
+    assert np.all(sd[:3] > 0) and sd[3] == 0.0  # bearing1 is the left span's sliding end
+
+
+def test_bearing_names_need_simply_supported_joints(small_case):
+    with pytest.raises(InputError, match="unknown point 'bearing1'"):
+        small_case("pem", outputs__names=["bearing1.force_lateral"])

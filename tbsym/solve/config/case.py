@@ -393,6 +393,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     outputs = errors.keys(data.get("outputs", {}), SECTION_KEYS["outputs"], "outputs")
     length = bridge.length if bridge is not None else BridgeSpec.paper().length
     n_piers = bridge.n_piers if bridge is not None else BridgeSpec.paper().n_piers
+    n_bearings = bridge.n_bearings if bridge is not None else 0
     points = _default_points(len(vehicles), length)
     # the paper's outputs, as far as this train has the points they name
     default_names = [n for n in DEFAULT_OUTPUTS if n.partition(".")[0] in points]
@@ -421,11 +422,11 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
                 errors.add(f"{path}.vehicle = {vehicle}: the train has {len(vehicles)} vehicles")
             elif vehicle is not None and (body is not None or "body" not in spec):
                 points[point] = {"vehicle": vehicle - 1, "body": body or "c"}
-    from tbsym.solve.model.response import parse_output, pier_number_point  # the one reader of output names
+    from tbsym.solve.model.response import is_member_point, parse_output  # the one reader of output names
 
     if empty_train:
         riders = [n for n in names if n.partition(".")[0] not in points
-                  and pier_number_point(n.partition(".")[0], n_piers) is None]
+                  and not is_member_point(n.partition(".")[0], n_piers, n_bearings)]
         if riders:
             errors.add(f"train.vehicles = []: expected at least one vehicle for outputs.names "
                        f"{', '.join(map(repr, riders))} (the bridge alone has deck points only: "
@@ -433,7 +434,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
             names = [n for n in names if n not in riders]
     for name in names:
         try:
-            parse_output(name, points, len(vehicles), length, n_piers=n_piers)
+            parse_output(name, points, len(vehicles), length, n_piers=n_piers, n_bearings=n_bearings)
         except InputError as error:
             errors.add(str(error).replace("outputs: ", "outputs.names: ", 1))
 

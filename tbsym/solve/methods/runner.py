@@ -66,7 +66,8 @@ def build_model(case: Case, assessment: bool = True, sources: list[RandomSource]
     train = Train.from_names(case.vehicles, case.speed, case.lead_in)
     system = TrainBridgeSystem(bridge, train, case.ground)
     limit = case.assessment.derailment_limit
-    outputs = [parse_output(name, case.points, train.n_vehicles, bridge.length, limit, n_piers=bridge.n_piers)
+    outputs = [parse_output(name, case.points, train.n_vehicles, bridge.length, limit,
+                            n_piers=bridge.n_piers, n_bearings=bridge.n_bearings)
                for name in dict.fromkeys((*case.outputs, *(case.assessment.contact_outputs() if assessment else ())))]
     sources = case_sources(case) if sources is None else list(sources)
     if len({source.name for source in sources}) != len(sources):

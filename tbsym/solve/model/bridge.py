@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from tbsym.solve.model.assembled_bridge import DOF_NAMES, DOFS_PER_NODE, RX, RY, RZ, UX, UY, UZ
-from tbsym.solve.model.bridge_mesh import BEARING_KEYS, CONTINUOUS, JOINTS, SIMPLY_SUPPORTED, assemble_spec, build_mesh
+from tbsym.solve.model.bridge_mesh import BEARING_DOFS, BEARING_KEYS, CONTINUOUS, JOINTS, SIMPLY_SUPPORTED, assemble_spec, build_mesh
 from tbsym.solve.model.bridge_sections import _NON_NEGATIVE, _POSITIVE, PierSection, Section
 from tbsym.solve.model.fe_bridge import DECK_COMPONENTS, MODE_DIRECTIONS, FEBridge
 from tbsym.validation import Errors, check_choice, check_integer, check_number, check_table
@@ -211,6 +211,11 @@ class BridgeSpec:
         return len(self.spans) - 1
 
     @property
+    def n_bearings(self) -> int:
+        """Bearings (two per simply supported joint) whose forces are outputs."""
+        return 2 * self.joint_types.count(SIMPLY_SUPPORTED)
+
+    @property
     def n_support(self) -> int:
         """Number of support (restrained) DOFs Xs."""
         return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint,
@@ -308,8 +313,26 @@ class BridgeModel(FEBridge):
         for name in ("element_length", "pier_x", "pier_top_nodes", "pier_base_nodes", "deck_element_nodes",
                      "pier_element_nodes", "bearing_nodes"):
             setattr(self, name, mesh[name])
+        self._bearing_longitudinal = mesh["bearing_longitudinal"]
         assembled, self._M_deck = assemble_spec(self.spec, mesh)
         super().__init__(assembled, self.spec.n_modes)
+
+    @property
+    def n_bearings(self) -> int:
+        """Bearings of the simply supported joints (ascending x, each joint's left-span end first)."""
+        return len(self.bearing_nodes)
+
+    def _bearing_rows(self, bearing: int) -> np.ndarray:
+        """(4, n_dof): the force (N) and torsional moment (N·m) bearing ``bearing`` exerts on its
+        span end, per unit global displacement: k·(u_pier_top − u_span_end) in ux, uy, uz, θx (ux
+        zero for a sliding bearing)."""
+        span_end, top = self.bearing_nodes[bearing]
+        rows = np.zeros((len(BEARING_DOFS), self.n_dof))
+        for i, (dof, k) in enumerate(zip(BEARING_DOFS, self.spec.bearing_stiffness)):
+            if dof == UX and not self._bearing_longitudinal[bearing]:
+                continue
+            rows[i, DOFS_PER_NODE * top + dof], rows[i, DOFS_PER_NODE * span_end + dof] = k, -k
+        return rows
 
 
 def build_bridge(spec=None) -> FEBridge:

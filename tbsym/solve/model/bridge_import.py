@@ -97,6 +97,8 @@ class ImportedBridgeSpec:
         deck = set(int(n) for n in bridge.deck_nodes)
         return sum(node not in deck for node, _ in bridge.foundations)
 
+    n_bearings = 0  # an imported bridge's bearings are elements like any other
+
     def build(self) -> FEBridge:
         """Partition, modes and support response of the imported bridge."""
         bridge = FEBridge(self.assembled(), self.n_modes)

@@ -30,6 +30,7 @@ from tbsym.solve.model.assembled_bridge import (
     AssembledBridge,
     check_assembled,
 )
+from tbsym.solve.model.response import MEMBER_FORCES
 from tbsym.validation import InputError
 
 DECK_COMPONENTS = ("lateral", "torsion", "vertical")  # axis 1 of deck_*_values: Yb, θb, Zb
@@ -230,6 +231,29 @@ class FEBridge:
         present = dofs >= 0
         rows[present] = self.K[dofs[present]].toarray()
         return rows
+
+    @property
+    def n_bearings(self) -> int:
+        """Bearings whose forces are outputs (none for an imported bridge)."""
+        return 0
+
+    def _bearing_rows(self, bearing: int) -> np.ndarray:
+        raise IndexError(f"bearing {bearing + 1}: this bridge has no bearings")
+
+    def member_force_row(self, member: str, index: int, kind: str) -> np.ndarray:
+        """(n_dof,) row giving the member force ``kind`` (a key of response.PIER_FORCES or
+        BEARING_FORCES; N or N·m) of pier or bearing ``index`` (0-based) from a full displacement."""
+        rows = self._pier_base_rows(index) if member == "pier" else self._bearing_rows(index)
+        return rows[MEMBER_FORCES[member][kind]]
+
+    def member_modal_row(self, member: str, index: int, kind: str) -> np.ndarray:
+        """(n_modes,) the member force (N or N·m) per unit modal coordinate."""
+        return self.member_force_row(member, index, kind) @ self._modes_full
+
+    def member_support_row(self, member: str, index: int, kind: str) -> np.ndarray:
+        """(2N,) the same per unit displacement of the foundations' uy and uz (foundation by
+        foundation, uy then uz), through the quasi-static field."""
+        return (self.member_force_row(member, index, kind) @ self._support_full)[self.foundation_support_index.ravel()]
 
     def pier_base_modal_rows(self, pier: int) -> np.ndarray:
         """(6, n_modes): pier base force (N) and moment (N·m) about global x, y, z per unit modal

@@ -7,8 +7,8 @@ An output is linear in the state and the inputs (docs/model.md §8, §12):
 * the state rows ``R`` pick a vehicle coordinate, the modal deck at a point, or the state part
   of a wheel–rail force (its rows follow the contact, so they change with t);
 * deck outputs add the quasi-static field ``Q`` of the foundations' motion ``s_q`` (m, m/s or
-  m/s², the output's own quantity q); pier base forces are elastic forces ``K_base·u`` of the
-  full displacement, modal part plus quasi-static field of the foundations' displacement;
+  m/s², the output's own quantity q); pier base and bearing forces are elastic forces ``K_member·u`` of
+  the full displacement, modal part plus quasi-static field of the foundations' displacement;
 * wheel–rail forces add the wheelset input ``w_ext = [w; ẇ; ẅ]`` the modal deck does not carry
   (ground, quasi-static deck, irregularities), fed straight through;
 * the static wheel forces ``y_static`` belong to the mean (gravity) only.
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from tbsym.solve.model.coupled import Contact, TrainBridgeSystem, real_times
-from tbsym.solve.model.response import DIRECTIONS, PIER_FORCES, Output
+from tbsym.solve.model.response import DIRECTIONS, Output
 
 
 def wheel_groups(outputs: list[Output]) -> list[tuple[int, np.ndarray, np.ndarray]]:
@@ -44,8 +44,8 @@ def constant_output_rows(system: TrainBridgeSystem, outputs: list[Output]) -> np
     for i, o in enumerate(outputs):
         if o.wheel_weights is not None:
             continue
-        if o.pier is not None:
-            rows[0, i, system.bridge_slice] = system.bridge.pier_base_modal_rows(o.pier)[PIER_FORCES[o.direction]]
+        if o.member is not None:
+            rows[0, i, system.bridge_slice] = system.bridge.member_modal_row(*o.member, o.direction)
         elif o.x is None:
             rows[o.quantity, i, o.state_index()] = 1.0
         else:
@@ -71,8 +71,8 @@ class OutputEvaluator:
             if o.x is not None:
                 values = system.bridge.deck_support_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
                 self.quasi_rows[i] = values[system.bridge.foundation_support_index].ravel()
-            elif o.pier is not None:  # elastic forces of the quasi-static field (foundation displacements)
-                self.quasi_rows[i] = system.bridge.pier_base_support_rows(o.pier)[PIER_FORCES[o.direction]]
+            elif o.member is not None:  # elastic forces of the quasi-static field (foundation displacements)
+                self.quasi_rows[i] = system.bridge.member_support_row(*o.member, o.direction)
         self.deck_by_quantity = [np.flatnonzero((self.quantity == q) & self.quasi_rows.any(axis=1))
                                  for q in range(3)]
         self.has_deck = any(index.size for index in self.deck_by_quantity)

@@ -35,10 +35,27 @@ PIER_FORCES = {
 }
 
 
+#: Bearing force outputs ``bearingN.force_D`` (N), ``bearingN.moment_torsion`` (N·m): the force the
+#: bearing exerts on its span end, global axes (force_vertical < 0 carries a downward load). Bearings
+#: of the simply supported joints in ascending x, each joint's left-span end first.
+BEARING_FORCES = {"force_longitudinal": 0, "force_lateral": 1, "force_vertical": 2, "moment_torsion": 3}
+MEMBER_FORCES = {"pier": PIER_FORCES, "bearing": BEARING_FORCES}
+
+
 def pier_number_point(point: str, n_piers: int) -> int | None:
     """``pierN`` (N = 1 … n_piers) names pier N: its 0-based index, else None."""
-    if point.startswith("pier") and point[4:].isdigit() and 1 <= int(point[4:]) <= n_piers:
-        return int(point[4:]) - 1
+    return _numbered(point, "pier", n_piers)
+
+
+def is_member_point(point: str, n_piers: int, n_bearings: int) -> bool:
+    """``pierN`` or ``bearingN`` within the bridge's counts (outputs of the bridge alone)."""
+    return _numbered(point, "pier", n_piers) is not None or _numbered(point, "bearing", n_bearings) is not None
+
+
+def _numbered(point: str, prefix: str, count: int) -> int | None:
+    number = point[len(prefix):]
+    if point.startswith(prefix) and number.isdigit() and 1 <= int(number) <= count:
+        return int(number) - 1
     return None
 
 
@@ -72,11 +89,19 @@ class Output:
     x: float | None = None
     wheel_weights: tuple[float, ...] | None = None  # (16,) on the vehicle's wheel forces (Q, P per wheel)
     pier: int | None = None  # 0-based pier of a pier base force; direction then a PIER_FORCES key
+    bearing: int | None = None  # 0-based bearing of a bearing force; direction a BEARING_FORCES key
+
+    @property
+    def member(self) -> tuple[str, int] | None:
+        """("pier" or "bearing", 0-based index) of a member force output, else None."""
+        if self.pier is not None:
+            return "pier", self.pier
+        return None if self.bearing is None else ("bearing", self.bearing)
 
     @property
     def unit(self) -> str:
-        if self.pier is not None:
-            return "N*m" if PIER_FORCES[self.direction] >= 3 else "N"
+        if self.member is not None:
+            return "N*m" if MEMBER_FORCES[self.member[0]][self.direction] >= 3 else "N"
         return "N" if self.wheel_weights is not None else unit_of(self.direction, self.quantity)
 
     def state_index(self) -> int:
@@ -114,24 +139,28 @@ def _wheel_output(name: str, where: dict, wheel: str, kind: str, n_vehicles: int
 
 
 def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_length: float,
-                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT, n_piers: int = 0) -> Output:
+                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT, n_piers: int = 0, n_bearings: int = 0) -> Output:
     """An :class:`Output` from a name ``POINT.DIRECTION_QUANTITY`` or ``POINT.WHEEL.KIND``.
 
     ``points`` maps point names to ``{"vehicle": i, "body": "c"}`` or ``{"x": metres}``;
     ``vehicleN`` needs no entry. Wheel outputs (N): WHEEL one of ``vehicle_schema.WHEELS``
     (w11L … w22R), KIND ``lateral_force`` Q, ``vertical_force`` P or ``derailment_margin``
     Q − c·P with c = ``derailment_limit`` (–). Pier base forces ``pierN.KIND`` (N = 1 …
-    ``n_piers``), KIND a key of :data:`PIER_FORCES`.
+    ``n_piers``), KIND a key of :data:`PIER_FORCES`; bearing forces ``bearingN.KIND`` (N = 1 …
+    ``n_bearings``), KIND a key of :data:`BEARING_FORCES`.
     """
     point, _, measure = name.partition(".")
-    pier = pier_number_point(point, n_piers) if point not in points else None
-    if pier is not None:
-        if measure not in PIER_FORCES:
-            raise InputError(f"outputs: {name!r}: pier quantity {measure!r}; allowed {', '.join(PIER_FORCES)}")
-        return Output(name, measure, 0, pier=pier)
+    for member, count in (("pier", n_piers), ("bearing", n_bearings)):
+        index = _numbered(point, member, count) if point not in points else None
+        if index is not None:
+            if measure not in MEMBER_FORCES[member]:
+                raise InputError(f"outputs: {name!r}: {member} quantity {measure!r}; allowed "
+                                 f"{', '.join(MEMBER_FORCES[member])}")
+            return Output(name, measure, 0, **{member: index})
     where = points.get(point) or vehicle_number_point(point, n_vehicles)
     if where is None:
-        piers = f", pier1 … pier{n_piers}" if n_piers else ""
+        piers = (f", pier1 … pier{n_piers}" if n_piers else "") + (f", bearing1 … bearing{n_bearings}"
+                                                                   if n_bearings else "")
         raise InputError(f"outputs: {name!r}: unknown point {point!r}; known points {', '.join(sorted(points))} "
                          f"and vehicle1 … vehicle{n_vehicles}{piers}")
     if "." in measure:
