@@ -48,6 +48,7 @@ def test_round_trip_of_the_built_in_bridge_keeps_its_modes(paper, tmp_path, matr
     np.testing.assert_allclose(imported.omega, paper.omega, rtol=1e-12)
     np.testing.assert_allclose(imported.modal_damping, paper.modal_damping, rtol=1e-12)
     assert imported.mode_labels == paper.mode_labels
+    np.testing.assert_array_equal(imported.assembled.deck_rigidity, paper.assembled.deck_rigidity)
     np.testing.assert_array_equal(imported.foundation_x, paper.foundation_x)
     x = np.linspace(0.0, paper.length, 57)
     scale = np.abs(paper.deck_support_values(x)).max()

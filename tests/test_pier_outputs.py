@@ -1,7 +1,7 @@
-"""Pier base and bearing forces as outputs (``pierN.base_shear_D``, ``pierN.base_moment_D``,
-``bearingN.force_D``): element-force equilibrium of a pier under a static deck load, global
-equilibrium of the reactions, the statics of a simply supported span on its bearings, and PEM
-against a Monte Carlo estimate on the bridge under the earthquake."""
+"""Pier base, bearing and deck section forces as outputs (``pierN.base_shear_D``,
+``pierN.base_moment_D``, ``bearingN.force_D``, ``POINT.D_moment``, ``POINT.D_shear``): element-force
+equilibrium of a pier under a static deck load, global equilibrium of the reactions, the statics
+of simply supported spans, and PEM against a Monte Carlo estimate on the bridge under the earthquake."""
 
 from __future__ import annotations
 
@@ -91,13 +91,13 @@ def test_modal_and_quasi_static_rows_are_the_base_rows_on_the_fields(paper):
 
 def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
     names = ["pier3.base_shear_lateral", "pier3.base_moment_lateral", "pier1.base_shear_vertical",
-             "pier5.base_moment_longitudinal"]
+             "pier5.base_moment_longitudinal", "bridge_midpoint.lateral_moment", "bridge_midpoint.vertical_shear"]
     case = small_case("monte_carlo", train__vehicles=[], excitation__sources=["earthquake"], outputs__names=names)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pem = run_pem_case(case)
         mc = run_mc_case(case, 200, seed=3)
-    assert [pem.units[pem.outputs.index(n)] for n in names] == ["N", "N*m", "N", "N*m"]
+    assert [pem.units[pem.outputs.index(n)] for n in names] == ["N", "N*m", "N", "N*m", "N*m", "N"]
     sd_pem, sd_mc = np.sqrt(pem.all_variances()[-1]), np.sqrt(mc.all_variances()[-1])
     assert np.all(sd_pem.max(axis=-1) > 0)
     checks = []
@@ -155,3 +155,42 @@ def test_bearing_outputs_run_through_pem(small_case):
 def test_bearing_names_need_simply_supported_joints(small_case):
     with pytest.raises(InputError, match="unknown point 'bearing1'"):
         small_case("pem", outputs__names=["bearing1.force_lateral"])
+
+
+def _deck_force(bridge, x: float, kind: str, u: np.ndarray) -> np.ndarray:
+    """(lateral, 0, vertical) moment (N·m) or shear (N) at x from a full displacement u."""
+    dofs, weights = bridge._deck_force_weights([x], kind)
+    return (weights * u[dofs]).sum(axis=-1)[0]
+
+
+@pytest.mark.parametrize("component", [0, 2])
+def test_deck_moment_and_shear_of_a_simply_supported_span_are_the_statics(component):
+    span, load = 32.0, 1.0e6
+    bridge = build_bridge(BridgeSpec(spans=(span,), deck_elements=8, n_modes=4))
+    u, _ = _static_field(bridge, span / 2, component, load)
+    # a point load at a node: the cubic elements give the exact piecewise linear moment
+    for x in (span / 4, 0.3 * span):
+        assert _deck_force(bridge, x, "moment", u)[component] == pytest.approx(load * x / 2, rel=1e-9)
+        assert _deck_force(bridge, x, "shear", u)[component] == pytest.approx(load / 2, rel=1e-9)
+    assert _deck_force(bridge, 0.75 * span, "shear", u)[component] == pytest.approx(-load / 2, rel=1e-9)
+
+
+def test_a_uniform_settlement_bends_no_deck(paper):
+    for column in (0, 1):  # all foundations lateral, then vertical
+        unit = np.zeros(paper.n_support)
+        unit[paper.foundation_support_index[:, column]] = 1.0
+        x = np.linspace(1.0, 399.0, 17)
+        for kind in ("moment", "shear"):
+            values = paper.deck_force_support_values(x, kind) @ unit
+            scale = np.abs(paper.deck_force_support_values(x, kind)).max()
+            assert np.abs(values).max() < 1e-8 * scale
+
+
+def test_deck_forces_need_the_deck_rigidity(paper):
+    from dataclasses import replace
+
+    from tbsym.solve.model.fe_bridge import FEBridge
+
+    bare = FEBridge(replace(paper.assembled, deck_rigidity=None, source="my_bridge/bridge.json"), 4)
+    with pytest.raises(InputError, match="my_bridge/bridge.json: deck_rigidity: not given"):
+        bare.deck_force_modal_values([10.0], "moment")

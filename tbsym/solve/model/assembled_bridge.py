@@ -23,7 +23,9 @@ The contents, SI units, the project's frame (x forward, y lateral, z down):
   both must be restrained; the other restrained DOFs of a foundation are held fixed;
 - ``fixed_dofs``: global DOFs held at zero that no foundation owns (eliminated);
 - ``label_mass``: optional mass (as ``M``) of the deck alone, for naming modes by the deck's
-  motion (default: ``M`` restricted to the deck nodes' DOFs).
+  motion (default: ``M`` restricted to the deck nodes' DOFs);
+- ``deck_rigidity``: optional (n_deck_nodes − 1, 2) bending rigidity E·I (N·m²) of each deck
+  element, lateral then vertical, for deck bending moment and shear outputs.
 
 :func:`check_assembled` turns every inconsistency into one InputError line naming ``source``
 (the file or script) and the item.
@@ -60,6 +62,7 @@ class AssembledBridge:
     fixed_dofs: tuple = ()  # global DOF indices
     node_tags: np.ndarray | None = None
     label_mass: sp.csr_matrix | None = None
+    deck_rigidity: np.ndarray | None = None  # (n_deck_nodes − 1, 2) EI lateral, vertical (N·m²)
     source: str = "<bridge>"
 
     @property
@@ -172,6 +175,11 @@ def check_assembled(bridge: AssembledBridge) -> AssembledBridge:
     if len(np.unique(np.concatenate([support, fixed]))) != len(support) + len(fixed):
         _fail(source, "foundations: a DOF is restrained twice (two foundations at one node, or a foundation DOF "
                       "also listed as fixed): expected each restrained DOF once")
+    if bridge.deck_rigidity is not None:
+        rigidity = np.asarray(bridge.deck_rigidity, float)
+        if rigidity.shape != (len(deck) - 1, 2) or not np.all(np.isfinite(rigidity)) or np.any(rigidity <= 0):
+            _fail(source, f"deck_rigidity: shape {rigidity.shape}: expected {len(deck) - 1} × 2 positive E·I (N·m²), "
+                          "lateral and vertical, one row per deck element")
     if bridge.rayleigh is None and bridge.damping is None:
         _fail(source, "damping: none given: expected a damping matrix C or Rayleigh α (1/s) and β (s)")
     return bridge

@@ -154,3 +154,17 @@ def hermite_slope(xi: np.ndarray, length: float | np.ndarray) -> np.ndarray:
         [(-6 * xi + 6 * xi2) / L, 1 - 4 * xi + 3 * xi2, (6 * xi - 6 * xi2) / L, 3 * xi2 - 2 * xi],
         axis=-1,
     )
+
+
+def hermite_curvature(xi: np.ndarray, length: float | np.ndarray) -> np.ndarray:
+    """d²/ds² of :func:`hermite` (1/m² for the translational columns, 1/m for the rotational)."""
+    xi = np.asarray(xi, float)
+    L = np.asarray(length, float)
+    return np.stack([(-6 + 12 * xi) / L**2, (-4 + 6 * xi) / L, (6 - 12 * xi) / L**2, (-2 + 6 * xi) / L], axis=-1)
+
+
+def hermite_third(xi: np.ndarray, length: float | np.ndarray) -> np.ndarray:
+    """d³/ds³ of :func:`hermite` (1/m³, 1/m²), constant along the element."""
+    xi = np.asarray(xi, float)
+    L = np.asarray(length, float) * np.ones_like(xi)
+    return np.stack([12 / L**3, 6 / L**2, -12 / L**3, 6 / L**2], axis=-1)

@@ -9,7 +9,8 @@ A folder holds ``bridge.json`` and the matrices it names (docs/bridges.md)::
       "foundations": [{"node": 1, "restrained": ["ux", "uy", "uz", "rx"]}, ...],
       "fixed": [{"node": 7, "dofs": ["ry"]}],                       (optional)
       "mass": "M.mtx", "stiffness": "K.mtx",
-      "damping": "C.mtx"  or  {"rayleigh_alpha": 0.0108, "rayleigh_beta": 0.001583}
+      "damping": "C.mtx"  or  {"rayleigh_alpha": 0.0108, "rayleigh_beta": 0.001583},
+      "deck_rigidity": [[EI_lateral, EI_vertical], ...]              (optional, N·m²)
     }
 
 SI units and the project's frame (x forward along the track, y lateral, z down): coordinates in
@@ -18,6 +19,8 @@ DOF the node lacks; M (kg …), K (N/m …) and C (N·s/m …) are square over e
 included, as Matrix Market (``.mtx``) or SciPy sparse NPZ (``.npz``) files. ``deck_line``: the
 node tags along the track, ascending x. ``foundations``: the nodes the ground drives (uy and uz
 restrained, with any other restraints of that node). ``fixed``: other DOFs held at zero.
+``deck_rigidity``: E·I of each deck element (consecutive deck-line nodes), for the deck bending
+moment and shear outputs.
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ DESCRIPTION = "bridge.json"
 FORMAT = "tbsym-bridge"
 VERSION = 1
 MATRIX_SUFFIXES = (".mtx", ".npz")
-_KEYS = ("format", "version", "nodes", "deck_line", "foundations", "fixed", "mass", "stiffness", "damping")
+_KEYS = ("format", "version", "nodes", "deck_line", "foundations", "fixed", "mass", "stiffness", "damping",
+         "deck_rigidity")
 
 
 def _fail(where, message: str):
@@ -97,6 +101,8 @@ def write_bridge_folder(bridge: AssembledBridge, folder, matrix_format: str = "m
     else:
         alpha, beta = bridge.rayleigh
         description["damping"] = {"rayleigh_alpha": float(alpha), "rayleigh_beta": float(beta)}
+    if bridge.deck_rigidity is not None:
+        description["deck_rigidity"] = [[float(a), float(b)] for a, b in np.asarray(bridge.deck_rigidity)]
     path = folder / DESCRIPTION
     path.write_text(_json_text(description), encoding="utf-8")
     return path
@@ -200,8 +206,15 @@ def read_bridge_folder(folder, rayleigh_override: tuple[float, float] | None = N
         damping = _read_matrix(folder, path, "damping", damping)
     if rayleigh_override is not None:
         rayleigh, damping = rayleigh_override, None
+    rigidity = description.get("deck_rigidity")
+    if rigidity is not None:
+        try:
+            rigidity = np.array(rigidity, float)
+        except (TypeError, ValueError):
+            _fail(path, f"deck_rigidity = {str(rigidity)[:60]}…: expected [[EI lateral, EI vertical] (N·m²), …] per "
+                        "deck element")
     return check_assembled(AssembledBridge(
         node_xyz=np.array(xyz, float), dof_map=dof_map, M=M, K=K, deck_nodes=deck_nodes,
         foundations=tuple(foundations), rayleigh=rayleigh, damping=damping, fixed_dofs=tuple(fixed),
-        node_tags=np.array(tags, int), source=str(path),
+        node_tags=np.array(tags, int), deck_rigidity=rigidity, source=str(path),
     ))

@@ -168,9 +168,14 @@ def assemble_spec(spec, mesh: dict) -> tuple[AssembledBridge, sp.csr_matrix]:
     foundations = [(0, tuple(left_dofs))]
     foundations += [(int(base), tuple(range(DOFS_PER_NODE))) for base in mesh["pier_base_nodes"]]
     foundations += [(spec.deck_elements, tuple(right_dofs))]
+    # E·I per deck-line pair: an element's span section; a joint's zero-length pair takes its left span's
+    span_of_pair = np.searchsorted(mesh["pier_x"], mesh["node_xyz"][mesh["deck_nodes"][:-1], 0], side="right")
+    rigidity = np.array([[spec.span_section(k).youngs_modulus * spec.span_section(k).I_lateral,
+                          spec.span_section(k).youngs_modulus * spec.span_section(k).I_vertical] for k in span_of_pair])
     bridge = AssembledBridge(
         node_xyz=mesh["node_xyz"], dof_map=np.arange(n_dof).reshape(n_nodes, DOFS_PER_NODE), M=M, K=K,
         deck_nodes=mesh["deck_nodes"], foundations=tuple(foundations),
-        rayleigh=(spec.rayleigh_alpha, spec.rayleigh_beta), label_mass=deck_mass, source="bridge",
+        rayleigh=(spec.rayleigh_alpha, spec.rayleigh_beta), label_mass=deck_mass, deck_rigidity=rigidity,
+        source="bridge",
     )
     return bridge, deck_mass

@@ -317,6 +317,38 @@ class FEBridge:
         weights[:, 2] = n * _VERTICAL_SIGNS
         return dofs, weights, nx
 
+    def _deck_force_weights(self, x, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """DOF indices and weights (nx, 3, 4) giving the deck's lateral and vertical bending moment
+        (N·m, ``kind`` "moment") or shear (N, "shear") at x (m); the torsion row is zero.
+
+        Moment −EI·v'' (lateral) and −EI·w'' (vertical), positive where a load along +y / +z (down)
+        at midspan bends a simply supported span (sagging); shear = dM/dx. InputError when the
+        bridge carries no deck bending rigidity (an imported bridge without ``deck_rigidity``)."""
+        rigidity = self.assembled.deck_rigidity
+        if rigidity is None:
+            raise InputError(f"{self.assembled.source}: deck_rigidity: not given: deck bending moments and shears "
+                             "need the deck's EI per element (the parametric bridge, or deck_rigidity in bridge.json)")
+        dofs, _, _ = self._deck_weights(x)
+        x = np.clip(np.atleast_1d(np.asarray(x, float)).ravel(), 0.0, self.length)
+        element, h, xi = self._deck_element(x)
+        shape = (beam.hermite_curvature if kind == "moment" else beam.hermite_third)(xi, h)
+        ei = np.asarray(rigidity, float)[element]  # (nx, 2): lateral, vertical
+        weights = np.zeros((len(x), 3, 4))
+        weights[:, 0] = -ei[:, :1] * shape
+        weights[:, 2] = -ei[:, 1:] * shape * _VERTICAL_SIGNS
+        return dofs, weights
+
+    def deck_force_modal_values(self, x, kind: str) -> np.ndarray:
+        """Deck bending moment (N·m) or shear (N) (lateral, 0, vertical) at x per unit modal
+        coordinate: (nx, 3, n_modes); ``kind`` "moment" or "shear"."""
+        dofs, weights = self._deck_force_weights(x, kind)
+        return np.matmul(weights[:, :, None, :], self._modes_full[dofs])[:, :, 0, :]
+
+    def deck_force_support_values(self, x, kind: str) -> np.ndarray:
+        """The same per unit support displacement: (nx, 3, n_support)."""
+        dofs, weights = self._deck_force_weights(x, kind)
+        return np.matmul(weights[:, :, None, :], self._support_full[dofs])[:, :, 0, :]
+
     def _interpolate(self, full_field: np.ndarray, x) -> np.ndarray:
         dofs, weights, _ = self._deck_weights(x)
         return np.matmul(weights[:, :, None, :], full_field[dofs])[:, :, 0, :]

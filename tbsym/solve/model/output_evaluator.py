@@ -48,6 +48,9 @@ def constant_output_rows(system: TrainBridgeSystem, outputs: list[Output]) -> np
             rows[0, i, system.bridge_slice] = system.bridge.member_modal_row(*o.member, o.direction)
         elif o.x is None:
             rows[o.quantity, i, o.state_index()] = 1.0
+        elif o.deck_force is not None:
+            modal = system.bridge.deck_force_modal_values(np.array([o.x]), o.deck_force)[0, DIRECTIONS[o.direction]]
+            rows[0, i, system.bridge_slice] = modal
         else:
             modal = system.bridge.deck_modal_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
             rows[o.quantity, i, system.bridge_slice] = modal
@@ -68,7 +71,10 @@ class OutputEvaluator:
         self.quasi_rows = np.zeros((self.n_outputs, 2 * system.n_foundations))
         self.quantity = np.array([o.quantity for o in self.outputs], dtype=int)
         for i, o in enumerate(self.outputs):
-            if o.x is not None:
+            if o.x is not None and o.deck_force is not None:  # section forces of the quasi-static field
+                values = system.bridge.deck_force_support_values(np.array([o.x]), o.deck_force)[0, DIRECTIONS[o.direction]]
+                self.quasi_rows[i] = values[system.bridge.foundation_support_index].ravel()
+            elif o.x is not None:
                 values = system.bridge.deck_support_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
                 self.quasi_rows[i] = values[system.bridge.foundation_support_index].ravel()
             elif o.member is not None:  # elastic forces of the quasi-static field (foundation displacements)

@@ -17,6 +17,9 @@ from tbsym.solve.model.assessment_spec import CONTACT_KINDS, DEFAULT_DERAILMENT_
 from tbsym.vehicle_schema import BODIES, BODY_COORDINATES, N_BODY_COORDINATES, N_FREE, N_WHEEL_FORCES, WHEELS
 
 QUANTITIES = {"displacement": 0, "velocity": 1, "acceleration": 2}
+#: Deck section forces ``POINT.lateral_moment`` … ``POINT.vertical_shear`` at a deck point (N·m, N):
+#: M = −E·I·(deflection)'' (sagging positive under a load along +y / +z at midspan), V = dM/dx.
+DECK_FORCES = ("moment", "shear")
 DIRECTIONS = {"lateral": 0, "torsional": 1, "vertical": 2}  # deck components (Yb, θb, Zb)
 VEHICLE_DIRECTIONS = {"lateral": "Y", "roll": "theta", "yaw": "psi", "vertical": "Z", "pitch": "phi"}
 UNITS = {
@@ -90,6 +93,7 @@ class Output:
     wheel_weights: tuple[float, ...] | None = None  # (16,) on the vehicle's wheel forces (Q, P per wheel)
     pier: int | None = None  # 0-based pier of a pier base force; direction then a PIER_FORCES key
     bearing: int | None = None  # 0-based bearing of a bearing force; direction a BEARING_FORCES key
+    deck_force: str | None = None  # "moment" or "shear" of the deck at x (direction lateral or vertical)
 
     @property
     def member(self) -> tuple[str, int] | None:
@@ -102,6 +106,8 @@ class Output:
     def unit(self) -> str:
         if self.member is not None:
             return "N*m" if MEMBER_FORCES[self.member[0]][self.direction] >= 3 else "N"
+        if self.deck_force is not None:
+            return "N*m" if self.deck_force == "moment" else "N"
         return "N" if self.wheel_weights is not None else unit_of(self.direction, self.quantity)
 
     def state_index(self) -> int:
@@ -167,6 +173,10 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
         wheel, _, kind = measure.partition(".")
         return _wheel_output(name, where, wheel, kind, n_vehicles, derailment_limit)
     direction, _, quantity = measure.partition("_")
+    if "x" in where and quantity in DECK_FORCES:
+        if direction not in ("lateral", "vertical"):
+            raise InputError(f"outputs: {name!r}: deck {quantity} direction {direction!r}; allowed lateral, vertical")
+        return Output(name, direction, 0, x=float(where["x"]), deck_force=quantity)
     if quantity not in QUANTITIES:
         raise InputError(f"outputs: {name!r}: quantity {quantity!r}; allowed {', '.join(QUANTITIES)}")
     if "x" in where:
