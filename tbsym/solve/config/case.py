@@ -4,7 +4,8 @@ Sections (every key optional; absent keys take the paper's Sect. 6.1 values, all
 :mod:`tbsym.solve.model.defaults` or, for the bridge, :class:`~tbsym.solve.model.bridge.BridgeSpec`)::
 
     [case]                     name, description
-    [bridge]                   see BridgeSpec.from_dict ([bridge.deck], [bridge.pier])
+    [bridge]                   see BridgeSpec.from_dict ([bridge.deck], [bridge.pier]), or model = folder /
+                               opensees = script.py (tbsym.solve.model.bridge_import)
     [train]                    vehicles = [...] names or .toml paths (from the case file's folder),
                                front first; [] is the bridge alone
                                speed (m/s) or speed_kmh, lead_in (m), ground = "moving" | "rigid"
@@ -54,6 +55,7 @@ from tbsym.solve.model.assessment_spec import (
     contact_output_name,
 )
 from tbsym.solve.model.bridge import BridgeSpec
+from tbsym.solve.model.bridge_import import bridge_spec_from_dict
 from tbsym.solve.excitation.coherency import SPATIAL_KEYS, SpatialGroundMotion
 from tbsym.solve.model.defaults import CASE as DEFAULTS
 from tbsym.solve.model.defaults import EARTHQUAKE as EARTHQUAKE_DEFAULTS
@@ -92,7 +94,7 @@ class Case:
     """A validated case. Quantities in SI: speed m/s, times s, lengths m."""
 
     name: str
-    bridge: BridgeSpec
+    bridge: BridgeSpec  # or an ImportedBridgeSpec ([bridge] model or opensees)
     vehicles: tuple[str, ...]
     speed: float
     lead_in: float
@@ -276,7 +278,7 @@ def _resolved_earthquake(case: Case, written: dict) -> dict:
 
 def _resolved(case: Case, meta: dict, earthquake: dict) -> dict:
     """``case`` as a case file with every default filled in (module notes)."""
-    bridge = asdict(case.bridge)
+    bridge = case.bridge.to_table() if hasattr(case.bridge, "to_table") else asdict(case.bridge)
     points = {}
     for name, where in case.points.items():
         points[name] = ({"x": where["x"]} if "x" in where
@@ -316,7 +318,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     errors = Errors(where)
     errors.keys(data, ("case", "bridge") + tuple(k for k in SECTION_KEYS if k != "case"), "", what="table")
     meta = errors.keys(data.get("case", {}), SECTION_KEYS["case"], "case")
-    bridge = errors.delegate(BridgeSpec.from_dict, data.get("bridge", {}), "bridge")
+    bridge = errors.delegate(bridge_spec_from_dict, data.get("bridge", {}), "bridge", base_dir)
 
     train = errors.keys(data.get("train", {}), SECTION_KEYS["train"], "train")
     vehicles = train.get("vehicles", list(DEFAULTS["train"]["vehicles"]))
@@ -352,7 +354,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     spatial = None
     if spatial_keys and bridge is not None:
         # incoherence or site effects: the full 2N × 2N cross-PSD matrix of the foundations
-        foundation_x = np.concatenate([[0.0], np.cumsum(bridge.spans)])
+        foundation_x = bridge.foundation_x
         spatial = errors.delegate(SpatialGroundMotion.from_dict, base_table | {
             k: earthquake_table[k] for k in SPATIAL_KEYS if k in earthquake_table}, foundation_x,
             "excitation.earthquake")
@@ -390,6 +392,8 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
 
     outputs = errors.keys(data.get("outputs", {}), SECTION_KEYS["outputs"], "outputs")
     length = bridge.length if bridge is not None else BridgeSpec.paper().length
+    n_piers = bridge.n_piers if bridge is not None else BridgeSpec.paper().n_piers
+    n_bearings = bridge.n_bearings if bridge is not None else 0
     points = _default_points(len(vehicles), length)
     # the paper's outputs, as far as this train has the points they name
     default_names = [n for n in DEFAULT_OUTPUTS if n.partition(".")[0] in points]
@@ -418,10 +422,11 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
                 errors.add(f"{path}.vehicle = {vehicle}: the train has {len(vehicles)} vehicles")
             elif vehicle is not None and (body is not None or "body" not in spec):
                 points[point] = {"vehicle": vehicle - 1, "body": body or "c"}
-    from tbsym.solve.model.response import parse_output  # the one reader of output names
+    from tbsym.solve.model.response import is_member_point, parse_output  # the one reader of output names
 
     if empty_train:
-        riders = [n for n in names if n.partition(".")[0] not in points]
+        riders = [n for n in names if n.partition(".")[0] not in points
+                  and not is_member_point(n.partition(".")[0], n_piers, n_bearings)]
         if riders:
             errors.add(f"train.vehicles = []: expected at least one vehicle for outputs.names "
                        f"{', '.join(map(repr, riders))} (the bridge alone has deck points only: "
@@ -429,7 +434,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
             names = [n for n in names if n not in riders]
     for name in names:
         try:
-            parse_output(name, points, len(vehicles), length)
+            parse_output(name, points, len(vehicles), length, n_piers=n_piers, n_bearings=n_bearings)
         except InputError as error:
             errors.add(str(error).replace("outputs: ", "outputs.names: ", 1))
 

@@ -12,6 +12,10 @@ Support DOFs Xs (Eq. 2) are the restrained ones, grouped by foundation in ascend
 end (ux, uy, uz, θx), each pier base (all six), the right deck end (uy, uz, θx); everything else is
 free (Xb). The earthquake later drives uy and uz of the N foundations
 (:attr:`BridgeModel.foundation_support_index`); the other support DOFs stay fixed.
+
+This module is one producer of an :class:`~tbsym.solve.model.assembled_bridge.AssembledBridge`
+(mesh and assembly); the partition, modes, quasi-static field and deck interpolation are those of
+every bridge, in :class:`~tbsym.solve.model.fe_bridge.FEBridge`.
 """
 
 from __future__ import annotations
@@ -20,142 +24,31 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from tbsym.solve.model import beam
-from tbsym.validation import Errors, InputError, check_choice, check_integer, check_number, check_table
+from tbsym.solve.model.assembled_bridge import DOF_NAMES, DOFS_PER_NODE, RX, RY, RZ, UX, UY, UZ
+from tbsym.solve.model.bridge_mesh import BEARING_DOFS, BEARING_KEYS, CONTINUOUS, JOINTS, SIMPLY_SUPPORTED, assemble_spec, build_mesh
+from tbsym.solve.model.bridge_sections import _NON_NEGATIVE, _POSITIVE, PierSection, Section
+from tbsym.solve.model.fe_bridge import DECK_COMPONENTS, MODE_DIRECTIONS, FEBridge
+from tbsym.validation import Errors, check_choice, check_integer, check_number, check_table
 
-DOFS_PER_NODE = 6
-UX, UY, UZ, RX, RY, RZ = range(DOFS_PER_NODE)
-DOF_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
-DECK_COMPONENTS = ("lateral", "torsion", "vertical")  # axis 1 of deck_*_values: Yb, θb, Zb
-# Deck DOF groups whose kinetic energy decides a mode's label. For a straight deck along x the
-# consistent mass couples no two groups, so the four shares add up to the deck's total.
-MODE_DIRECTIONS = {
-    "longitudinal": (UX,),
-    "lateral": (UY, RZ),
-    "vertical": (UZ, RY),
-    "torsional": (RX,),
-}
 LONGITUDINAL_RESTRAINTS = ("left", "right", "both")
-
-# DOFs of a deck element (offsets from its left node's first DOF) that give, per row, the lateral
-# Yb (Hermite on uy, θz), torsion θb (linear on θx, two zero-weight pads) and vertical Zb (Hermite
-# on uz, θy; rotational columns negated because w' = −θy in a right-handed frame).
-_DECK_DOF_OFFSETS = np.array(
-    [
-        [UY, RZ, DOFS_PER_NODE + UY, DOFS_PER_NODE + RZ],
-        [RX, DOFS_PER_NODE + RX, RX, DOFS_PER_NODE + RX],
-        [UZ, RY, DOFS_PER_NODE + UZ, DOFS_PER_NODE + RY],
-    ]
-)
-_VERTICAL_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+# re-exported: the names the rest of tbsym has always imported from here
+__all__ = ["DOF_NAMES", "DOFS_PER_NODE", "DECK_COMPONENTS", "MODE_DIRECTIONS", "RX", "RY", "RZ", "UX", "UY", "UZ",
+           "BridgeModel", "BridgeSpec", "PierSection", "Section", "build_bridge"]
 
 
 # --------------------------------------------------------------------------------------------
 # Description of the bridge (validated input)
 # --------------------------------------------------------------------------------------------
 
-_POSITIVE = dict(minimum=0.0, include_minimum=False)
-_NON_NEGATIVE = dict(minimum=0.0)
-_POISSON = dict(minimum=-1.0, maximum=0.5, include_minimum=False, include_maximum=False)
-
-
-def _free_dofs(n_spans: int, deck_elements: int, pier_elements: int, longitudinal_restraint: str) -> tuple[int, int]:
-    """(free, support) DOF counts of a mesh: the support DOFs are those of the module notes."""
+def _free_dofs(n_spans: int, deck_elements: int, pier_elements: int, longitudinal_restraint: str,
+               simply_supported: int = 0) -> tuple[int, int]:
+    """(free, support) DOF counts of a mesh: the support DOFs are those of the module notes;
+    ``simply_supported`` joints add two nodes each (bridge_mesh)."""
     n_piers = n_spans - 1
     support = 6 + (2 if longitudinal_restraint == "both" else 1) + DOFS_PER_NODE * n_piers
-    nodes = deck_elements + 1 + n_piers * pier_elements
+    nodes = deck_elements + 1 + n_piers * pier_elements + 2 * simply_supported
     return DOFS_PER_NODE * nodes - support, support
-
-
-class _SectionChecks:
-    """Validation shared by the deck and pier sections (field names = TOML keys)."""
-
-    @classmethod
-    def _checked(cls, values: dict, where: str, errors: Errors) -> dict:
-        """``values`` (one per field) as floats, each bad one recorded under ``where.field``."""
-        out = dict(values)
-        for f in fields(cls):
-            limits = _POISSON if f.name == "poisson_ratio" else _POSITIVE
-            checked = errors.delegate(check_number, f"{where}.{f.name}", values[f.name], **limits)
-            if checked is not None:
-                out[f.name] = checked
-        return out
-
-    def __post_init__(self) -> None:
-        errors = Errors()
-        checked = self._checked({f.name: getattr(self, f.name) for f in fields(self)}, type(self).__name__, errors)
-        errors.raise_if_any()
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def _read(cls, d, where: str, errors: Errors):
-        """The section of a TOML table (absent keys take the paper's value), or None with every bad
-        field recorded in ``errors``."""
-        known = [f.name for f in fields(cls)]
-        d = errors.keys(d, known, where)
-        paper = cls.paper()
-        before = len(errors)
-        values = cls._checked({key: d.get(key, getattr(paper, key)) for key in known}, where, errors)
-        return cls(**values) if len(errors) == before else None
-
-    @classmethod
-    def from_dict(cls, d: dict, where: str):
-        """Section from a TOML table; absent keys take the paper's value; errors name ``where.key``."""
-        errors = Errors()
-        section = cls._read(d, where, errors)
-        errors.raise_if_any()
-        return section
-
-
-@dataclass(frozen=True)
-class Section(_SectionChecks):
-    """Deck cross-section and material (SI). Paper values (Sect. 6) by :meth:`paper`.
-
-    ``I_lateral`` (m⁴) is the bending inertia for lateral (y) deflection — about the vertical axis,
-    the paper's Iz = 134.0; ``I_vertical`` (m⁴) for vertical (z) deflection, the paper's Iy = 19.2.
-    ``torsion_constant`` J (m⁴) sets both the torsional stiffness G·J and the torsional mass ρ·J.
-    """
-
-    area: float  # m²
-    I_lateral: float  # m⁴
-    I_vertical: float  # m⁴
-    torsion_constant: float  # m⁴
-    youngs_modulus: float  # Pa
-    density: float  # kg/m³
-    poisson_ratio: float  # –, G = E / (2(1 + ν))
-
-    @classmethod
-    def paper(cls) -> "Section":
-        """The deck of Sect. 6 (docs/model.md §4)."""
-        return cls(12.83, 134.0, 19.2, 51.9, 2.5e10, 2500.0, 0.2)
-
-
-@dataclass(frozen=True)
-class PierSection(_SectionChecks):
-    """Pier cross-section and material (SI). A separate class from :class:`Section` because a
-    vertical member bends laterally and longitudinally, not vertically.
-
-    ``I_lateral`` (m⁴) governs the pier's lateral (y) sway — the paper's Ipz = 28.7;
-    ``I_longitudinal`` (m⁴) its longitudinal (x) sway — the paper's Ipy = 2.4 (docs/model.md §4, *checked*).
-    """
-
-    area: float  # m²
-    I_lateral: float  # m⁴
-    I_longitudinal: float  # m⁴
-    torsion_constant: float  # m⁴
-    youngs_modulus: float  # Pa
-    density: float  # kg/m³
-    poisson_ratio: float  # –
-
-    @classmethod
-    def paper(cls) -> "PierSection":
-        """The piers of Sect. 6 (docs/model.md §4)."""
-        return cls(6.2, 28.7, 2.4, 10.17, 2.5e10, 2500.0, 0.2)
 
 
 def _checked_spans(spans, where: str, errors: Errors) -> tuple[float, ...] | None:
@@ -167,6 +60,52 @@ def _checked_spans(spans, where: str, errors: Errors) -> tuple[float, ...] | Non
         return None
     checked = [errors.delegate(check_number, f"{where}.spans[{i}]", s, **_POSITIVE) for i, s in enumerate(spans)]
     return None if None in checked else tuple(checked)
+
+
+def _checked_per_span(values: dict, out: dict, spans, where: str, errors: Errors):
+    """Check the per-span, per-pier and per-joint fields into ``out``; the joints (or None)."""
+    n_spans = len(spans) if spans is not None else None
+    expected = {"deck_sections": (n_spans, "span"), "pier_sections": (None if n_spans is None else n_spans - 1, "pier"),
+                "pier_heights": (None if n_spans is None else n_spans - 1, "pier"),
+                "joints": (None if n_spans is None else n_spans - 1, "interior joint")}
+    joints = ()
+    for name, (count, per) in expected.items():
+        value = values[name]
+        if not isinstance(value, (list, tuple)):
+            errors.add(f"{where}.{name} = {value!r}: expected a list, one per {per}")
+            joints = None if name == "joints" else joints
+            continue
+        if value and count is not None and len(value) != count:
+            errors.add(f"{where}.{name} = {list(value)!r}: expected {count} entries, one per {per} (or none)")
+            joints = None if name == "joints" else joints
+            continue
+        if name in ("deck_sections", "pier_sections"):
+            kind = Section if name == "deck_sections" else PierSection
+            bad = [i for i, v in enumerate(value) if not isinstance(v, kind)]
+            if bad:
+                errors.add(f"{where}.{name}[{bad[0]}] = {value[bad[0]]!r}: expected a {kind.__name__} (a table)")
+        elif name == "pier_heights":
+            checked = [errors.delegate(check_number, f"{where}.pier_heights[{i}]", v, **_POSITIVE)
+                       for i, v in enumerate(value)]
+            if None not in checked:
+                out[name] = tuple(checked)
+        else:
+            checked = [errors.delegate(check_choice, f"{where}.joints[{i}]", v, JOINTS) for i, v in enumerate(value)]
+            joints = tuple(checked) if None not in checked else None
+            if joints is not None:
+                out[name] = joints
+    stiffness = values["bearing_stiffness"]
+    if not isinstance(stiffness, (list, tuple)) or len(stiffness) != len(BEARING_KEYS):
+        errors.add(f"{where}.bearing_stiffness = {stiffness!r}: expected a table of {', '.join(BEARING_KEYS)} "
+                   "(N/m, N/m, N/m, N·m/rad)")
+    else:
+        checked = [errors.delegate(check_number, f"{where}.bearing_stiffness.{key}", v, **_POSITIVE)
+                   for key, v in zip(BEARING_KEYS, stiffness)]
+        if None not in checked:
+            out["bearing_stiffness"] = tuple(checked)
+    if joints is not None and not joints and n_spans is not None:
+        joints = (CONTINUOUS,) * (n_spans - 1)
+    return joints
 
 
 def _checked_spec(values: dict, where: str, errors: Errors) -> dict:
@@ -201,8 +140,9 @@ def _checked_spec(values: dict, where: str, errors: Errors) -> dict:
     restraint = errors.delegate(check_choice, f"{where}.longitudinal_restraint", values["longitudinal_restraint"],
                                 LONGITUDINAL_RESTRAINTS)
     n_modes = errors.delegate(check_integer, f"{where}.n_modes", values["n_modes"], 1)
-    if None not in (n_modes, spans, deck_elements, pier_elements, restraint):
-        n_free, _ = _free_dofs(len(spans), deck_elements, pier_elements, restraint)
+    joints = _checked_per_span(values, out, spans, where, errors)
+    if None not in (n_modes, spans, deck_elements, pier_elements, restraint, joints):
+        n_free, _ = _free_dofs(len(spans), deck_elements, pier_elements, restraint, joints.count(SIMPLY_SUPPORTED))
         if n_modes > n_free:
             errors.add(f"{where}.n_modes = {n_modes}: expected at most {n_free}, the number of free "
                        "DOFs of this mesh")
@@ -234,10 +174,21 @@ class BridgeSpec:
     rayleigh_beta: float = 0.1583e-2
     # Which deck end is restrained longitudinally (ux); y, z and torsion are restrained at both.
     longitudinal_restraint: str = "left"
+    # Per span, per pier, per joint (bridge_mesh); empty: ``deck``, ``pier_height``, ``pier`` and
+    # continuous joints everywhere. TOML: lists, the sections as tables over [bridge.deck]/[bridge.pier].
+    deck_sections: tuple[Section, ...] = ()  # one per span
+    pier_heights: tuple[float, ...] = ()  # m, one per pier
+    pier_sections: tuple[PierSection, ...] = ()  # one per pier
+    joints: tuple[str, ...] = ()  # one per interior joint: "continuous" or "simply_supported"
+    # bearings of simply supported joints: longitudinal, lateral, vertical (N/m), torsion (N·m/rad);
+    # TOML: a table with those keys. Default: stiff (a 32 m box span is about 1e9 N/m at midspan).
+    bearing_stiffness: tuple[float, float, float, float] = (1e12, 1e12, 1e12, 1e13)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.spans, (str, bytes, Mapping)) and hasattr(self.spans, "__iter__"):
-            object.__setattr__(self, "spans", tuple(self.spans))
+        for name in ("spans", "deck_sections", "pier_heights", "pier_sections", "joints", "bearing_stiffness"):
+            value = getattr(self, name)
+            if not isinstance(value, (str, bytes, Mapping)) and hasattr(value, "__iter__"):
+                object.__setattr__(self, name, tuple(value))
         errors = Errors()
         checked = _checked_spec({f.name: getattr(self, f.name) for f in fields(self)}, "BridgeSpec", errors)
         errors.raise_if_any()
@@ -251,18 +202,48 @@ class BridgeSpec:
         return float(sum(self.spans))
 
     @property
+    def foundation_x(self) -> np.ndarray:
+        """Foundation positions (m): the left end, the piers, the right end."""
+        return np.concatenate([[0.0], np.cumsum(self.spans)])
+
+    @property
     def n_piers(self) -> int:
         return len(self.spans) - 1
 
     @property
+    def n_bearings(self) -> int:
+        """Bearings (two per simply supported joint) whose forces are outputs."""
+        return 2 * self.joint_types.count(SIMPLY_SUPPORTED)
+
+    @property
     def n_support(self) -> int:
         """Number of support (restrained) DOFs Xs."""
-        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[1]
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint,
+                          self.joint_types.count(SIMPLY_SUPPORTED))[1]
 
     @property
     def n_free(self) -> int:
         """Number of free DOFs Xb."""
-        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint)[0]
+        return _free_dofs(len(self.spans), self.deck_elements, self.pier_elements, self.longitudinal_restraint,
+                          self.joint_types.count(SIMPLY_SUPPORTED))[0]
+
+    @property
+    def joint_types(self) -> tuple[str, ...]:
+        """Per interior joint: "continuous" or "simply_supported"."""
+        return self.joints or (CONTINUOUS,) * self.n_piers
+
+    @property
+    def pier_heights_m(self) -> tuple[float, ...]:
+        """Per pier: its height (m), deck centroid to base."""
+        return self.pier_heights or (self.pier_height,) * self.n_piers
+
+    def span_section(self, span: int) -> Section:
+        """The deck section of span ``span`` (0-based, left to right)."""
+        return self.deck_sections[span] if self.deck_sections else self.deck
+
+    def pier_section(self, pier: int) -> PierSection:
+        """The section of pier ``pier`` (0-based, ascending x)."""
+        return self.pier_sections[pier] if self.pier_sections else self.pier
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -287,6 +268,16 @@ class BridgeSpec:
         # a bad section is recorded by _read; the paper's stands in so the rest is still checked
         values["deck"] = Section._read(d.get("deck", {}), f"{where}.deck", errors) or paper.deck
         values["pier"] = PierSection._read(d.get("pier", {}), f"{where}.pier", errors) or paper.pier
+        for name, kind, base in (("deck_sections", Section, values["deck"]), ("pier_sections", PierSection, values["pier"])):
+            entries = values[name]
+            if isinstance(entries, list):  # tables over the common section; a bad one is recorded
+                values[name] = tuple(kind._read(entry, f"{where}.{name}[{i}]", errors, base) or base
+                                     for i, entry in enumerate(entries))
+        stiffness = values["bearing_stiffness"]
+        if isinstance(stiffness, Mapping):
+            errors.keys(stiffness, BEARING_KEYS, f"{where}.bearing_stiffness")
+            default = paper.bearing_stiffness
+            values["bearing_stiffness"] = tuple(stiffness.get(key, default[i]) for i, key in enumerate(BEARING_KEYS))
         checked = _checked_spec(values, where, errors)
         alpha, beta = checked["rayleigh_alpha"], checked["rayleigh_beta"]
         if alpha == 0.0 and beta == 0.0:
@@ -305,275 +296,48 @@ class BridgeSpec:
 # --------------------------------------------------------------------------------------------
 
 
-class BridgeModel:
-    """Assembled FE model of a :class:`BridgeSpec`, its support partition and modal reduction.
+class BridgeModel(FEBridge):
+    """The FE model of a :class:`BridgeSpec`: its mesh (:mod:`tbsym.solve.model.bridge_mesh`),
+    assembled into an :class:`AssembledBridge` and handed to
+    :class:`~tbsym.solve.model.fe_bridge.FEBridge` (partition, modes, support response, deck
+    interpolation; its attributes are documented there).
 
-    Attributes (SI; "free" = Xb, "support" = Xs, both in global DOF order, see the module doc):
-
-    - ``length`` L (m); ``deck_x`` deck node positions (m); ``pier_x`` pier axes (m);
-      ``foundation_x`` (N,) the left end, the piers, the right end, ascending (m).
-    - ``K`` (N/m …), ``M`` (kg …): full sparse CSR matrices over all DOFs;
-      ``Kbb, Kbs, Mbb, Mbs`` their free/free and free/support blocks; ``free_dofs``,
-      ``support_dofs`` global indices; ``support_labels`` ``(foundation k, dof name)`` per Xs entry.
-    - ``foundation_support_index`` (N, 2) int: positions in Xs of foundation k's uy and uz.
-    - ``omega`` (n_modes,) rad/s ascending; ``mode_shapes`` (n_free, n_modes), Φᵀ·Mbb·Φ = I
-      (modal coordinates in √kg·m); ``mode_labels`` dominant deck motion.
-    - ``modal_damping`` (n_modes,) 1/s = diag(Φᵀ·C·Φ), C = αM + βK; ``damping_ratio`` (–).
-    - ``static_influence`` (n_free, n_support) = −Kbb⁻¹·Kbs (m/m, rad/m …), full FE model.
-    - ``earthquake_modal_load`` (n_modes, n_support) = −Φᵀ·(Mbb·static_influence + Mbs), the modal
-      force per unit support acceleration (Eq. 17).
+    Mesh attributes besides: ``spec``; ``element_length`` deck element (m); ``pier_x`` pier axes
+    (m); ``pier_top_nodes``, ``pier_base_nodes`` node indices; ``deck_element_nodes``,
+    ``pier_element_nodes``, ``bearing_nodes`` (n, 2) node pairs.
     """
 
     def __init__(self, spec: BridgeSpec | None = None):
         self.spec = spec if spec is not None else BridgeSpec.paper()
-        self._build_mesh()
-        self._assemble()
-        self._partition()
-        self._extract_modes()
-        self._support_response()
+        mesh = build_mesh(self.spec)
+        for name in ("element_length", "pier_x", "pier_top_nodes", "pier_base_nodes", "deck_element_nodes",
+                     "pier_element_nodes", "bearing_nodes"):
+            setattr(self, name, mesh[name])
+        self._bearing_longitudinal = mesh["bearing_longitudinal"]
+        assembled, self._M_deck = assemble_spec(self.spec, mesh)
+        super().__init__(assembled, self.spec.n_modes)
 
-    # -- mesh ---------------------------------------------------------------------------------
-    def _build_mesh(self) -> None:
-        spec = self.spec
-        self.length = spec.length
-        self.element_length = self.length / spec.deck_elements  # m, deck
-        n_deck_nodes = spec.deck_elements + 1
-        self.deck_x = np.linspace(0.0, self.length, n_deck_nodes)
-        joints = np.cumsum(spec.spans)[:-1]
-        self.pier_x = np.asarray(joints, float)
-        self.pier_top_nodes = np.rint(self.pier_x / self.element_length).astype(int)
-        self.foundation_x = np.concatenate([[0.0], self.pier_x, [self.length]])
+    @property
+    def n_bearings(self) -> int:
+        """Bearings of the simply supported joints (ascending x, each joint's left-span end first)."""
+        return len(self.bearing_nodes)
 
-        coordinates = [np.column_stack([self.deck_x, np.zeros(n_deck_nodes), np.zeros(n_deck_nodes)])]
-        deck_elements = np.column_stack([np.arange(spec.deck_elements), np.arange(1, n_deck_nodes)])
-        pier_elements = []
-        self.pier_base_nodes = np.zeros(spec.n_piers, int)
-        next_node = n_deck_nodes
-        depths = np.linspace(0.0, spec.pier_height, spec.pier_elements + 1)[1:]
-        for p, (x, top) in enumerate(zip(self.pier_x, self.pier_top_nodes)):
-            nodes = np.arange(next_node, next_node + spec.pier_elements)
-            coordinates.append(np.column_stack([np.full_like(depths, x), np.zeros_like(depths), depths]))
-            chain = np.concatenate([[top], nodes])
-            pier_elements.append(np.column_stack([chain[:-1], chain[1:]]))
-            self.pier_base_nodes[p] = nodes[-1]
-            next_node += spec.pier_elements
-        self.node_xyz = np.vstack(coordinates)  # (n_nodes, 3) m
-        self.deck_element_nodes = deck_elements
-        self.pier_element_nodes = (
-            np.vstack(pier_elements) if pier_elements else np.zeros((0, 2), int)
-        )
-        self.n_nodes = next_node
-        self.n_dof = DOFS_PER_NODE * self.n_nodes
-
-    # -- assembly -----------------------------------------------------------------------------
-    def _assemble(self) -> None:
-        spec = self.spec
-        deck, pier = spec.deck, spec.pier
-        # Deck: local axes = global (x along the deck, y lateral, z down), so local Iz bends
-        # towards y (I_lateral) and local Iy towards z (I_vertical).
-        deck_axes = np.eye(3)
-        k_deck = beam.local_stiffness(
-            self.element_length, deck.youngs_modulus, beam.shear_modulus(deck.youngs_modulus, deck.poisson_ratio),
-            deck.area, deck.torsion_constant, deck.I_vertical, deck.I_lateral,
-        )
-        m_deck = beam.local_mass(self.element_length, deck.density, deck.area, deck.torsion_constant)
-        # Pier: local x down the pier (+z), local y = global y, so local Iz bends towards y
-        # (I_lateral, lateral sway) and local Iy towards local z = −global x (I_longitudinal).
-        pier_length = spec.pier_height / spec.pier_elements
-        pier_axes = beam.local_axes(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
-        k_pier = beam.local_stiffness(
-            pier_length, pier.youngs_modulus, beam.shear_modulus(pier.youngs_modulus, pier.poisson_ratio),
-            pier.area, pier.torsion_constant, pier.I_longitudinal, pier.I_lateral,
-        )
-        m_pier = beam.local_mass(pier_length, pier.density, pier.area, pier.torsion_constant)
-
-        groups = [
-            (self.deck_element_nodes, beam.to_global(k_deck, deck_axes), beam.to_global(m_deck, deck_axes)),
-            (self.pier_element_nodes, beam.to_global(k_pier, pier_axes), beam.to_global(m_pier, pier_axes)),
-        ]
-        # K (N/m, N, N·m), M (kg, kg·m, kg·m²): n_dof × n_dof, global DOF order (module docstring).
-        self.K = self._assemble_groups([(nodes, k) for nodes, k, _ in groups])
-        self.M = self._assemble_groups([(nodes, m) for nodes, _, m in groups])
-        # Deck-only mass, for labelling modes by the deck's motion.
-        self._M_deck = self._assemble_groups([(self.deck_element_nodes, groups[0][2])])
-
-    def _assemble_groups(self, groups) -> sp.csr_matrix:
-        rows, cols, vals = [], [], []
-        for element_nodes, matrix in groups:
-            if len(element_nodes) == 0:
+    def _bearing_rows(self, bearing: int) -> np.ndarray:
+        """(4, n_dof): the force (N) and torsional moment (N·m) bearing ``bearing`` exerts on its
+        span end, per unit global displacement: k·(u_pier_top − u_span_end) in ux, uy, uz, θx (ux
+        zero for a sliding bearing)."""
+        span_end, top = self.bearing_nodes[bearing]
+        rows = np.zeros((len(BEARING_DOFS), self.n_dof))
+        for i, (dof, k) in enumerate(zip(BEARING_DOFS, self.spec.bearing_stiffness)):
+            if dof == UX and not self._bearing_longitudinal[bearing]:
                 continue
-            # element DOFs (n_elements, 12): node 1's six then node 2's six, global numbering
-            dofs = (DOFS_PER_NODE * element_nodes[:, :, None] + np.arange(DOFS_PER_NODE)).reshape(-1, 12)
-            rows.append(np.repeat(dofs, 12, axis=1).ravel())
-            cols.append(np.tile(dofs, (1, 12)).ravel())
-            vals.append(np.broadcast_to(matrix.ravel(), (len(dofs), 144)).ravel())
-        coo = sp.coo_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n_dof, self.n_dof)
-        )
-        return coo.tocsr()
-
-    # -- partition ----------------------------------------------------------------------------
-    def _partition(self) -> None:
-        spec = self.spec
-        left, right = 0, spec.deck_elements
-        left_dofs = [UY, UZ, RX]
-        right_dofs = [UY, UZ, RX]
-        if spec.longitudinal_restraint in ("left", "both"):
-            left_dofs = [UX] + left_dofs
-        if spec.longitudinal_restraint in ("right", "both"):
-            right_dofs = [UX] + right_dofs
-        foundations = [(left, left_dofs)]
-        foundations += [(int(base), list(range(DOFS_PER_NODE))) for base in self.pier_base_nodes]
-        foundations += [(right, right_dofs)]
-
-        support, labels, index = [], [], np.zeros((len(foundations), 2), int)
-        for k, (node, dofs) in enumerate(foundations):
-            for dof in dofs:
-                if dof == UY:
-                    index[k, 0] = len(support)
-                if dof == UZ:
-                    index[k, 1] = len(support)
-                support.append(DOFS_PER_NODE * node + dof)
-                labels.append((k, DOF_NAMES[dof]))
-        self.support_dofs = np.asarray(support, int)
-        self.support_labels = labels
-        self.foundation_support_index = index
-        is_free = np.ones(self.n_dof, bool)
-        is_free[self.support_dofs] = False
-        self.free_dofs = np.flatnonzero(is_free)
-        self.n_free = len(self.free_dofs)
-        self.n_support = len(self.support_dofs)
-
-        # Kbb, Mbb: rows and columns in free_dofs order; Kbs, Mbs: rows free_dofs, columns support_dofs.
-        K_csc, M_csc = self.K.tocsc(), self.M.tocsc()
-        self.Kbb = K_csc[self.free_dofs][:, self.free_dofs].tocsc()
-        self.Kbs = K_csc[self.free_dofs][:, self.support_dofs].tocsc()
-        self.Mbb = M_csc[self.free_dofs][:, self.free_dofs].tocsc()
-        self.Mbs = M_csc[self.free_dofs][:, self.support_dofs].tocsc()
-        self._Kbb_factor = spla.splu(self.Kbb)
-
-    # -- modes --------------------------------------------------------------------------------
-    def _extract_modes(self) -> None:
-        spec = self.spec
-        n_modes = spec.n_modes
-        self.n_modes = n_modes
-        if n_modes < self.n_free - 1:
-            # Shift-invert about 0 with the sparse LU of Kbb: the lowest modes converge first.
-            factor = self._Kbb_factor
-            inverse = spla.LinearOperator(self.Kbb.shape, matvec=factor.solve, dtype=float)
-            # a fixed start vector: ARPACK's random one would make two builds differ in rounding
-            start = np.random.default_rng(0).standard_normal(self.Kbb.shape[0])
-            eigenvalues, vectors = spla.eigsh(
-                self.Kbb, k=n_modes, M=self.Mbb, sigma=0.0, which="LM", OPinv=inverse, tol=1e-12, v0=start
-            )
-        else:  # eigsh needs k < n - 1: a full dense solve for (nearly) all modes of a tiny mesh
-            eigenvalues, vectors = scipy.linalg.eigh(self.Kbb.toarray(), self.Mbb.toarray())
-            eigenvalues, vectors = eigenvalues[:n_modes], vectors[:, :n_modes]
-        order = np.argsort(eigenvalues)
-        eigenvalues, vectors = eigenvalues[order], vectors[:, order]
-        # Re-normalise to Φᵀ·Mbb·Φ = I and fix the sign: the largest component is positive.
-        modal_mass = np.einsum("im,im->m", vectors, self.Mbb @ vectors)
-        vectors = vectors / np.sqrt(modal_mass)
-        largest = np.argmax(np.abs(vectors), axis=0)
-        vectors = vectors * np.sign(vectors[largest, np.arange(n_modes)])
-        self.omega = np.sqrt(np.clip(eigenvalues, 0.0, None))  # rad/s
-        self.mode_shapes = vectors
-
-        # C over the free DOFs (1/s on the mass-normalised modes): C = αM + βK.
-        C_bb = spec.rayleigh_alpha * self.Mbb + spec.rayleigh_beta * self.Kbb
-        self.modal_damping = np.einsum("im,im->m", vectors, C_bb @ vectors)
-        self.damping_ratio = self.modal_damping / (2.0 * self.omega)
-        self.mode_labels = self._label_modes()
-
-    def _label_modes(self) -> list[str]:
-        shapes = self.full_vector(self.mode_shapes)  # (n_dof, n_modes)
-        deck_nodes = np.arange(self.spec.deck_elements + 1)
-        energies = []
-        for dofs in MODE_DIRECTIONS.values():
-            index = (DOFS_PER_NODE * deck_nodes[:, None] + np.asarray(dofs)).ravel()
-            part = shapes[index]
-            energies.append(np.einsum("im,im->m", part, self._M_deck[index][:, index] @ part))
-        names = list(MODE_DIRECTIONS)
-        return [names[i] for i in np.argmax(np.vstack(energies), axis=0)]
-
-    # -- support motion -----------------------------------------------------------------------
-    def _support_response(self) -> None:
-        # Quasi-static field of the free DOFs per unit support displacement, from the full FE
-        # model (docs/model.md §8: a projection on the modes would miss much of it).
-        self.static_influence = -self._Kbb_factor.solve(self.Kbs.toarray())
-        # Eq. (17): modal load per unit support acceleration. The damping term −Φᵀ(Cbb·R + Cbs)·ẋs
-        # is neglected as in the paper; with Rayleigh damping and R = −Kbb⁻¹Kbs its β-part vanishes
-        # identically (Kbb·R + Kbs = 0) and only α·Φᵀ(Mbb·R + Mbs)·ẋs is dropped.
-        inertia = self.Mbb @ self.static_influence + self.Mbs.toarray()
-        self.earthquake_modal_load = -self.mode_shapes.T @ inertia
-        # Full-DOF fields used by the deck interpolation: modes (zero on the supports) and the
-        # quasi-static field [static_influence; I] including the prescribed support DOFs.
-        self._modes_full = self.full_vector(self.mode_shapes)
-        self._support_full = np.zeros((self.n_dof, self.n_support))
-        self._support_full[self.free_dofs] = self.static_influence
-        self._support_full[self.support_dofs, np.arange(self.n_support)] = 1.0
-
-    def full_vector(self, free_values: np.ndarray, support_values: np.ndarray | None = None) -> np.ndarray:
-        """Scatter free-DOF values (n_free, …) and optional support values (n_support, …) into the
-        global DOF numbering (n_dof, …); support DOFs default to 0. Units as given."""
-        free_values = np.asarray(free_values)
-        out = np.zeros((self.n_dof,) + free_values.shape[1:], dtype=free_values.dtype)
-        out[self.free_dofs] = free_values
-        if support_values is not None:
-            out[self.support_dofs] = support_values
-        return out
-
-    # -- deck interpolation -------------------------------------------------------------------
-    def _deck_weights(self, x) -> tuple[np.ndarray, np.ndarray, int]:
-        """Global DOF indices (nx, 3, 4) and weights (nx, 3, 4) that give (Yb, θb, Zb) at x (m,
-        array-like, flattened), per :data:`_DECK_DOF_OFFSETS`; InputError outside [0, L]."""
-        x = np.atleast_1d(np.asarray(x, float))
-        if x.ndim != 1:
-            x = x.ravel()
-        slack = 1e-9 * self.length
-        bad = ~np.isfinite(x) | (x < -slack) | (x > self.length + slack)
-        if bad.any():
-            raise InputError(
-                f"deck position x = {float(x[bad][0])!r} m: expected a finite number with 0 ≤ x ≤ {self.length:g} m"
-            )
-        x = np.clip(x, 0.0, self.length)
-        h = self.element_length
-        element = np.minimum((x / h).astype(int), self.spec.deck_elements - 1)
-        xi = (x - self.deck_x[element]) / h
-        nx = len(x)
-        dofs = DOFS_PER_NODE * element[:, None, None] + _DECK_DOF_OFFSETS
-        weights = np.zeros((nx, 3, 4))
-        n = beam.hermite(xi, h)  # (nx, 4)
-        weights[:, 0] = n
-        weights[:, 1, 0] = 1.0 - xi
-        weights[:, 1, 1] = xi
-        weights[:, 2] = n * _VERTICAL_SIGNS
-        return dofs, weights, nx
-
-    def _interpolate(self, full_field: np.ndarray, x) -> np.ndarray:
-        dofs, weights, _ = self._deck_weights(x)
-        return np.matmul(weights[:, :, None, :], full_field[dofs])[:, :, 0, :]
-
-    def deck_modal_values(self, x) -> np.ndarray:
-        """Deck (Yb m, θb rad, Zb m positive down) at positions x (m, 0 ≤ x ≤ L) per unit modal
-        coordinate: (nx, 3, n_modes). These are R' = Φᵀ·R of the Appendix, transposed."""
-        return self._interpolate(self._modes_full, x)
-
-    def deck_support_values(self, x) -> np.ndarray:
-        """Quasi-static deck (Yb m, θb rad, Zb m) at x (m) per unit support displacement (m or
-        rad): (nx, 3, n_support), interpolating [static_influence; I] so the prescribed support
-        DOFs at the deck ends enter the end elements (docs/model.md §3)."""
-        return self._interpolate(self._support_full, x)
-
-    def deck_dof_interpolation(self, x) -> sp.csr_matrix:
-        """Sparse (3·nx, n_dof) matrix W with ``(W @ u).reshape(nx, 3)`` = (Yb, θb, Zb) at x (m)
-        for a full global DOF vector u (m, rad); row 3i + c is component c at x[i]."""
-        dofs, weights, nx = self._deck_weights(x)
-        rows = np.broadcast_to(np.arange(3 * nx).reshape(nx, 3, 1), dofs.shape)
-        matrix = sp.coo_matrix((weights.ravel(), (rows.ravel(), dofs.ravel())), shape=(3 * nx, self.n_dof))
-        return matrix.tocsr()
+            rows[i, DOFS_PER_NODE * top + dof], rows[i, DOFS_PER_NODE * span_end + dof] = k, -k
+        return rows
 
 
-def build_bridge(spec: BridgeSpec | None = None) -> BridgeModel:
-    """Assemble, partition and reduce the bridge of ``spec`` (default: the paper's bridge)."""
-    return BridgeModel(spec)
+def build_bridge(spec=None) -> FEBridge:
+    """Assemble, partition and reduce the bridge of ``spec``: a :class:`BridgeSpec` (default: the
+    paper's bridge) or an imported spec with a ``build()`` (:mod:`tbsym.solve.model.bridge_import`)."""
+    if spec is None or isinstance(spec, BridgeSpec):
+        return BridgeModel(spec)
+    return spec.build()

@@ -7,7 +7,8 @@ An output is linear in the state and the inputs (docs/model.md §8, §12):
 * the state rows ``R`` pick a vehicle coordinate, the modal deck at a point, or the state part
   of a wheel–rail force (its rows follow the contact, so they change with t);
 * deck outputs add the quasi-static field ``Q`` of the foundations' motion ``s_q`` (m, m/s or
-  m/s², the output's own quantity q);
+  m/s², the output's own quantity q); pier base and bearing forces are elastic forces ``K_member·u`` of
+  the full displacement, modal part plus quasi-static field of the foundations' displacement;
 * wheel–rail forces add the wheelset input ``w_ext = [w; ẇ; ẅ]`` the modal deck does not carry
   (ground, quasi-static deck, irregularities), fed straight through;
 * the static wheel forces ``y_static`` belong to the mean (gravity) only.
@@ -43,8 +44,13 @@ def constant_output_rows(system: TrainBridgeSystem, outputs: list[Output]) -> np
     for i, o in enumerate(outputs):
         if o.wheel_weights is not None:
             continue
-        if o.x is None:
+        if o.member is not None:
+            rows[0, i, system.bridge_slice] = system.bridge.member_modal_row(*o.member, o.direction)
+        elif o.x is None:
             rows[o.quantity, i, o.state_index()] = 1.0
+        elif o.deck_force is not None:
+            modal = system.bridge.deck_force_modal_values(np.array([o.x]), o.deck_force)[0, DIRECTIONS[o.direction]]
+            rows[0, i, system.bridge_slice] = modal
         else:
             modal = system.bridge.deck_modal_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
             rows[o.quantity, i, system.bridge_slice] = modal
@@ -80,12 +86,17 @@ class OutputEvaluator:
         self.quasi_rows = np.zeros((self.n_outputs, 2 * system.n_foundations))
         self.quantity = np.array([o.quantity for o in self.outputs], dtype=int)
         for i, o in enumerate(self.outputs):
-            if o.x is not None:
+            if o.x is not None and o.deck_force is not None:  # section forces of the quasi-static field
+                values = system.bridge.deck_force_support_values(np.array([o.x]), o.deck_force)[0, DIRECTIONS[o.direction]]
+                self.quasi_rows[i] = values[system.bridge.foundation_support_index].ravel()
+            elif o.x is not None:
                 values = system.bridge.deck_support_values(np.array([o.x]))[0, DIRECTIONS[o.direction]]
                 rows = values[system.bridge.foundation_support_index]  # (N, 2): per uy, uz of each foundation
                 if o.relative:
                     rows = rows - ground_at(system.bridge.foundation_x, o.x, o.direction)
                 self.quasi_rows[i] = rows.ravel()
+            elif o.member is not None:  # elastic forces of the quasi-static field (foundation displacements)
+                self.quasi_rows[i] = system.bridge.member_support_row(*o.member, o.direction)
         self.deck_by_quantity = [np.flatnonzero((self.quantity == q) & self.quasi_rows.any(axis=1))
                                  for q in range(3)]
         self.has_deck = any(index.size for index in self.deck_by_quantity)

@@ -17,6 +17,9 @@ from tbsym.solve.model.assessment_spec import CONTACT_KINDS, DEFAULT_DERAILMENT_
 from tbsym.vehicle_schema import BODIES, BODY_COORDINATES, N_BODY_COORDINATES, N_FREE, N_WHEEL_FORCES, WHEELS
 
 QUANTITIES = {"displacement": 0, "velocity": 1, "acceleration": 2}
+#: Deck section forces ``POINT.lateral_moment`` … ``POINT.vertical_shear`` at a deck point (N·m, N):
+#: M = −E·I·(deflection)'' (sagging positive under a load along +y / +z at midspan), V = dM/dx.
+DECK_FORCES = ("moment", "shear")
 DIRECTIONS = {"lateral": 0, "torsional": 1, "vertical": 2}  # deck components (Yb, θb, Zb)
 VEHICLE_DIRECTIONS = {"lateral": "Y", "roll": "theta", "yaw": "psi", "vertical": "Z", "pitch": "phi"}
 UNITS = {
@@ -27,6 +30,39 @@ UNITS = {
 
 #: Prefix of a deck output relative to the ground at its point (``bridge_midpoint.relative_lateral_displacement``).
 RELATIVE_PREFIX = "relative_"
+#: Pier base force outputs ``pierN.base_shear_D`` (N) and ``pierN.base_moment_D`` (N·m), N = 1 …
+#: the number of piers (foundations off the deck line, ascending x), D = longitudinal (x),
+#: lateral (y), vertical (z, down): the force and moment the foundation exerts on the pier, about
+#: the global axes (base_moment_lateral bends the pier laterally: about x; _vertical is the torque).
+PIER_FORCES = {
+    "base_shear_longitudinal": 0, "base_shear_lateral": 1, "base_shear_vertical": 2,
+    "base_moment_lateral": 3, "base_moment_longitudinal": 4, "base_moment_vertical": 5,
+}
+
+
+#: Bearing force outputs ``bearingN.force_D`` (N), ``bearingN.moment_torsion`` (N·m): the force the
+#: bearing exerts on its span end, global axes (force_vertical < 0 carries a downward load). Bearings
+#: of the simply supported joints in ascending x, each joint's left-span end first.
+BEARING_FORCES = {"force_longitudinal": 0, "force_lateral": 1, "force_vertical": 2, "moment_torsion": 3}
+MEMBER_FORCES = {"pier": PIER_FORCES, "bearing": BEARING_FORCES}
+
+
+def pier_number_point(point: str, n_piers: int) -> int | None:
+    """``pierN`` (N = 1 … n_piers) names pier N: its 0-based index, else None."""
+    return _numbered(point, "pier", n_piers)
+
+
+def is_member_point(point: str, n_piers: int, n_bearings: int) -> bool:
+    """``pierN`` or ``bearingN`` within the bridge's counts (outputs of the bridge alone)."""
+    return _numbered(point, "pier", n_piers) is not None or _numbered(point, "bearing", n_bearings) is not None
+
+
+def _numbered(point: str, prefix: str, count: int) -> int | None:
+    number = point[len(prefix):]
+    if point.startswith(prefix) and number.isdigit() and 1 <= int(number) <= count:
+        return int(number) - 1
+    return None
+
 
 #: Wheel–rail force outputs ``POINT.WHEEL.KIND`` (N): Q, P, and the derailment margin
 #: D = Q − c·P, with c the derailment limit: for P > 0, Q/P > c exactly when D > 0.
@@ -61,9 +97,23 @@ class Output:
     x: float | None = None
     wheel_weights: tuple[float, ...] | None = None  # (16,) on the vehicle's wheel forces (Q, P per wheel)
     relative: bool = False  # deck outputs: minus the ground motion interpolated between the enclosing foundations
+    pier: int | None = None  # 0-based pier of a pier base force; direction then a PIER_FORCES key
+    bearing: int | None = None  # 0-based bearing of a bearing force; direction a BEARING_FORCES key
+    deck_force: str | None = None  # "moment" or "shear" of the deck at x (direction lateral or vertical)
+
+    @property
+    def member(self) -> tuple[str, int] | None:
+        """("pier" or "bearing", 0-based index) of a member force output, else None."""
+        if self.pier is not None:
+            return "pier", self.pier
+        return None if self.bearing is None else ("bearing", self.bearing)
 
     @property
     def unit(self) -> str:
+        if self.member is not None:
+            return "N*m" if MEMBER_FORCES[self.member[0]][self.direction] >= 3 else "N"
+        if self.deck_force is not None:
+            return "N*m" if self.deck_force == "moment" else "N"
         return "N" if self.wheel_weights is not None else unit_of(self.direction, self.quantity)
 
     def state_index(self) -> int:
@@ -101,20 +151,31 @@ def _wheel_output(name: str, where: dict, wheel: str, kind: str, n_vehicles: int
 
 
 def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_length: float,
-                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT) -> Output:
+                 derailment_limit: float = DEFAULT_DERAILMENT_LIMIT, n_piers: int = 0, n_bearings: int = 0) -> Output:
     """An :class:`Output` from a name ``POINT.DIRECTION_QUANTITY``, ``POINT.relative_DIRECTION_QUANTITY``
     (deck points) or ``POINT.WHEEL.KIND``.
 
     ``points`` maps point names to ``{"vehicle": i, "body": "c"}`` or ``{"x": metres}``;
     ``vehicleN`` needs no entry. Wheel outputs (N): WHEEL one of ``vehicle_schema.WHEELS``
     (w11L … w22R), KIND ``lateral_force`` Q, ``vertical_force`` P or ``derailment_margin``
-    Q − c·P with c = ``derailment_limit`` (–).
+    Q − c·P with c = ``derailment_limit`` (–). Pier base forces ``pierN.KIND`` (N = 1 …
+    ``n_piers``), KIND a key of :data:`PIER_FORCES`; bearing forces ``bearingN.KIND`` (N = 1 …
+    ``n_bearings``), KIND a key of :data:`BEARING_FORCES`.
     """
     point, _, measure = name.partition(".")
+    for member, count in (("pier", n_piers), ("bearing", n_bearings)):
+        index = _numbered(point, member, count) if point not in points else None
+        if index is not None:
+            if measure not in MEMBER_FORCES[member]:
+                raise InputError(f"outputs: {name!r}: {member} quantity {measure!r}; allowed "
+                                 f"{', '.join(MEMBER_FORCES[member])}")
+            return Output(name, measure, 0, **{member: index})
     where = points.get(point) or vehicle_number_point(point, n_vehicles)
     if where is None:
+        piers = (f", pier1 … pier{n_piers}" if n_piers else "") + (f", bearing1 … bearing{n_bearings}"
+                                                                   if n_bearings else "")
         raise InputError(f"outputs: {name!r}: unknown point {point!r}; known points {', '.join(sorted(points))} "
-                         f"and vehicle1 … vehicle{n_vehicles}")
+                         f"and vehicle1 … vehicle{n_vehicles}{piers}")
     if "." in measure:
         wheel, _, kind = measure.partition(".")
         return _wheel_output(name, where, wheel, kind, n_vehicles, derailment_limit)
@@ -124,6 +185,12 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
         if "x" not in where:
             raise InputError(f"outputs: {name!r}: relative outputs are deck outputs; {point!r} is a vehicle point")
     direction, _, quantity = measure.partition("_")
+    if "x" in where and quantity in DECK_FORCES:
+        if relative:
+            raise InputError(f"outputs: {name!r}: a deck {quantity} has no relative form; use {point}.{measure}")
+        if direction not in ("lateral", "vertical"):
+            raise InputError(f"outputs: {name!r}: deck {quantity} direction {direction!r}; allowed lateral, vertical")
+        return Output(name, direction, 0, x=float(where["x"]), deck_force=quantity)
     if quantity not in QUANTITIES:
         raise InputError(f"outputs: {name!r}: quantity {quantity!r}; allowed {', '.join(QUANTITIES)}")
     if "x" in where:
