@@ -89,15 +89,14 @@ def test_modal_and_quasi_static_rows_are_the_base_rows_on_the_fields(paper):
     np.testing.assert_allclose(paper.pier_base_support_rows(3)[:, 2 * 4], rows @ quasi)
 
 
-def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
-    names = ["pier3.base_shear_lateral", "pier3.base_moment_lateral", "pier1.base_shear_vertical",
-             "pier5.base_moment_longitudinal", "bridge_midpoint.lateral_moment", "bridge_midpoint.vertical_shear"]
-    case = small_case("monte_carlo", train__vehicles=[], excitation__sources=["earthquake"], outputs__names=names)
+def assert_pem_within_monte_carlo(case, names, units):
+    """PEM's SD of every output in ``names`` inside Monte Carlo's Bonferroni χ² band (200 samples)
+    at five live steps each, the outputs in ``units``."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pem = run_pem_case(case)
         mc = run_mc_case(case, 200, seed=3)
-    assert [pem.units[pem.outputs.index(n)] for n in names] == ["N", "N*m", "N", "N*m", "N*m", "N"]
+    assert [pem.units[pem.outputs.index(n)] for n in names] == units
     sd_pem, sd_mc = np.sqrt(pem.all_variances()[-1]), np.sqrt(mc.all_variances()[-1])
     assert np.all(sd_pem.max(axis=-1) > 0)
     checks = []
@@ -107,6 +106,22 @@ def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
     o, step = np.array(checks).T
     lower, upper = chi_square_band(sd_mc[o, step], 200, 1.0 - 0.05 / len(checks))
     assert np.all((lower <= sd_pem[o, step]) & (sd_pem[o, step] <= upper))
+
+
+def test_pem_pier_forces_agree_with_a_monte_carlo_estimate(small_case):
+    names = ["pier3.base_shear_lateral", "pier3.base_moment_lateral", "pier1.base_shear_vertical",
+             "pier5.base_moment_longitudinal", "bridge_midpoint.lateral_moment", "bridge_midpoint.vertical_shear",
+             "bridge_midpoint.relative_lateral_displacement"]
+    case = small_case("monte_carlo", train__vehicles=[], excitation__sources=["earthquake"], outputs__names=names)
+    assert_pem_within_monte_carlo(case, names, ["N", "N*m", "N", "N*m", "N*m", "N", "m"])
+
+
+def test_pem_bearing_forces_agree_with_a_monte_carlo_estimate(small_case):
+    names = ["bearing2.force_lateral", "bearing2.force_vertical", "bearing1.force_lateral", "bearing3.force_vertical"]
+    case = small_case("monte_carlo", bridge={"spans": [32, 32, 32], "deck_elements": 24, "joints": [SS, SS],
+                                             "n_modes": 10},
+                      train__vehicles=[], excitation__sources=["earthquake"], outputs__names=names)
+    assert_pem_within_monte_carlo(case, names, ["N", "N", "N", "N"])
 
 
 @pytest.mark.parametrize(
