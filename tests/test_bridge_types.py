@@ -197,3 +197,47 @@ def test_simply_supported_chain_on_unequal_piers_matches_an_opensees_model():
     opensees = np.sqrt(np.sort(eigenvalues))
     bridge = build_bridge(_chain_spec())
     np.testing.assert_allclose(bridge.omega, opensees, rtol=1e-3)
+
+
+def moving_force_midspan_deflection(t, span, speed, force, n_terms=60):
+    """Frýba's series: midspan deflection (m, down) of an undamped simply supported beam under a
+    constant force (N, down) entering at t = 0 with ``speed`` (m/s), while it is on the span."""
+    m = DECK.density * DECK.area  # kg/m
+    stiffness = DECK.youngs_modulus * DECK.I_vertical
+    w = np.zeros_like(t)
+    for n in range(1, n_terms + 1):
+        omega = (n * math.pi / span) ** 2 * math.sqrt(stiffness / m)
+        drive = n * math.pi * speed / span
+        w += (2.0 * force / (m * span) / (omega**2 - drive**2) * math.sin(n * math.pi / 2)
+              * (np.sin(drive * t) - drive / omega * np.sin(omega * t)))
+    return w
+
+
+def test_a_single_span_under_a_moving_force_follows_the_closed_form():
+    # the bridge's modes and deck interpolation, integrated independently (scipy's RK45 on the modal
+    # equations q̈ + ω²q = φ(vt)·P), against the series: within 1 % of the peak deflection
+    from scipy.integrate import solve_ivp
+
+    span, speed, force = 32.0, 40.0, 1.0e5
+    spec = BridgeSpec(spans=(span,), deck_elements=32, n_modes=12, rayleigh_alpha=0.0, rayleigh_beta=0.0)
+    bridge = build_bridge(spec)
+    omega = bridge.omega
+
+    # the modal load under the force, tabulated finely along its path (cubic deck interpolation)
+    path = np.linspace(0.0, span, 3201)
+    load = bridge.deck_modal_values(path)[:, 2, :] * force  # (n_x, n_modes) N per unit modal coordinate
+
+    def rates(t, state):
+        q, dq = state[:omega.size], state[omega.size:]
+        x = min(speed * t, span)
+        k = min(int(x / path[1]), path.size - 2)
+        share = (x - path[k]) / path[1]
+        return np.concatenate([dq, (1.0 - share) * load[k] + share * load[k + 1] - omega**2 * q])
+
+    t = np.linspace(0.0, span / speed, 401)
+    solution = solve_ivp(rates, (0.0, t[-1]), np.zeros(2 * omega.size), t_eval=t, rtol=1e-9, atol=1e-14,
+                         max_step=0.002)
+    fe = bridge.deck_modal_values(np.array([span / 2]))[0, 2] @ solution.y[:omega.size]
+    exact = moving_force_midspan_deflection(t, span, speed, force)
+    assert exact.max() > 0.0  # a downward force bends the span down (z down)
+    assert np.max(np.abs(fe - exact)) < 0.01 * np.max(np.abs(exact))
