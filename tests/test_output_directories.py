@@ -26,25 +26,7 @@ from tbsym.solve.methods.history import HistoryResult, write_history
 from tbsym.solve.io.results import RandomResponse, read_results, write_results
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_CASE = """
-[case]
-name = "tiny"
-[bridge]
-n_modes = 4
-[train]
-vehicles = ["locomotive"]
-speed_kmh = 180.0
-lead_in = 5.0
-[excitation]
-sources = ["earthquake"]
-[analysis]
-duration = 0.1
-dt = 0.005
-[outputs]
-names = ["locomotive.lateral_acceleration"]
-[assessment]
-enabled = false
-"""
+TINY_CASE = (REPO / "tests" / "data" / "tiny.toml").read_text()
 
 # the tiny case takes coarse steps on purpose
 pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")

@@ -7,6 +7,7 @@ coordinates, and files of earlier tbsym versions (netCDF3) still read."""
 
 from __future__ import annotations
 
+import json
 import re
 import time
 import tomllib
@@ -23,25 +24,10 @@ from tbsym.solve.io.results import read_results
 
 ENGINES = ("h5netcdf", "netcdf4")
 OUTPUTS = ("locomotive.lateral_acceleration", "locomotive.roll_displacement", "bridge_midpoint.vertical_displacement")
-TINY_CASE = f"""
-[case]
-name = "tiny"
-[bridge]
-n_modes = 4
-[train]
-vehicles = ["locomotive"]
-speed_kmh = 180.0
-lead_in = 5.0
-[excitation]
-sources = ["earthquake"]
-[analysis]
-duration = 0.1
-dt = 0.005
-[outputs]
-names = {list(OUTPUTS)!r}
-[assessment]
-enabled = false
-""".replace("'", '"')
+ONE_OUTPUT = 'names = ["locomotive.lateral_acceleration"]'
+TINY_CASE = (Path(__file__).parent / "data" / "tiny.toml").read_text().replace(
+    ONE_OUTPUT, "names = " + json.dumps(list(OUTPUTS)))
+assert all(name in TINY_CASE for name in OUTPUTS)
 SEED = 2**62 + 3  # beyond 32 bits: must stay an integer
 # base symbol -> exponents of (m, s, rad, N) for the dimension check of a UDUNITS string
 BASE = {"m": (1, 0, 0, 0), "s": (0, 1, 0, 0), "rad": (0, 0, 1, 0), "N": (0, 0, 0, 1)}
