@@ -6,6 +6,8 @@ HELP = ("deterministic time histories under a recorded ground acceleration and/o
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
     parser.add_argument("--ground-motion", metavar="FILE", default=None,
                         help="the left abutment's ground acceleration, applied to every foundation with the "
@@ -43,6 +45,7 @@ def add_arguments(parser) -> None:
                         help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
                              "other files is never written into)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    add_figure_arguments(parser)
 
 
 def run(args) -> int:
@@ -55,6 +58,7 @@ def run(args) -> int:
 
     import numpy as np
 
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.errors import InputError
     from tbsym.solve.config.case import load_case
     from tbsym.solve.engine.newmark_stability import NonFiniteStateError
@@ -69,6 +73,7 @@ def run(args) -> int:
         raise InputError("give --ground-motion FILE, --irregularity FILE or both")
     record = _ground_record(args)
     case = load_case(args.case)
+    figure_outputs = check_figure_outputs(args.figures, case, assessment=False)  # before computing
     formatwarning = warnings.formatwarning
     try:
         with warnings.catch_warnings():
@@ -81,7 +86,10 @@ def run(args) -> int:
         raise InputError(f"{error}; nothing written") from None
     finally:
         warnings.formatwarning = formatwarning
-    directory = write_history(result, args.out, overwrite=args.overwrite)
+    notify = figure_notice("history", args.quiet)
+    if notify is not None:
+        notify("drawing figures…")
+    directory = write_history(result, args.out, overwrite=args.overwrite, figure_outputs=figure_outputs)
     if not args.quiet:
         print(f"{case.name}: {result.time.size - 1} steps of {result.attrs['dt_s']:g} s", file=sys.stderr)
         width = max(len(name) for name in result.outputs)

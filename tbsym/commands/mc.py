@@ -5,6 +5,8 @@ HELP = ("Monte Carlo analysis of a case (N seeded samples); writes results.nc, s
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
     parser.add_argument("--samples", type=int, required=True, metavar="N", help="number of samples per source (>= 2)")
     parser.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (integer >= 0)")
@@ -21,6 +23,7 @@ def add_arguments(parser) -> None:
         help="samples integrated together (default: as many as fit in memory); the numbers do not depend on it",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary table, no assessment lines")
+    add_figure_arguments(parser)
 
 
 def run(args) -> int:
@@ -31,6 +34,7 @@ def run(args) -> int:
     import sys
     import warnings
 
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
     from tbsym.solve.config.case import load_case
@@ -39,6 +43,7 @@ def run(args) -> int:
     from tbsym.solve.io.results import read_results, summary
 
     case = load_case(args.case)
+    figure_outputs = check_figure_outputs(args.figures, case)  # before computing
     previous_format = warnings.formatwarning  # catch_warnings does not restore it
     try:
         with warnings.catch_warnings():
@@ -48,7 +53,9 @@ def run(args) -> int:
                 response = run_mc_case(case, args.samples, args.seed, args.chunk_size, progress)
     finally:
         warnings.formatwarning = previous_format
-    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
+    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
+                                               figure_outputs=figure_outputs,
+                                               notify=figure_notice("mc", args.quiet))
     if not args.quiet:
         attrs = response.attrs
         earthquake = f" ({attrs['earthquake_input']} earthquake)" if "earthquake_input" in attrs else ""

@@ -5,6 +5,8 @@ HELP = ("PEM analysis of a case (default: the paper's Sect. 6.1 case); writes re
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     parser.add_argument("case", nargs="?", default=None, help="case TOML file (default: built-in Sect. 6.1 case)")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="result directory: a new or empty one (checked before computing; written in one step)")
@@ -12,6 +14,7 @@ def add_arguments(parser) -> None:
                         help="replace an --out holding an earlier tbsym result, as a whole (a directory with "
                              "other files is never written into)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary table, no assessment lines")
+    add_figure_arguments(parser)
 
 
 def run(args) -> int:
@@ -22,6 +25,7 @@ def run(args) -> int:
     import sys
     import warnings
 
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
     from tbsym.solve.config.case import load_case
@@ -29,13 +33,16 @@ def run(args) -> int:
     from tbsym.solve.methods.runner import run_pem_case
 
     case = load_case(args.case)
+    figure_outputs = check_figure_outputs(args.figures, case)  # before computing
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         # restored on leaving catch_warnings
         warnings.showwarning = lambda message, *rest: print(f"tbsym run: warning: {message}", file=sys.stderr)
         with step_progress("PEM", enabled=not args.quiet) as progress:
             response = run_pem_case(case, progress=progress)
-    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
+    directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
+                                               figure_outputs=figure_outputs,
+                                               notify=figure_notice("run", args.quiet))
     if not args.quiet:
         print(f"{case.name}: {response.attrs['n_columns']} pseudo-excitation columns, "
               f"{response.attrs['n_steps']} steps, {response.wall_time_s:.1f} s", file=sys.stderr)

@@ -1,27 +1,29 @@
-"""PNG figures of result datasets in the manner of the paper: SD over time (Figs. 5–6) and PSD
-over frequency at one time (Figs. 9–10).
+"""Figures of result datasets in the manner of the paper: SD over time (Figs. 5–6), one figure per
+output group (vehicles, bridge deck, wheel–rail forces), and the set a run writes
+(:func:`draw_result_figures`); the PSD figures are in :mod:`tbsym.solve.io.psd_figures`.
 
-Datasets are those of :func:`tbsym.solve.io.results.to_dataset`. matplotlib is imported inside the
-functions and used through ``matplotlib.figure.Figure`` (Agg canvas, no pyplot state), so that
-importing this module stays light and plotting works without a display.
+Datasets are those of :func:`tbsym.solve.io.results.to_dataset`. The format of every figure is
+taken from its file name (.png, .pdf, .svg; :func:`tbsym.solve.io.figure_style.save`), and the
+bytes depend on the data alone. matplotlib is imported inside the functions.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
-import numpy as np
-
-from tbsym.errors import InputError
+from tbsym.solve.io import figure_style as style
+from tbsym.solve.io.figure_style import COMBINED, label_of, ordered_sources, require_names, unit_of
+from tbsym.solve.io.psd_figures import plot_psd, plot_psd_map
 
 if TYPE_CHECKING:
     import xarray
 
-COMBINED = "combined"
-PANEL_WIDTH_IN, PANEL_HEIGHT_IN = 5.2, 2.9
-_SOURCE_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1)))
+__all__ = ["plot_sd", "plot_wheel_force_sd", "plot_psd", "plot_psd_map", "draw_result_figures",
+           "result_figure_names"]
+
+# Hatches of the confidence bands, one per source: overlapping bands stay apart.
+_BAND_HATCHES = ("////", "\\\\\\\\", "....", "xxxx", "||||")
 
 
 def plot_sd(
@@ -30,94 +32,145 @@ def plot_sd(
     path,
     labels: Sequence[str] | None = None,
     sources: Sequence[str] | None = None,
+    title: str | None = None,
 ) -> Path:
-    """SD over time (s), one panel per output (in its unit), into the PNG file ``path``.
+    """SD over time (s), one panel per output (in its unit), into ``path`` (format from the suffix).
 
-    With one dataset every source is drawn (default: "combined" solid, the sources dashed) and
-    each its own colour; with several datasets (overlay, e.g. PEM against Monte Carlo) each
-    dataset has its colour and only "combined" is drawn unless ``sources`` says otherwise.
-    ``labels`` name the datasets in the legend (default their method). A Monte Carlo
-    confidence band (``sd_lower``/``sd_upper``) is shaded. Returns ``path``.
+    With one dataset every source is drawn (default: "combined" solid, the sources dashed), each
+    its own colour; with several (an overlay, e.g. two runs) each dataset has its colour and only
+    "combined" is drawn unless ``sources`` says otherwise. ``labels`` name the datasets in the
+    legend (default their method). A Monte Carlo confidence band (``sd_lower``/``sd_upper``) is
+    drawn per source as its two edge lines over a hatched area in the source's colour, with one
+    legend entry each. ``title`` heads the figure. Returns ``path``.
     """
     datasets = _as_list(datasets)
     labels = _labels(datasets, labels)
     if sources is None:
-        sources = _ordered_sources(datasets[0]) if len(datasets) == 1 else (COMBINED,)
+        sources = ordered_sources(datasets[0]) if len(datasets) == 1 else (COMBINED,)
     for dataset, label in zip(datasets, labels):
-        _require_names(dataset, "output", outputs, label)
-        _require_names(dataset, "source", sources, label)
+        require_names(dataset, "output", outputs, label)
+        require_names(dataset, "source", sources, label)
 
-    figure, axes = _panels(len(outputs))
-    for axis, output in zip(axes, outputs):
-        unit = _unit(datasets[0], output)
-        band_labelled = False
-        for dataset_index, (dataset, label) in enumerate(zip(datasets, labels)):
-            for source_index, source in enumerate(sources):
-                color, linestyle = _style(len(datasets), dataset_index, source_index, source)
-                curve = dataset["sd"].sel(source=source, output=output)
-                name = _legend_name(label, source, len(datasets), len(sources))
-                axis.plot(dataset["time"].values, curve.values, color=color, linestyle=linestyle,
-                          linewidth=1.6 if source == COMBINED else 1.1, label=name)
-                if "sd_lower" in dataset:
-                    lower = dataset["sd_lower"].sel(source=source, output=output).values
-                    upper = dataset["sd_upper"].sel(source=source, output=output).values
-                    axis.fill_between(dataset["time"].values, lower, upper, color=color, alpha=0.18, linewidth=0,
-                                      label=None if band_labelled else _band_label(dataset))
-                    band_labelled = True
-        axis.set_title(output, fontsize=9)
-        axis.set_xlabel("time t (s)")
-        axis.set_ylabel(f"SD ({unit})")
-        axis.set_ylim(bottom=0.0)
-        axis.grid(True, alpha=0.3)
-        axis.legend(fontsize=7, loc="best")
-    if len(datasets) == 1:
-        figure.suptitle(f"standard deviation over time: {labels[0]}", fontsize=10)
-    return _save(figure, path)
+    with style.figure_style():
+        figure, axes = style.panels(len(outputs))
+        for axis, output in zip(axes, outputs):
+            for dataset_index, (dataset, label) in enumerate(zip(datasets, labels)):
+                for source_index, source in enumerate(sources):
+                    color, linestyle = _style(len(datasets), dataset_index, source_index, source)
+                    name = _legend_name(label, source, len(datasets), len(sources))
+                    time = dataset["time"].values
+                    axis.plot(time, dataset["sd"].sel(source=source, output=output).values, color=color,
+                              linestyle=linestyle, linewidth=1.6 if source == COMBINED else 1.1, label=name)
+                    if "sd_lower" in dataset:
+                        _band(axis, dataset, source, output, color, (dataset_index * len(sources) + source_index),
+                              f"{name}: {band_label(dataset, short=True)}")
+            _sd_axes(axis, datasets[0], output)
+        _shared_legend(figure, axes, columns=len(sources) * (1 if len(datasets) == 1 else len(datasets)))
+        heading = title or (f"standard deviation over time: {labels[0]}" if len(datasets) == 1
+                            else "standard deviation over time")
+        bands = [dataset for dataset in datasets if "sd_lower" in dataset]
+        figure.suptitle(f"{heading}; hatched: {band_label(bands[0])} of the SD" if bands else heading)
+        return style.save(figure, path)
 
 
-def plot_psd(
+def plot_wheel_force_sd(dataset: "xarray.Dataset", outputs: Sequence[str], path,
+                        source: str = COMBINED, title: str | None = None) -> Path:
+    """SD over time (s) of wheel–rail forces (N): a panel per kind (lateral Q, vertical P,
+    derailment margin), a curve per wheel, all of ``source`` (default all sources together);
+    into ``path``. Outputs not of the form ``POINT.WHEEL.KIND`` get a panel of their own."""
+    require_names(dataset, "output", outputs, label_of(dataset))
+    require_names(dataset, "source", (source,), label_of(dataset))
+    kinds: dict[str, list[str]] = {}
+    for output in outputs:
+        kind = output.split(".")[2] if style.is_wheel_force(output) else output
+        kinds.setdefault(kind, []).append(output)
+    time = dataset["time"].values
+    with style.figure_style():
+        figure, axes = style.panels(len(kinds), columns=1 if len(kinds) == 1 else min(len(kinds), 3),
+                                    width=4.2, height=3.0, extra_height=0.9)
+        for axis, (kind, members) in zip(axes, kinds.items()):
+            for index, output in enumerate(members):
+                wheel = style.point_text(output) if style.is_wheel_force(output) else output
+                axis.plot(time, dataset["sd"].sel(source=source, output=output).values,
+                          color=f"C{index % 10}", linestyle="-" if index < 10 else "--", linewidth=1.0,
+                          label=wheel)
+                if "sd_lower" in dataset and len(members) == 1:
+                    _band(axis, dataset, source, output, "C0", 0, band_label(dataset))
+            quantity = style.WHEEL_FORCE_KINDS.get(kind, style.quantity_text(kind))
+            axis.set_title(quantity)
+            axis.set_xlabel("time t (s)")
+            axis.set_ylabel(f"SD of {quantity.split(' ')[0]} force ({style.unit_text(unit_of(dataset, members[0]))})"
+                            if kind != "derailment_margin" else
+                            f"SD of margin ({style.unit_text(unit_of(dataset, members[0]))})")
+            axis.set_ylim(bottom=0.0)
+        _shared_legend(figure, axes, columns=4)
+        figure.suptitle(title or f"wheel–rail forces, standard deviation over time ({style.source_text(source)}): "
+                                 f"{label_of(dataset)}")
+        return style.save(figure, path)
+
+
+# --------------------------------------------------------------------------------------------
+# The figures of a run
+# --------------------------------------------------------------------------------------------
+
+
+def result_figure_names(groups: Sequence[str], has_psd: bool, psd_groups: Sequence[str] = (),
+                        suffix: str = ".png") -> list[str]:
+    """The file names :func:`draw_result_figures` writes for these groups: ``sd_GROUP``, and for a
+    result with PSDs ``psd_map_GROUP`` and ``psd_GROUP`` of each of ``psd_groups``."""
+    names = [f"sd_{group}{suffix}" for group in groups]
+    if has_psd:
+        names += [f"psd_map_{group}{suffix}" for group in psd_groups]
+        names += [f"psd_{group}{suffix}" for group in psd_groups]
+    return names
+
+
+def draw_result_figures(
     dataset: "xarray.Dataset",
-    outputs: Sequence[str],
-    time: float,
-    path,
-    sources: Sequence[str] | None = None,
-) -> float:
-    """Two-sided PSD S(ω, t) over ω (rad/s) at the kept PSD time nearest to ``time`` (s), one
-    panel per output (unit² per rad/s), every source (default) and combined, into the PNG file
-    ``path``. The title states the time used and the one requested. Returns the time used (s)."""
-    if "psd" not in dataset:
-        raise InputError(f"{_label(dataset)} result has no PSD (a Monte Carlo run keeps none)")
-    if not math.isfinite(time):
-        raise InputError(f"PSD time = {time!r}: expected a finite time in s")
-    sources = _ordered_sources(dataset) if sources is None else tuple(sources)
-    _require_names(dataset, "output", outputs, _label(dataset))
-    _require_names(dataset, "source", sources, _label(dataset))
-    psd_times = dataset["psd_time"].values
-    index = int(np.argmin(np.abs(psd_times - time)))
-    used = float(psd_times[index])
+    folder,
+    outputs: Sequence[str] | None = None,
+    psd_outputs: Sequence[str] | None = None,
+    groups: dict[str, str] | None = None,
+    psd_at: float | None = None,
+    suffix: str = ".png",
+) -> list[Path]:
+    """The figures of a result into the existing ``folder``, one per group of outputs
+    (:data:`~tbsym.solve.io.figure_style.GROUPS`; ``groups`` maps an output to its group, default
+    guessed from the name): ``sd_GROUP`` (SD over time; the wheel–rail forces a panel per kind),
+    and, for a result with PSDs, for the outputs of ``psd_outputs`` (default ``outputs`` without
+    the wheel–rail forces) ``psd_map_GROUP`` (S(ω, t) maps) and ``psd_GROUP`` (the PSD at three
+    times, log scale; ``psd_at`` (s) replaces the time of each output's maximum SD). ``outputs``
+    default: every output. Returns the paths written, in order."""
+    folder = Path(folder)
+    label = label_of(dataset)
+    outputs = [str(name) for name in (dataset["output"].values if outputs is None else outputs)]
+    require_names(dataset, "output", outputs, label)
+    by_group = style.grouped(outputs, groups)
+    if psd_outputs is None:
+        psd_outputs = [name for name in outputs if (groups or {}).get(name, style.guess_group(name)) != "wheel_forces"]
+    require_names(dataset, "output", psd_outputs, label)
+    written = []
+    for group, members in by_group.items():
+        path = folder / f"sd_{group}{suffix}"
+        title = f"{style.GROUPS[group]}, standard deviation over time: {label}"
+        if group == "wheel_forces":
+            written.append(plot_wheel_force_sd(dataset, members, path, title=None))
+        else:
+            written.append(plot_sd(dataset, members, path, title=title))
+    if "psd" in dataset:
+        psd_groups = style.grouped(psd_outputs, groups)
+        for group, members in psd_groups.items():
+            written.append(plot_psd_map(dataset, members, folder / f"psd_map_{group}{suffix}",
+                                        title=f"{style.GROUPS[group]}: time-dependent PSD S(ω, t), all sources"))
+        for group, members in psd_groups.items():
+            path = folder / f"psd_{group}{suffix}"
+            plot_psd(dataset, members, psd_at, path, title=f"{style.GROUPS[group]}, PSD: {label}")
+            written.append(path)
+    return written
 
-    figure, axes = _panels(len(outputs))
-    omega = dataset["omega"].values
-    for axis, output in zip(axes, outputs):
-        unit = _unit(dataset, output)
-        for source_index, source in enumerate(sources):
-            color, linestyle = _style(1, 0, source_index, source)
-            spectrum = dataset["psd"].sel(source=source, output=output).isel(psd_time=index).values
-            axis.plot(omega, spectrum, color=color, linestyle=linestyle,
-                      linewidth=1.6 if source == COMBINED else 1.1, label=source)
-        axis.set_title(output, fontsize=9)
-        axis.set_xlabel("circular frequency ω (rad/s)")
-        axis.set_ylabel(f"S ({_squared(unit)}/(rad/s))")
-        axis.set_ylim(bottom=0.0)
-        axis.grid(True, alpha=0.3)
-        axis.legend(fontsize=7, loc="best")
-    exact = math.isclose(used, time, rel_tol=0.0, abs_tol=1e-9)
-    note = "" if exact else f" (nearest kept time to the requested {time:.4g} s)"
-    figure.suptitle(f"two-sided PSD at t = {used:.4g} s{note}", fontsize=10)
-    _save(figure, path)
-    return used
 
-
+# --------------------------------------------------------------------------------------------
+# Shared pieces
 # --------------------------------------------------------------------------------------------
 
 
@@ -131,82 +184,64 @@ def _as_list(datasets) -> list:
 
 def _labels(datasets, labels) -> list[str]:
     if labels is None:
-        return [_label(dataset) for dataset in datasets]
+        return [label_of(dataset) for dataset in datasets]
     labels = [str(label) for label in labels]
     if len(labels) != len(datasets):
         raise ValueError(f"plot_sd: {len(labels)} labels for {len(datasets)} datasets")
     return labels
 
 
-def _label(dataset) -> str:
-    method = str(dataset.attrs.get("method", "result"))
-    if method == "monte_carlo" and "n_samples" in dataset.attrs:
-        return f"Monte Carlo, {int(dataset.attrs['n_samples'])} samples"
-    return {"pem": "PEM", "monte_carlo": "Monte Carlo"}.get(method, method)
-
-
-def _ordered_sources(dataset) -> tuple[str, ...]:
-    names = [str(name) for name in dataset["source"].values]
-    return (COMBINED, *[name for name in names if name != COMBINED])
-
-
-def _require_names(dataset, dimension: str, names, label: str) -> None:
-    present = [str(name) for name in dataset[dimension].values]
-    missing = [name for name in names if name not in present]
-    if missing:
-        raise InputError(
-            f"{dimension} {', '.join(map(repr, missing))}: not in the {label} result; it has {', '.join(present)}"
-        )
-
-
-def _unit(dataset, output: str) -> str:
-    return str(dataset["unit"].sel(output=output).values)
-
-
-def _squared(unit: str) -> str:
-    return f"({unit})²" if any(mark in unit for mark in "/^*· ") else f"{unit}²"
-
-
-def _band_label(dataset) -> str:
+def band_label(dataset, short: bool = False) -> str:
+    """``95 % band (chi-square)`` from the band's attributes (``short``: ``95 % band``)."""
     attrs = dataset["sd_lower"].attrs
-    level, method = attrs.get("confidence_level"), attrs.get("confidence_method")
-    text = "confidence band" if level is None else f"{100.0 * float(level):.4g} % confidence band"
-    return text if method is None else f"{text} ({method})"
+    level, method = attrs.get("confidence_level", dataset.attrs.get("confidence_level")), \
+        attrs.get("confidence_method", dataset.attrs.get("confidence_method"))
+    text = "band" if level is None else f"{100.0 * float(level):.4g} % band"
+    return text if method is None or short else f"{text} ({method})"
+
+
+def _band(axis, dataset, source: str, output: str, color, index: int, label: str) -> None:
+    """A confidence band: a light hatched area and its two edges, thin lines of the curve's colour."""
+    time = dataset["time"].values
+    lower = dataset["sd_lower"].sel(source=source, output=output).values
+    upper = dataset["sd_upper"].sel(source=source, output=output).values
+    axis.fill_between(time, lower, upper, facecolor="none", edgecolor=color, linewidth=0.0,
+                      hatch=_BAND_HATCHES[index % len(_BAND_HATCHES)], alpha=0.35, label=label)
+    for edge in (lower, upper):
+        axis.plot(time, edge, color=color, linewidth=0.6, alpha=0.9)
+
+
+def _sd_axes(axis, dataset, output: str) -> None:
+    axis.set_title(style.output_title(output))
+    axis.set_xlabel("time t (s)")
+    axis.set_ylabel(f"SD ({style.unit_text(unit_of(dataset, output))})")
+    axis.set_ylim(bottom=0.0)
+
+
+def _shared_legend(figure, axes, columns: int | None = None) -> None:
+    """One legend for the figure under its panels (every panel draws the same entries), or the
+    panel's own when there is one panel."""
+    handles, names = axes[0].get_legend_handles_labels()
+    if not handles:
+        return
+    if len(axes) == 1:
+        axes[0].legend(loc="best")
+        return
+    figure.legend(handles, names, loc="outside lower center", ncols=columns or min(len(names), 3),
+                  frameon=False)
 
 
 def _style(n_datasets: int, dataset_index: int, source_index: int, source: str):
     if n_datasets == 1:
         color = f"C{source_index % 10}"
-        linestyle = "-" if source == COMBINED else _SOURCE_LINESTYLES[(source_index - 1) % len(_SOURCE_LINESTYLES)]
+        linestyle = "-" if source == COMBINED else style.SOURCE_LINESTYLES[(source_index - 1) % len(style.SOURCE_LINESTYLES)]
     else:
         color = f"C{dataset_index % 10}"
-        linestyle = "-" if source == COMBINED else _SOURCE_LINESTYLES[source_index % len(_SOURCE_LINESTYLES)]
+        linestyle = "-" if source == COMBINED else style.SOURCE_LINESTYLES[source_index % len(style.SOURCE_LINESTYLES)]
     return color, linestyle
 
 
 def _legend_name(label: str, source: str, n_datasets: int, n_sources: int) -> str:
     if n_datasets == 1:
-        return source
-    return label if n_sources == 1 else f"{label}: {source}"
-
-
-def _panels(count: int):
-    from matplotlib.figure import Figure
-
-    if count < 1:
-        raise InputError("no outputs to plot")
-    columns = 1 if count == 1 else 2
-    rows = math.ceil(count / columns)
-    figure = Figure(figsize=(PANEL_WIDTH_IN * columns, PANEL_HEIGHT_IN * rows + 0.4), layout="constrained")
-    grid = figure.subplots(rows, columns, squeeze=False)
-    axes = list(grid.ravel())
-    for spare in axes[count:]:
-        spare.set_visible(False)
-    return figure, axes[:count]
-
-
-def _save(figure, path) -> Path:
-    path = Path(path)
-    # format given explicitly: callers may write to a temporary name without the .png suffix.
-    figure.savefig(path, format="png", dpi=110)
-    return path
+        return style.source_text(source)
+    return label if n_sources == 1 else f"{label}: {style.source_text(source)}"

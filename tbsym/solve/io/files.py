@@ -35,12 +35,14 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 
 from tbsym.errors import InputError
+from tbsym.solve.io.figure_style import RESULT_FIGURE_NAMES
 
 # Every file name tbsym writes into a result directory (run, mc, history); a directory holding
-# anything else is the user's and is never replaced. Kept here, not imported, because the writers
-# import this module.
-RESULT_FILE_NAMES = frozenset({
-    "results.nc", "summary.json", "sd.png", "psd.png", "assessment.json",
+# anything else is the user's and is never replaced. Listed here, not taken from the writers,
+# because they import this module (the figures' names come from the style module, which imports
+# nothing of tbsym's but the errors).
+RESULT_FILE_NAMES = RESULT_FIGURE_NAMES | frozenset({
+    "results.nc", "summary.json", "assessment.json",
     "history.nc", "history.csv", "history.png",
     "ground_motion.json", "ground_motion.png", "record_set.json",
 })

@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.io.figure_style import RESULT_FIGURE_NAMES
 from tbsym.solve.io.files import staged_directory
 
 if TYPE_CHECKING:
@@ -57,8 +58,6 @@ if TYPE_CHECKING:
 RESULT_FORMAT = 1
 RESULTS_FILE = "results.nc"
 SUMMARY_FILE = "summary.json"
-SD_FIGURE = "sd.png"
-PSD_FIGURE = "psd.png"
 COMBINED = "combined"
 METHODS = ("pem", "monte_carlo")
 PSD_CONVENTION = "two-sided in omega (rad/s): sigma^2 = integral of S over (-inf, inf) d omega"
@@ -454,8 +453,8 @@ def write_results(
     figure_outputs: tuple[str, ...] | None = None,
     overwrite: bool | None = None,
 ) -> Path:
-    """Write ``DIR/results.nc``, ``DIR/summary.json``, ``DIR/sd.png`` and (PEM) ``DIR/psd.png``
-    (contents: :func:`write_result_files`).
+    """Write ``DIR/results.nc``, ``DIR/summary.json`` and the figures (``sd_GROUP.png``, and for
+    PEM ``psd_map_GROUP.png`` and ``psd_GROUP.png``; contents: :func:`write_result_files`).
 
     Everything is written into a staging folder beside ``DIR`` first and published at the end
     (:func:`~tbsym.solve.io.files.staged_directory`): an exception or interrupt leaves ``DIR`` as it
@@ -463,17 +462,20 @@ def write_results(
     with True, an earlier tbsym result, which is then replaced as a whole, in one step; any other
     non-empty ``DIR`` is refused. ``overwrite`` None (the default, for callers that keep their own
     files in ``DIR``): the files are moved into ``DIR`` one by one, replacing same-named ones,
-    ``results.nc`` last, and a stale ``psd.png`` of an earlier PEM result is removed. Creates
-    ``DIR`` (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it
-    cannot be written or is refused.
+    ``results.nc`` last, and the stale figures of an earlier result (another method, other
+    groups, the single ``sd.png``/``psd.png`` of earlier versions) are removed. Creates ``DIR``
+    (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it cannot
+    be written or is refused.
     """
     directory = Path(directory)
     dataset = to_dataset(response)
     _figure_outputs(response, figure_outputs)  # before anything is created
     with staged_directory(directory, "results", last=RESULTS_FILE, overwrite=overwrite) as staging:
         write_result_files(response, staging, psd_at=psd_at, figure_outputs=figure_outputs, dataset=dataset)
-    if overwrite is None and "psd" not in dataset and (directory / PSD_FIGURE).exists():
-        (directory / PSD_FIGURE).unlink()  # a stale figure of an earlier PEM run
+        written = {path.name for path in staging.iterdir()}
+    if overwrite is None:
+        for name in sorted(RESULT_FIGURE_NAMES - written):
+            (directory / name).unlink(missing_ok=True)  # a stale figure of an earlier result
     return directory
 
 
@@ -492,25 +494,37 @@ def write_result_files(
     psd_at: float | None = None,
     figure_outputs: tuple[str, ...] | None = None,
     dataset: "xarray.Dataset | None" = None,
+    psd_outputs: tuple[str, ...] | None = None,
+    figure_groups: dict[str, str] | None = None,
+    notify=None,
 ) -> None:
     """Write the result files straight into the existing ``folder`` (a staging folder; no
-    atomicity of its own): ``sd.png``, (PEM) ``psd.png``, ``summary.json`` and ``results.nc``.
+    atomicity of its own): the figures of :func:`~tbsym.solve.io.figures.draw_result_figures`,
+    ``summary.json`` and ``results.nc``.
 
-    ``psd_at`` (s): the time of the PSD figure (the nearest kept PSD time is used); default the
-    time of the maximum combined SD of the first figure output. ``figure_outputs``: the outputs in
-    the figures (default all). ``dataset``: :func:`to_dataset` of ``response`` when the caller
-    has it already.
+    ``psd_at`` (s): the first time of the PSD figures (the nearest kept PSD time is used);
+    default each output's time of maximum combined SD. ``figure_outputs``: the outputs in the
+    figures (default all); ``psd_outputs``: those with PSD figures (default the figure outputs
+    but the wheel–rail forces); ``figure_groups``: output → figure group (vehicles, bridge,
+    wheel_forces; default guessed from the names). ``dataset``: :func:`to_dataset` of
+    ``response`` when the caller has it already. ``notify(text)``, if given, is told when the
+    figures are being drawn and how long they took.
     """
+    import time
+
     from tbsym.solve.io import figures
 
     folder = Path(folder)
     dataset = to_dataset(response) if dataset is None else dataset
     outputs = _figure_outputs(response, figure_outputs)
-    figures.plot_sd(dataset, outputs, folder / SD_FIGURE)
-    if "psd" in dataset:
-        if psd_at is None:
-            psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
-        figures.plot_psd(dataset, outputs, psd_at, folder / PSD_FIGURE)
+    if psd_outputs is not None:
+        _figure_outputs(response, psd_outputs)
+    if notify is not None:
+        notify("drawing figures…")
+    started = time.perf_counter()
+    drawn = figures.draw_result_figures(dataset, folder, outputs, psd_outputs, figure_groups, psd_at)
+    if notify is not None:
+        notify(f"drew {len(drawn)} figures in {time.perf_counter() - started:.1f} s")
     with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
         json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
         handle.write("\n")

@@ -118,6 +118,7 @@ class HistoryResult:
     response: np.ndarray
     gravity: np.ndarray
     attrs: dict = field(default_factory=dict)
+    record: GroundRecord | None = None  # the ground-acceleration input, for the figure
 
     def histories(self) -> dict[str, np.ndarray]:
         """``{"time": t, name: total response, …}`` (s and each output's unit)."""
@@ -263,7 +264,7 @@ def run_history(case: Case, ground_motion=None, irregularity=None, *, dt: float 
     }
     return HistoryResult(
         time=t, outputs=tuple(o.name for o in outputs), units=tuple(o.unit for o in outputs),
-        response=response, gravity=gravity, attrs=attrs,
+        response=response, gravity=gravity, attrs=attrs, record=record,
     )
 
 
@@ -299,38 +300,34 @@ def write_csv(result: HistoryResult, path) -> None:
             writer.writerow([f"{time:.10g}"] + [f"{value:.10g}" for value in result.response[:, k]])
 
 
-def plot_history(result: HistoryResult, path) -> None:
-    """One panel per output over time (s): the total response and, dashed, gravity alone."""
-    from matplotlib.figure import Figure
+def plot_history(result: HistoryResult, path, outputs=None) -> None:
+    """``history.png``: a panel per output (default all; else those named in ``outputs``) over
+    time (s), the total response and, dashed, gravity alone, and the input ground acceleration
+    under them (:func:`tbsym.solve.io.history_figure.plot_history`)."""
+    from tbsym.solve.io.history_figure import plot_history as draw
 
-    count = len(result.outputs)
-    columns = 1 if count == 1 else 2
-    rows = math.ceil(count / columns)
-    figure = Figure(figsize=(5.2 * columns, 2.6 * rows + 0.4), layout="constrained")
-    axes = figure.subplots(rows, columns, squeeze=False).ravel()
-    for axis, name, unit, total, mean in zip(axes, result.outputs, result.units, result.response, result.gravity):
-        axis.plot(result.time, total, linewidth=1.0, label="total")
-        axis.plot(result.time, mean, linewidth=1.0, linestyle="--", label="gravity alone")
-        axis.set_title(name, fontsize=9)
-        axis.set_xlabel("time (s)")
-        axis.set_ylabel(unit)
-        axis.grid(alpha=0.3)
-    for axis in axes[count:]:
-        axis.set_visible(False)
-    axes[0].legend(fontsize=8)
-    figure.savefig(path, format="png", dpi=110)
+    chosen = list(result.outputs) if outputs is None else list(outputs)
+    missing = [name for name in chosen if name not in result.outputs]
+    if missing:
+        raise InputError(f"figure outputs {missing}: not outputs of this history; it has {list(result.outputs)}")
+    rows = [result.outputs.index(name) for name in chosen]
+    record = result.record
+    draw(result.time, chosen, [result.units[k] for k in rows], result.response[rows], result.gravity[rows], path,
+         record_acceleration=None if record is None else record.acceleration,
+         record_dt=None if record is None else record.dt,
+         record_label="" if record is None else f"ground acceleration of the left abutment, {record.source}")
 
 
-def write_history(result: HistoryResult, directory, *, overwrite: bool = False) -> Path:
+def write_history(result: HistoryResult, directory, *, overwrite: bool = False, figure_outputs=None) -> Path:
     """Write ``DIR/history.csv``, ``DIR/history.nc`` (netCDF3, xarray's scipy engine) and
-    ``DIR/history.png``: all into a staging folder first, published in one step
+    ``DIR/history.png`` (of ``figure_outputs``, default all): all into a staging folder first, published in one step
     (:func:`~tbsym.solve.io.files.staged_directory`), so an error or a kill leaves ``DIR`` as it was.
     ``DIR`` must be new or empty or, with ``overwrite``, an earlier tbsym result, which is then
     replaced as a whole. Returns ``DIR``; InputError naming it if it is refused or cannot be
     written."""
     directory = Path(directory)
     with staged_directory(directory, "history", overwrite=bool(overwrite), field="--out") as staging:
-        plot_history(result, staging / HISTORY_PNG)
+        plot_history(result, staging / HISTORY_PNG, figure_outputs)
         write_csv(result, staging / HISTORY_CSV)
         to_dataset(result).to_netcdf(staging / HISTORY_NC, engine="scipy")
     return directory

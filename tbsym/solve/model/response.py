@@ -131,3 +131,14 @@ def parse_output(name: str, points: dict[str, dict], n_vehicles: int, bridge_len
     if body not in BODIES:
         raise InputError(f"outputs: point {point!r} body = {body!r}; allowed {', '.join(BODIES)}")
     return Output(name, direction, QUANTITIES[quantity], vehicle=vehicle, body=body)
+
+
+def output_group(name: str, points: dict[str, dict], n_vehicles: int) -> str:
+    """The figure group of an output name (as :func:`parse_output` reads it, unchecked):
+    ``wheel_forces`` for ``POINT.WHEEL.KIND``, ``bridge`` for a deck point (one with ``x``),
+    else ``vehicles``."""
+    point, _, measure = name.partition(".")
+    if "." in measure:
+        return "wheel_forces"
+    where = points.get(point) or vehicle_number_point(point, n_vehicles) or {}
+    return "bridge" if "x" in where else "vehicles"

@@ -17,6 +17,7 @@ from tbsym.errors import InputError
 from tbsym.solve.post.assessment import assess
 from tbsym.solve.io.files import staged_directory, staged_file
 from tbsym.solve.io.results import to_dataset, write_result_files
+from tbsym.solve.model.response import output_group
 
 __all__ = ["ASSESSMENT_FILE", "write_assessed_results", "write_assessment"]
 
@@ -37,7 +38,8 @@ def _json_safe(value):
     return value
 
 
-def write_assessed_results(response, case, directory, *, overwrite: bool = False) -> tuple[Path, dict | None]:
+def write_assessed_results(response, case, directory, *, overwrite: bool = False,
+                           figure_outputs=None, notify=None) -> tuple[Path, dict | None]:
     """Write ``response`` (a :class:`~tbsym.solve.io.results.RandomResponse` of ``case``) as the
     result files of :func:`~tbsym.solve.io.results.write_result_files` and, unless the assessment
     is disabled, ``assessment.json`` beside them: all staged together and published in one step
@@ -45,11 +47,23 @@ def write_assessed_results(response, case, directory, *, overwrite: bool = False
     content or the complete new result. ``directory`` must be new or empty or, with
     ``overwrite``, an earlier tbsym result, which is replaced as a whole. The assessment is made
     before anything is written. Returns (directory, report); InputError naming ``directory`` when
-    it is refused or cannot be written."""
+    it is refused or cannot be written.
+
+    Figures: one per group (vehicles, bridge, wheel-rail forces, by the case's points) of
+    ``figure_outputs`` (default every output: the case's and the assessment's wheel forces),
+    with PSD figures for ``figure_outputs`` when given, else for the case's own outputs.
+    ``notify(text)`` is told when the figures are drawn."""
     dataset = to_dataset(response)
     report = assess(dataset, case.assessment, case.points) if case.assessment.enabled else None
+    n_vehicles = len(case.vehicles)
+    groups = {name: output_group(name, case.points, n_vehicles) for name in response.outputs}
+    if figure_outputs is None:
+        psd_outputs = tuple(name for name in case.outputs if name in response.outputs)
+    else:
+        figure_outputs = psd_outputs = tuple(dict.fromkeys(figure_outputs))
     with staged_directory(directory, "results", overwrite=bool(overwrite), field="--out") as staging:
-        write_result_files(response, staging, dataset=dataset)
+        write_result_files(response, staging, dataset=dataset, figure_outputs=figure_outputs,
+                           psd_outputs=psd_outputs, figure_groups=groups, notify=notify)
         if report is not None:
             _dump_assessment(report, staging / ASSESSMENT_FILE)
     return Path(directory), report
