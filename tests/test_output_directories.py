@@ -159,11 +159,11 @@ def test_overwrite_replaces_an_earlier_result_as_a_whole_and_mc_results_are_repr
     case_file = tiny_case(tmp_path)
     first, second = tmp_path / "first", tmp_path / "second"
     old = earlier_result(second)
-    assert {"psd.png", "assessment.json"} <= set(old)
+    assert {"psd_vehicles.png", "psd_map_vehicles.png", "assessment.json"} <= set(old)
     assert main(["mc", str(case_file), "--samples", "3", "--seed", "5", "--out", str(first), "--quiet"]) == 0
     assert main(["mc", str(case_file), "--samples", "3", "--seed", "5", "--out", str(second), "--quiet",
                  "--overwrite"]) == 0
-    assert sorted(path.name for path in second.iterdir()) == ["results.nc", "sd.png", "summary.json"]
+    assert sorted(path.name for path in second.iterdir()) == ["results.nc", "sd_vehicles.png", "summary.json"]
     assert (first / "results.nc").read_bytes() == (second / "results.nc").read_bytes()
     assert staging_beside(first) == [] and staging_beside(second) == []
 
@@ -258,7 +258,7 @@ def test_a_kill_before_publishing_leaves_no_result_and_the_next_write_cleans_up(
     out = tmp_path / "out"
     process, _ = start_held_run(tmp_path, out)
     [staging] = staging_beside(out)  # everything staged together, beside the output directory
-    assert {"results.nc", "summary.json", "sd.png"} <= set(os.listdir(tmp_path / staging))
+    assert {"results.nc", "summary.json", "sd_vehicles.png"} <= set(os.listdir(tmp_path / staging))
     process.send_signal(signal.SIGKILL)
     process.communicate()
     assert not out.exists() and staging_beside(out) == [staging]

@@ -185,7 +185,8 @@ def test_run_command_end_to_end(tmp_path, capsys):
     for name, row in summary["outputs"].items():
         sd = data["sd"].sel(source="combined", output=name).values
         assert row["max_sd"] == pytest.approx(sd.max()) and row["max_sd"] > 0
-    assert {"results.nc", "summary.json", "sd.png", "psd.png"} <= {p.name for p in out.iterdir()}
+    assert {"results.nc", "summary.json", "sd_vehicles.png", "sd_bridge.png", "psd_map_bridge.png",
+            "psd_bridge.png"} <= {p.name for p in out.iterdir()}
 
 
 def test_bad_case_lists_every_field_and_writes_nothing(tmp_path, capsys):

@@ -132,11 +132,16 @@ def test_summary_maxima_equal_an_independent_search(pem_directory, pem_response)
             assert entry["t_max_by_source"][source] == float(pem_response.time[int(curve.argmax())])
 
 
-def test_figures_are_png_files(pem_directory):
-    for name in ("sd.png", "psd.png"):
+PEM_FIGURES = ["psd_bridge.png", "psd_map_bridge.png", "psd_map_vehicles.png", "psd_vehicles.png",
+               "sd_bridge.png", "sd_vehicles.png"]
+
+
+def test_figures_are_png_files_one_per_group(pem_directory):
+    for name in PEM_FIGURES:
         content = (pem_directory / name).read_bytes()
         assert content.startswith(PNG_SIGNATURE) and len(content) > 10_000
-    assert sorted(path.name for path in pem_directory.iterdir()) == ["psd.png", "results.nc", "sd.png", "summary.json"]
+    assert sorted(path.name for path in pem_directory.iterdir()) == sorted(PEM_FIGURES + ["results.nc",
+                                                                                          "summary.json"])
 
 
 def test_plot_psd_uses_the_nearest_kept_time_and_plot_sd_overlays(tmp_path, pem_directory):
@@ -157,7 +162,9 @@ def test_monte_carlo_result_keeps_samples_seed_and_band_and_has_no_psd(tmp_path,
     write_results(pem_response, directory)  # an earlier PEM result in the same directory
     monte_carlo = synthetic_monte_carlo(pem_response)
     write_results(monte_carlo, directory, overwrite=True)
-    assert sorted(path.name for path in directory.iterdir()) == ["results.nc", "sd.png", "summary.json"]
+    # the earlier PEM result's PSD figures are gone: a Monte Carlo result keeps no PSD
+    assert sorted(path.name for path in directory.iterdir()) == ["results.nc", "sd_bridge.png", "sd_vehicles.png",
+                                                                 "summary.json"]
 
     dataset = read_results(directory)
     assert dataset.attrs["method"] == "monte_carlo"

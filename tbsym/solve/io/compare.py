@@ -217,9 +217,11 @@ def compare_directories(
 
 
 def write_comparison(comparison: Comparison, a: "xarray.Dataset", b: "xarray.Dataset", directory) -> Path:
-    """Write ``DIR/compare.json`` and ``DIR/compare.png`` (the SD curves of A and B overlaid, one
-    panel per output), each to a temporary name first and renamed at the end. Creates ``DIR``."""
-    from tbsym.solve.io import figures
+    """Write ``DIR/compare.json`` and ``DIR/compare.png`` (one panel per output: for a PEM and a
+    Monte Carlo result the paper's Figs. 5–6, PEM curve, Monte Carlo markers and χ² band, with
+    the curve difference; otherwise the SD curves of A and B overlaid), each to a temporary name
+    first and renamed at the end. Creates ``DIR``."""
+    from tbsym.solve.io import comparison_figure, figures
 
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
@@ -228,13 +230,16 @@ def write_comparison(comparison: Comparison, a: "xarray.Dataset", b: "xarray.Dat
     try:
         directory.mkdir(parents=True, exist_ok=True)
         figure_path = _temporary(directory, COMPARE_FIGURE, partial)
-        figures.plot_sd(
-            [a, b],
-            [row.output for row in comparison.rows],
-            figure_path,
-            labels=[f"A: {comparison.description_a}", f"B: {comparison.description_b}"],
-            sources=(comparison.source,),
-        )
+        outputs = [row.output for row in comparison.rows]
+        if comparison_figure.is_pem_and_monte_carlo(a, b):
+            pem, monte_carlo = (a, b) if a.attrs.get("method") == "pem" else (b, a)
+            notes = {row.output: f"curve difference {_percent(row.curve_difference, False)}" for row in comparison.rows}
+            comparison_figure.plot_pem_against_monte_carlo(pem, monte_carlo, outputs, figure_path,
+                                                           comparison.source, notes)
+        else:
+            figures.plot_sd([a, b], outputs, figure_path,
+                            labels=[f"A: {comparison.description_a}", f"B: {comparison.description_b}"],
+                            sources=(comparison.source,))
         json_path = _temporary(directory, COMPARE_JSON, partial)
         with open(json_path, "w", encoding="utf-8") as handle:
             json.dump(comparison.to_json(), handle, indent=1, ensure_ascii=False)

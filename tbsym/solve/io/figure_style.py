@@ -174,11 +174,8 @@ def panels(count: int, columns: int | None = None, width: float = PANEL_WIDTH_IN
 def file_format(path) -> str:
     """The format of a figure file from its name's suffix (.png, .pdf, .svg; case-insensitive);
     a name with none of them is PNG (staging names such as ``.sd.png.partial``)."""
-    suffix = Path(path).suffix.lower()
-    if suffix in FORMATS:
-        return FORMATS[suffix]
-    inner = Path(Path(path).stem).suffix.lower()  # ".fig.pdf.partial"
-    return FORMATS.get(inner, "png")
+    known = [suffix.lower() for suffix in Path(path).suffixes if suffix.lower() in FORMATS]
+    return FORMATS[known[-1]] if known else "png"  # ".fig.pdf.x1y2z3.partial" is PDF
 
 
 def save(figure, path, fmt: str | None = None) -> Path:

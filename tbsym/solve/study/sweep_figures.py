@@ -14,8 +14,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tbsym.solve.io import figure_style as style
 from tbsym.solve.io.files import staged_file
 from tbsym.solve.study.sweep_dataset import COMBINED, sweep_axes, varying_axes
+from tbsym.solve.study.sweep_labels import axis_label, value_text
 from tbsym.solve.study.sweep_spec import DEFAULT_PSD_OMEGA_MAX
 
 if TYPE_CHECKING:
@@ -45,19 +47,21 @@ def plot_sweep(dataset: "xarray.Dataset", directory: str | Path, omega_max: floa
         omega_max = float(dataset.attrs.get("figures_omega_max", DEFAULT_PSD_OMEGA_MAX))
     outputs = [str(o) for o in dataset["output"].values]
     flat = _flat(dataset)
-    labels = [", ".join(_legend(name, flat[name].values[i]) for name in varying_axes(dataset))
+    fields = sweep_axes(dataset)
+    labels = [", ".join(value_text(fields.get(name, name), flat[name].values[i]) for name in varying_axes(dataset))
               for i in range(flat.sizes["case"])]
     planned, notes = _plan(dataset, flat)
     for note in notes:
         warnings.warn(note, SweepFigureWarning, stacklevel=2)
     written = []
-    for kind, x, group, name in planned:
-        if kind in ("sd", "psd"):
-            written.append(_plot_curves(flat, outputs, labels, directory / name, kind=kind, omega_max=omega_max))
-        elif group is None:
-            written.append(_plot_max_by_source(flat, outputs, x, directory / name))
-        else:
-            written.append(_plot_max_by_group(flat, outputs, x, group, directory / name))
+    with style.figure_style():
+        for kind, x, group, name in planned:
+            if kind in ("sd", "psd"):
+                written.append(_plot_curves(flat, outputs, labels, directory / name, kind=kind, omega_max=omega_max))
+            elif group is None:
+                written.append(_plot_max_by_source(flat, outputs, x, directory / name))
+            else:
+                written.append(_plot_max_by_group(flat, outputs, x, group, directory / name))
     return written
 
 
@@ -136,10 +140,8 @@ def _plottable_x(values) -> bool:
     return _numeric(values) and np.unique(values[np.isfinite(values)]).size >= MIN_FIGURE_VALUES
 
 
-def _legend(name: str, value) -> str:
-    if isinstance(value, (float, np.floating)):
-        return f"{name} = {'∞' if math.isinf(value) else f'{value:g}'}"
-    return f"{name} = {value}"
+def _legend(flat, name: str, value) -> str:
+    return value_text(json.loads(flat.attrs["axes"]).get(name, name), value)
 
 
 def _colours(count: int) -> list:
@@ -152,21 +154,12 @@ def _colours(count: int) -> list:
 
 
 def _panels(count: int):
-    from matplotlib.figure import Figure
-
-    columns = 1 if count == 1 else 2
-    rows = math.ceil(count / columns)
-    figure = Figure(figsize=(5.2 * columns, 2.9 * rows + 0.5), layout="constrained")
-    grid = figure.subplots(rows, columns, squeeze=False)
-    axes = list(grid.ravel())
-    for spare in axes[count:]:
-        spare.set_visible(False)
-    return figure, axes[:count]
+    return style.panels(count, width=5.0, height=3.0)
 
 
 def _save(figure, path: Path) -> Path:
     with staged_file(path) as temporary:
-        figure.savefig(temporary, format="png", dpi=110)
+        style.save(figure, temporary, style.file_format(path))
     return path
 
 
@@ -193,31 +186,31 @@ def _plot_curves(flat, outputs, labels, path: Path, kind: str, omega_max: float 
                 keep = x <= omega_max
                 x, y = x[keep], y[keep]
             axis.plot(x, y, color=colours[i], linewidth=1.2, label=label)
-        axis.set_title(output, fontsize=9)
+        axis.set_title(style.output_title(output))
         if kind == "sd":
             axis.set_xlabel("time t (s)")
-            axis.set_ylabel(f"SD ({unit})")
+            axis.set_ylabel(f"SD ({style.unit_text(unit)})")
         else:
             axis.set_xlabel("circular frequency ω (rad/s)")
-            axis.set_ylabel(f"S (({unit})²/(rad/s))")
+            axis.set_ylabel(f"S ({style.psd_unit_text(unit)})")
             axis.set_xlim(0.0, omega_max)
         axis.set_ylim(bottom=0.0)
-        axis.grid(True, alpha=0.3)
-        axis.legend(fontsize=6, loc="best")
+        axis.legend(loc="best")
     title = "SD over time" if kind == "sd" else "two-sided PSD"
     title += " (all sources of each case together)"
-    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: {title}", fontsize=10)
+    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: {title}")
     return _save(figure, path)
 
 
-def _plot_against(axis, x_values, y_values, colour, label, linestyle="-"):
+def _plot_against(axis, x_values, y_values, colour, label, linestyle="-", at_infinity="at ∞"):
     x_values = np.asarray(x_values, dtype=float)
     finite = np.isfinite(x_values)
     order = np.argsort(x_values[finite])
     axis.plot(x_values[finite][order], np.asarray(y_values)[finite][order], color=colour, linestyle=linestyle,
               marker="o", markersize=3, linewidth=1.3, label=label)
     for y in np.asarray(y_values)[~finite]:  # ve = ∞: a level line
-        axis.axhline(y, color=colour, linestyle=":", linewidth=1.0, label=f"{label} at ∞" if label else "at ∞")
+        axis.axhline(y, color=colour, linestyle=":", linewidth=1.0,
+                     label=f"{label}, {at_infinity}" if label else at_infinity)
 
 
 def _plot_max_by_source(flat, outputs, x: str, path: Path) -> Path:
@@ -229,9 +222,11 @@ def _plot_max_by_source(flat, outputs, x: str, path: Path) -> Path:
             y = flat["max_sd"].sel(source=source, output=output).values
             if np.all(np.isnan(y)):
                 continue
-            _plot_against(axis, flat[x].values, y, f"C{k}", source, "-" if source == COMBINED else "--")
+            _plot_against(axis, flat[x].values, y, f"C{k}", style.source_text(source),
+                          "-" if source == COMBINED else "--", _at_infinity(flat, x))
         _max_panel(axis, flat, output, x)
-    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD over time against {x}", fontsize=10)
+    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD over time against the "
+                    f"{_axis_name(flat, x)}")
     return _save(figure, path)
 
 
@@ -243,18 +238,26 @@ def _plot_max_by_group(flat, outputs, x: str, group: str, path: Path) -> Path:
         for colour, value in zip(colours, groups):
             member = np.array([v == value for v in flat[group].values.tolist()])
             y = flat["max_sd"].sel(source=COMBINED, output=output).values[member]
-            _plot_against(axis, flat[x].values[member], y, colour, _legend(group, value))
+            _plot_against(axis, flat[x].values[member], y, colour, _legend(flat, group, value),
+                          at_infinity=_at_infinity(flat, x))
         _max_panel(axis, flat, output, x)
     figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD (all sources of each case) "
-                    f"against {x}", fontsize=10)
+                    f"against the {_axis_name(flat, x)}")
     return _save(figure, path)
 
 
+def _at_infinity(flat, x: str) -> str:
+    return value_text(json.loads(flat.attrs["axes"]).get(x, x), math.inf)
+
+
+def _axis_name(flat, x: str) -> str:
+    """The axis ``x`` in words, without its unit: ``apparent wave velocity $v_e$``."""
+    return axis_label(json.loads(flat.attrs["axes"]).get(x, x)).rsplit(" (", 1)[0]
+
+
 def _max_panel(axis, flat, output: str, x: str) -> None:
-    field_path = json.loads(flat.attrs["axes"]).get(x, x)
-    axis.set_title(output, fontsize=9)
-    axis.set_xlabel(field_path)
-    axis.set_ylabel(f"max SD ({_unit(flat, output)})")
+    axis.set_title(style.output_title(output))
+    axis.set_xlabel(axis_label(json.loads(flat.attrs["axes"]).get(x, x)))
+    axis.set_ylabel(f"max SD ({style.unit_text(_unit(flat, output))})")
     axis.set_ylim(bottom=0.0)
-    axis.grid(True, alpha=0.3)
-    axis.legend(fontsize=6, loc="best")
+    axis.legend(loc="best")
