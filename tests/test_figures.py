@@ -307,3 +307,43 @@ def test_an_unknown_figures_output_fails_on_one_line_before_computing(tmp_path, 
     assert "--figures bridge_midpoint.roll: not an output of the case" in err
     assert "allowed locomotive.lateral_acceleration" in err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ sweeps
+
+
+def test_a_sweep_figure_names_its_axis_and_draws_the_max_sd_of_each_case(tmp_path, drawn):
+    from tbsym.solve.study.sweep_dataset import combine
+    from tbsym.solve.study.sweep_figures import plot_sweep
+    from tbsym.solve.study.sweep_spec import sweep_from_dict
+
+    velocities = [600.0, 1200.0, 2400.0, "inf"]
+    sweep = sweep_from_dict({"name": "ve", "base": "sect62",
+                             "axes": {"excitation.earthquake.apparent_velocity": velocities}}, "ve.toml")
+    time = np.linspace(0.0, 2.0, 41)
+    directories, peaks = [], []
+    for number, case in enumerate(sweep.cases):
+        peak = 1.0 + number  # the case's max SD
+        variance = np.tile((peak * np.sin(np.pi * time / 2.0)) ** 2, (1, 2, 1))
+        response = RandomResponse(time=time, sources=("earthquake",), outputs=OUTPUTS[:2], units=UNITS[:2],
+                                  variance=variance, mean=np.zeros((2, time.size)), method="pem",
+                                  omega=np.linspace(0.5, 40.0, 80), psd_time=time[::10],
+                                  psd=np.ones((1, 2, 80, 5)), case_text=case.text)
+        directories.append(tmp_path / case.name)
+        directories[-1].mkdir()
+        to_dataset(response).to_netcdf(directories[-1] / "results.nc", engine="scipy")
+        peaks.append(peak)
+    written = plot_sweep(combine(sweep, directories), tmp_path / "figures")
+    assert [path.name for path in written] == ["sd_by_apparent_velocity.png", "psd_by_apparent_velocity.png",
+                                               "max_sd_vs_apparent_velocity.png"]
+    # written through a temporary name: .max_sd_vs_apparent_velocity.png.<random>.partial
+    by_name = {next(name for name in written_names if name in key): figure for key, figure in drawn.items()
+               for written_names in [[path.name for path in written]]}
+    axis = by_name["max_sd_vs_apparent_velocity.png"].axes[0]
+    assert axis.get_xlabel() == "apparent wave velocity $v_e$ (m/s)" and axis.get_ylabel() == "max SD (m/s$^{2}$)"
+    lines = lines_by_label(axis)
+    np.testing.assert_array_equal(lines["all sources"].get_xdata(), [600.0, 1200.0, 2400.0])
+    np.testing.assert_allclose(lines["all sources"].get_ydata(), peaks[:3], rtol=1e-12)
+    np.testing.assert_allclose(lines["all sources, $v_e$ = ∞"].get_ydata(), [peaks[3]] * 2, rtol=1e-12)
+    assert [text.get_text() for text in by_name["sd_by_apparent_velocity.png"].axes[0].get_legend().get_texts()] == \
+        ["$v_e$ = 600 m/s", "$v_e$ = 1200 m/s", "$v_e$ = 2400 m/s", "$v_e$ = ∞"]

@@ -81,6 +81,8 @@ def plot_psd(
     sources = [s for s in (ordered_sources(dataset) if sources is None else tuple(sources)) if s != COMBINED]
     require_names(dataset, "output", outputs, label_of(dataset))
     require_names(dataset, "source", sources, label_of(dataset))
+    from matplotlib.ticker import LogLocator, NullLocator
+
     omega = dataset["omega"].values
     kept = dataset["psd_time"].values
     first_used = None
@@ -105,6 +107,10 @@ def plot_psd(
                                   linestyle=style.SOURCE_LINESTYLES[k % len(style.SOURCE_LINESTYLES)],
                                   label=style.source_text(source))
             axis.set_yscale("log")
+            # a tick per decade and no minor ticks: the layout measures every tick label, and the
+            # minor ones of a log axis more than double the drawing time
+            axis.yaxis.set_major_locator(LogLocator(numticks=DECADES_SHOWN + 4))
+            axis.yaxis.set_minor_locator(NullLocator())
             if peak > 0.0:
                 axis.set_ylim(peak * 10.0 ** -DECADES_SHOWN, peak * 10.0 ** LEGEND_DECADES)
             axis.set_xlim(0.0, limit)
@@ -113,9 +119,9 @@ def plot_psd(
             axis.set_ylabel(f"S ({style.psd_unit_text(unit_of(dataset, output))})")
             axis.legend(loc="upper right", ncols=2)
         first = "the time of the largest SD" if time is None else "the requested time"
-        sources_note = f"; {', '.join(map(style.source_text, sources))} dashed at {first}" if sources else ""
-        figure.suptitle(f"{title or f'two-sided PSD: {label_of(dataset)}'} (all sources together at {first} "
-                        f"and two other times{sources_note})")
+        sources_note = f"; each source dashed at {first}" if sources else ""
+        figure.suptitle(f"{title or f'two-sided PSD: {label_of(dataset)}'}\n"
+                        f"all sources together at {first} (blue) and two other times{sources_note}")
         style.save(figure, path)
     return float(first_used)
 

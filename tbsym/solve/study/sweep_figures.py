@@ -174,6 +174,8 @@ def _plot_curves(flat, outputs, labels, path: Path, kind: str, omega_max: float 
     colours = _colours(flat.sizes["case"])
     for axis, output in zip(axes, outputs):
         unit = _unit(flat, output)
+        times = flat["psd_at_time"].sel(output=output).values if kind == "psd" else ()
+        one_time = len(set(np.round(np.asarray(times, dtype=float), 9))) == 1  # then said once, in the title
         for i, label in enumerate(labels):
             if kind == "sd":
                 x = flat["time"].isel(case=i).values
@@ -182,11 +184,11 @@ def _plot_curves(flat, outputs, labels, path: Path, kind: str, omega_max: float 
                 x = flat["omega"].isel(case=i).values
                 y = flat["psd_at"].sel(source=COMBINED, output=output).isel(case=i).values
                 at = float(flat["psd_at_time"].sel(output=output).isel(case=i))
-                label = f"{label} (t = {at:.3g} s)"
+                label = label if one_time else f"{label} (t = {at:.3g} s)"
                 keep = x <= omega_max
                 x, y = x[keep], y[keep]
             axis.plot(x, y, color=colours[i], linewidth=1.2, label=label)
-        axis.set_title(style.output_title(output))
+        axis.set_title(style.output_title(output) + (f", t = {float(times[0]):.3g} s" if one_time else ""))
         if kind == "sd":
             axis.set_xlabel("time t (s)")
             axis.set_ylabel(f"SD ({style.unit_text(unit)})")
