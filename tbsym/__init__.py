@@ -118,9 +118,10 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     Returns the :class:`RandomResponse`: ``time`` (s), ``variance`` (source, output, time) in
     unit² of each output (``units``: m, m/s, m/s², rad, N), ``mean`` (output, time) the gravity
     response in the unit, ``omega`` (rad/s) with ``psd`` (unit²·s/rad, two-sided) at ``psd_time``
-    (s). ``out``: also write the result directory (``results.nc``, ``summary.json``, ``sd.png``,
-    ``psd.png`` and, unless the case disables it, ``assessment.json``: running safety and ride
-    comfort). It must be new or empty or, with ``overwrite``, an earlier tbsym result (replaced
+    (s). ``out``: also write the result directory (``results.nc``, ``summary.json``, the figures
+    ``sd_GROUP.png``, ``psd_map_GROUP.png`` and ``psd_GROUP.png`` per output group — vehicles,
+    bridge, wheel_forces — and, unless the case disables it, ``assessment.json``: running safety
+    and ride comfort). It must be new or empty or, with ``overwrite``, an earlier tbsym result (replaced
     as a whole); it is checked before computing and written in one step. ``progress``: a
     progress bar on a terminal. ``sources``: the random sources
     (:class:`~tbsym.solve.excitation.sources.RandomSource`; default those the case names), for
@@ -148,7 +149,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     >>> sd.shape == (len(response.outputs), response.time.size)
     True
     >>> sorted(path.name for path in out.iterdir())
-    ['assessment.json', 'psd.png', 'results.nc', 'sd.png', 'summary.json']
+    ['assessment.json', 'psd_map_vehicles.png', 'psd_vehicles.png', 'results.nc', 'sd_vehicles.png', 'summary.json']
     """
     from tbsym.solve.io.files import check_output_directory
     from tbsym.solve.io.progress import step_progress
@@ -178,7 +179,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     ensemble variance (unit²) per source and combined, the gravity mean (unit), 95 %
     chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every sample's maximum and
     minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
-    ``progress`` and ``sources`` as in :func:`run` (no ``psd.png``; the running-safety events of
+    ``progress`` and ``sources`` as in :func:`run` (no PSD figures; the running-safety events of
     ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
 
     >>> import tbsym

@@ -185,7 +185,7 @@ def test_the_psd_at_three_times_is_on_a_log_scale_from_the_time_of_the_largest_s
         times = psd_figures.psd_times(pem, output)
         assert times[0] == nearest and len(set(times)) == 3
         index = int(np.argmin(np.abs(kept - nearest)))
-        line = lines_by_label(axis)[f"all sources, t = {nearest:.3g} s"]
+        line = lines_by_label(axis)[f"t = {nearest:.3g} s"]
         shown = pem["omega"].values <= axis.get_xlim()[1] + 1e-9
         np.testing.assert_array_equal(line.get_ydata(),
                                       pem["psd"].sel(source="combined", output=output).values[shown, index])

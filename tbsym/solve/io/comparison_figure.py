@@ -49,7 +49,7 @@ def plot_pem_against_monte_carlo(
         if attrs.get("confidence_method"):
             band_name += f" ({attrs['confidence_method']})"
     with style.figure_style():
-        figure, axes = style.panels(len(outputs))
+        figure, axes = style.panels(len(outputs), legend_rows=0 if len(outputs) == 1 else 1)
         for axis, output in zip(axes, outputs):
             if has_band:
                 lower = monte_carlo["sd_lower"].sel(source=source, output=output).values
@@ -75,6 +75,6 @@ def plot_pem_against_monte_carlo(
         if len(axes) == 1:
             axes[0].legend(handles, names, loc="lower right")
         else:
-            figure.legend(handles, names, loc="outside lower center", ncols=len(names), frameon=False)
-        figure.suptitle(f"PEM against Monte Carlo: standard deviation over time ({style.source_text(source)})")
+            style.figure_legend(figure, handles, names, len(names))
+        style.figure_title(figure, f"PEM against Monte Carlo: standard deviation over time ({style.source_text(source)})")
         return style.save(figure, path)

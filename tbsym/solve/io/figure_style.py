@@ -30,7 +30,11 @@ WHEEL_FORCE_KINDS = {"lateral_force": "lateral force Q", "vertical_force": "vert
 #: File formats by suffix; a name without one of these (a staging name, say) is written as PNG.
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 DPI = 120
-PANEL_WIDTH_IN, PANEL_HEIGHT_IN = 4.6, 2.7
+PANEL_WIDTH_IN, PANEL_HEIGHT_IN = 4.6, 2.9
+# A panel's cell: room for its tick labels and y label (left), its title (top) and its x label
+# (bottom), in inches; the figure's title lines and legend rows; a colour bar beside a panel.
+CELL_LEFT_IN, CELL_RIGHT_IN, CELL_TOP_IN, CELL_BOTTOM_IN = 0.95, 0.2, 0.35, 0.6
+TITLE_LINE_IN, LEGEND_ROW_IN, COLOUR_BAR_IN = 0.25, 0.24, 1.05
 FONT_SIZE, LEGEND_FONT_SIZE, TITLE_FONT_SIZE = 10, 9, 10
 SOURCE_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1)))
 # PSD figures keep the frequencies holding this fraction of the power (over every kept time).
@@ -154,21 +158,52 @@ def figure_style():
 
 
 def panels(count: int, columns: int | None = None, width: float = PANEL_WIDTH_IN,
-           height: float = PANEL_HEIGHT_IN, extra_height: float = 0.5):
-    """A constrained-layout Figure of ``count`` panels (2 columns unless 1 panel or ``columns``
-    given; each ``width`` × ``height`` in), the spare panels hidden; (figure, axes list)."""
+           height: float = PANEL_HEIGHT_IN, legend_rows: int = 0, title_lines: int = 1,
+           colour_bars: bool = False):
+    """A Figure of ``count`` panels on a fixed grid (2 columns unless 1 panel or ``columns``
+    given), each cell ``width`` × ``height`` in with room for its title, axis labels and, with
+    ``colour_bars``, a colour bar (``axis.colour_bar_axis``); ``title_lines`` of figure title
+    above and ``legend_rows`` of a figure legend below (:func:`figure_legend`). (figure, axes).
+
+    The margins are fixed in inches instead of measured by a layout engine, which would
+    measure every tick label of every panel once more: the grid is as readable and the drawing
+    takes half the time."""
     from matplotlib.figure import Figure
 
     if count < 1:
         raise InputError("no outputs to plot")
     columns = columns or (1 if count == 1 else 2)
     rows = math.ceil(count / columns)
-    figure = Figure(figsize=(width * columns, height * rows + extra_height), layout="constrained")
-    grid = figure.subplots(rows, columns, squeeze=False)
-    axes = list(grid.ravel())
-    for spare in axes[count:]:
-        spare.set_visible(False)
-    return figure, axes[:count]
+    bar = COLOUR_BAR_IN if colour_bars else 0.0
+    top = TITLE_LINE_IN * title_lines + 0.1
+    bottom = LEGEND_ROW_IN * legend_rows + (0.1 if legend_rows else 0.0)
+    figure_width, figure_height = width * columns + bar * columns, height * rows + top + bottom
+    figure = Figure(figsize=(figure_width, figure_height))
+    axes = []
+    for index in range(count):
+        row, column = divmod(index, columns)
+        x0 = column * (width + bar) + CELL_LEFT_IN
+        y0 = figure_height - top - (row + 1) * height + CELL_BOTTOM_IN
+        box = [x0 / figure_width, y0 / figure_height, (width - CELL_LEFT_IN - CELL_RIGHT_IN) / figure_width,
+               (height - CELL_BOTTOM_IN - CELL_TOP_IN) / figure_height]
+        axis = figure.add_axes(box)
+        if colour_bars:
+            axis.colour_bar_axis = figure.add_axes([(x0 + box[2] * figure_width + 0.08) / figure_width, box[1],
+                                                    0.12 / figure_width, box[3]])
+        axes.append(axis)
+    figure.tbsym_layout = {"top_in": top, "bottom_in": bottom, "height_in": figure_height}
+    return figure, axes
+
+
+def figure_title(figure, text: str) -> None:
+    """The figure's title in the room :func:`panels` left above the grid."""
+    figure.suptitle(text, y=1.0 - 0.06 / figure.tbsym_layout["height_in"], va="top")
+
+
+def figure_legend(figure, handles, names, columns: int) -> None:
+    """One legend for the figure in the room :func:`panels` left under the grid."""
+    figure.legend(handles, names, loc="lower center", ncols=columns, frameon=False,
+                  bbox_to_anchor=(0.5, 0.02 / figure.tbsym_layout["height_in"]))
 
 
 def file_format(path) -> str:

@@ -51,8 +51,10 @@ def plot_sd(
         require_names(dataset, "output", outputs, label)
         require_names(dataset, "source", sources, label)
 
+    entries = len(datasets) * len(sources) * (2 if any("sd_lower" in dataset for dataset in datasets) else 1)
+    columns = len(sources) * len(datasets)
     with style.figure_style():
-        figure, axes = style.panels(len(outputs))
+        figure, axes = style.panels(len(outputs), legend_rows=0 if len(outputs) == 1 else -(-entries // columns))
         for axis, output in zip(axes, outputs):
             for dataset_index, (dataset, label) in enumerate(zip(datasets, labels)):
                 for source_index, source in enumerate(sources):
@@ -65,11 +67,11 @@ def plot_sd(
                         _band(axis, dataset, source, output, color, (dataset_index * len(sources) + source_index),
                               f"{name}: {band_label(dataset, short=True)}")
             _sd_axes(axis, datasets[0], output)
-        _shared_legend(figure, axes, columns=len(sources) * (1 if len(datasets) == 1 else len(datasets)))
+        _shared_legend(figure, axes, columns)
         heading = title or (f"standard deviation over time: {labels[0]}" if len(datasets) == 1
                             else "standard deviation over time")
         bands = [dataset for dataset in datasets if "sd_lower" in dataset]
-        figure.suptitle(f"{heading}; hatched: {band_label(bands[0])} of the SD" if bands else heading)
+        style.figure_title(figure, f"{heading}; hatched: {band_label(bands[0])} of the SD" if bands else heading)
         return style.save(figure, path)
 
 
@@ -87,7 +89,7 @@ def plot_wheel_force_sd(dataset: "xarray.Dataset", outputs: Sequence[str], path,
     time = dataset["time"].values
     with style.figure_style():
         figure, axes = style.panels(len(kinds), columns=1 if len(kinds) == 1 else min(len(kinds), 3),
-                                    width=4.2, height=3.0, extra_height=0.9)
+                                    width=4.4, legend_rows=-(-max(map(len, kinds.values())) // 4))
         for axis, (kind, members) in zip(axes, kinds.items()):
             for index, output in enumerate(members):
                 wheel = style.point_text(output) if style.is_wheel_force(output) else output
@@ -104,7 +106,7 @@ def plot_wheel_force_sd(dataset: "xarray.Dataset", outputs: Sequence[str], path,
                             f"SD of margin ({style.unit_text(unit_of(dataset, members[0]))})")
             axis.set_ylim(bottom=0.0)
         _shared_legend(figure, axes, columns=4)
-        figure.suptitle(title or f"wheel–rail forces, standard deviation over time ({style.source_text(source)}): "
+        style.figure_title(figure, title or f"wheel–rail forces, standard deviation over time ({style.source_text(source)}): "
                                  f"{label_of(dataset)}")
         return style.save(figure, path)
 
@@ -224,11 +226,10 @@ def _shared_legend(figure, axes, columns: int | None = None) -> None:
     handles, names = axes[0].get_legend_handles_labels()
     if not handles:
         return
-    if len(axes) == 1:
+    if figure.tbsym_layout["bottom_in"] == 0.0:  # no room below: one panel
         axes[0].legend(loc="best")
         return
-    figure.legend(handles, names, loc="outside lower center", ncols=columns or min(len(names), 3),
-                  frameon=False)
+    style.figure_legend(figure, handles, names, columns or min(len(names), 3))
 
 
 def _style(n_datasets: int, dataset_index: int, source_index: int, source: str):

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 # The log-scale PSD panels show this many decades below their peak.
 DECADES_SHOWN = 5
 # ... and leave this many decades above it for the legend.
-LEGEND_DECADES = 2.2
+LEGEND_DECADES = 2.5
 # Colours of the three times of plot_psd: the main time, then the earlier and the later one.
 _TIME_COLOURS = ("C0", "C2", "C3")
 
@@ -87,7 +87,7 @@ def plot_psd(
     kept = dataset["psd_time"].values
     first_used = None
     with style.figure_style():
-        figure, axes = style.panels(len(outputs))
+        figure, axes = style.panels(len(outputs), title_lines=2)
         for axis, output in zip(axes, outputs):
             times = psd_times(dataset, output, time)
             first_used = times[0] if first_used is None else first_used
@@ -98,7 +98,7 @@ def plot_psd(
                 index = int(np.argmin(np.abs(kept - at)))
                 spectrum = dataset["psd"].sel(source=COMBINED, output=output).values[:, index]
                 axis.plot(omega[shown], spectrum[shown], color=_TIME_COLOURS[number], linewidth=1.5,
-                          label=f"all sources, {style.time_text(at)}")
+                          label=style.time_text(at))
                 peak = max(peak, float(spectrum[shown].max(initial=0.0)))
                 if number == 0:
                     for k, source in enumerate(sources):
@@ -117,11 +117,14 @@ def plot_psd(
             axis.set_title(style.output_title(output))
             axis.set_xlabel("circular frequency ω (rad/s)")
             axis.set_ylabel(f"S ({style.psd_unit_text(unit_of(dataset, output))})")
-            axis.legend(loc="upper right", ncols=2)
-        first = "the time of the largest SD" if time is None else "the requested time"
-        sources_note = f"; each source dashed at {first}" if sources else ""
-        figure.suptitle(f"{title or f'two-sided PSD: {label_of(dataset)}'}\n"
-                        f"all sources together at {first} (blue) and two other times{sources_note}")
+            handles, names = axis.get_legend_handles_labels()
+            order = [0, *range(len(sources) + 1, len(names)), *range(1, len(sources) + 1)]  # the times first
+            axis.legend([handles[k] for k in order], [names[k] for k in order], loc="upper right", ncols=3,
+                        columnspacing=1.0, handlelength=1.8)
+        first = "the largest SD" if time is None else "the requested time"
+        sources_note = "; dashed, dotted: each source at the first" if sources else ""
+        style.figure_title(figure, f"{title or f'two-sided PSD: {label_of(dataset)}'}\n"
+                                   f"solid: all sources at three times, the first at {first}{sources_note}")
         style.save(figure, path)
     return float(first_used)
 
@@ -142,14 +145,14 @@ def plot_psd_map(
     omega = dataset["omega"].values
     kept = dataset["psd_time"].values
     with style.figure_style():
-        figure, axes = style.panels(len(outputs), height=2.9)
+        figure, axes = style.panels(len(outputs), colour_bars=True)
         for axis, output in zip(axes, outputs):
             limit = omega_limit(dataset, output)
             shown = omega <= limit * (1 + 1e-12)
             spectra = dataset["psd"].sel(source=source, output=output).values[shown]
             mesh = axis.pcolormesh(kept, omega[shown], spectra, shading="nearest", cmap="viridis",
                                    rasterized=True)
-            colourbar = figure.colorbar(mesh, ax=axis, pad=0.01)
+            colourbar = figure.colorbar(mesh, cax=axis.colour_bar_axis)
             colourbar.set_label(f"S ({style.psd_unit_text(unit_of(dataset, output))})")
             at = peak_time(dataset, output, source)
             axis.axvline(at, color="white", linestyle="--", linewidth=0.9)
@@ -160,5 +163,5 @@ def plot_psd_map(
             axis.set_xlabel("time t (s)")
             axis.set_ylabel("ω (rad/s)")
             axis.grid(False)
-        figure.suptitle(title or f"time-dependent PSD S(ω, t), {style.source_text(source)}: {label_of(dataset)}")
+        style.figure_title(figure, title or f"time-dependent PSD S(ω, t), {style.source_text(source)}: {label_of(dataset)}")
         return style.save(figure, path)

@@ -200,7 +200,7 @@ def _plot_curves(flat, outputs, labels, path: Path, kind: str, omega_max: float 
         axis.legend(loc="best")
     title = "SD over time" if kind == "sd" else "two-sided PSD"
     title += " (all sources of each case together)"
-    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: {title}")
+    style.figure_title(figure, f"{flat.attrs.get('sweep_name', 'sweep')}: {title}")
     return _save(figure, path)
 
 
@@ -227,7 +227,7 @@ def _plot_max_by_source(flat, outputs, x: str, path: Path) -> Path:
             _plot_against(axis, flat[x].values, y, f"C{k}", style.source_text(source),
                           "-" if source == COMBINED else "--", _at_infinity(flat, x))
         _max_panel(axis, flat, output, x)
-    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD over time against the "
+    style.figure_title(figure, f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD over time against the "
                     f"{_axis_name(flat, x)}")
     return _save(figure, path)
 
@@ -243,7 +243,7 @@ def _plot_max_by_group(flat, outputs, x: str, group: str, path: Path) -> Path:
             _plot_against(axis, flat[x].values[member], y, colour, _legend(flat, group, value),
                           at_infinity=_at_infinity(flat, x))
         _max_panel(axis, flat, output, x)
-    figure.suptitle(f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD (all sources of each case) "
+    style.figure_title(figure, f"{flat.attrs.get('sweep_name', 'sweep')}: maximum SD (all sources of each case) "
                     f"against the {_axis_name(flat, x)}")
     return _save(figure, path)
 
