@@ -242,6 +242,8 @@ def test_pem_against_monte_carlo_is_drawn_in_the_papers_style(tmp_path, pem, mon
     write_comparison(compare_datasets(pem, pem), pem, pem, tmp_path / "same")  # two PEM runs: overlaid
     [figure] = drawn.values()
     assert "PEM against Monte Carlo" not in figure.get_suptitle()
+    # every output compared, the wheel-rail forces left out of the figure (they are in the table)
+    assert [axis.get_title() for axis in figure.axes] == [output_title(name) for name in OUTPUTS[:2]]
 
 
 def test_history_panels_name_quantity_and_unit_and_the_record_is_drawn_under_them(tmp_path, drawn):

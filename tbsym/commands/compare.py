@@ -37,7 +37,7 @@ def run(args) -> int:
 
     comparison, a, b = compare_directories(args.a, args.b, args.outputs, args.source)
     if args.out is not None:
-        write_comparison(comparison, a, b, args.out)
+        write_comparison(comparison, a, b, args.out, figure_outputs=args.outputs)
     if args.json:
         print(json.dumps(comparison.to_json(), indent=1, ensure_ascii=False))
     else:

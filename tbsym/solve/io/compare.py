@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.io.figure_style import is_wheel_force
 
 if TYPE_CHECKING:
     import xarray
@@ -216,11 +217,14 @@ def compare_directories(
     return comparison, a, b
 
 
-def write_comparison(comparison: Comparison, a: "xarray.Dataset", b: "xarray.Dataset", directory) -> Path:
+def write_comparison(comparison: Comparison, a: "xarray.Dataset", b: "xarray.Dataset", directory,
+                     figure_outputs: Sequence[str] | None = None) -> Path:
     """Write ``DIR/compare.json`` and ``DIR/compare.png`` (one panel per output: for a PEM and a
     Monte Carlo result the paper's Figs. 5–6, PEM curve, Monte Carlo markers and χ² band, with
     the curve difference; otherwise the SD curves of A and B overlaid), each to a temporary name
-    first and renamed at the end. Creates ``DIR``."""
+    first and renamed at the end. The figure shows ``figure_outputs`` (default every compared
+    output but the wheel–rail forces, unless those are all; they stay in the table and the JSON).
+    Creates ``DIR``."""
     from tbsym.solve.io import comparison_figure, figures
 
     directory = Path(directory)
@@ -231,6 +235,10 @@ def write_comparison(comparison: Comparison, a: "xarray.Dataset", b: "xarray.Dat
         directory.mkdir(parents=True, exist_ok=True)
         figure_path = _temporary(directory, COMPARE_FIGURE, partial)
         outputs = [row.output for row in comparison.rows]
+        if figure_outputs is not None:
+            outputs = [name for name in outputs if name in figure_outputs]
+        else:
+            outputs = [name for name in outputs if not is_wheel_force(name)] or outputs
         if comparison_figure.is_pem_and_monte_carlo(a, b):
             pem, monte_carlo = (a, b) if a.attrs.get("method") == "pem" else (b, a)
             notes = {row.output: f"curve difference {_percent(row.curve_difference, False)}" for row in comparison.rows}
