@@ -279,6 +279,24 @@ def test_figure_outputs_choose_what_is_drawn(tmp_path, pem):
         ["psd_map_wheel_forces.png", "psd_wheel_forces.png", "sd_wheel_forces.png"]
 
 
+def test_writing_in_place_removes_the_figures_of_an_earlier_result(tmp_path):
+    from tbsym.solve.io.results import write_results
+
+    folder = tmp_path / "case"
+    folder.mkdir()
+    for name in ("sd.png", "psd.png", "psd_map_vehicles.png"):  # an earlier version's, an earlier PEM's
+        (folder / name).write_bytes(b"old figure")
+    (folder / "case.toml").write_text("# the caller's own file\n")
+    monte_carlo = synthetic_response("monte_carlo")
+    one = RandomResponse(time=monte_carlo.time, sources=SOURCES, outputs=OUTPUTS[:1], units=UNITS[:1],
+                         variance=monte_carlo.variance[:, :1], mean=monte_carlo.mean[:1], method="monte_carlo",
+                         n_samples=50, seed=3, sd_lower=monte_carlo.sd_lower[:, :1], sd_upper=monte_carlo.sd_upper[:, :1],
+                         confidence_level=0.95, confidence_method="chi-square")
+    write_results(one, folder)  # overwrite=None: file by file, as a sweep writes its cases
+    assert sorted(path.name for path in folder.iterdir()) == ["case.toml", "results.nc", "sd_vehicles.png",
+                                                              "summary.json"]
+
+
 TINY_CASE = """[bridge]
 n_modes = 4
 [train]
