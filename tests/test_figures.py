@@ -225,7 +225,8 @@ def test_pem_against_monte_carlo_is_drawn_in_the_papers_style(tmp_path, pem, mon
     comparison = compare_datasets(pem, monte_carlo, OUTPUTS[:2], label_a="pem", label_b="mc")
     write_comparison(comparison, pem, monte_carlo, tmp_path / "cmp")
     [(name, figure)] = drawn.items()
-    assert name.startswith(".compare.png.") and (tmp_path / "cmp" / "compare.png").read_bytes().startswith(PNG_SIGNATURE)
+    assert name.startswith(".compare.png.")  # written under a temporary name, then renamed
+    assert (tmp_path / "cmp" / "compare.png").read_bytes().startswith(PNG_SIGNATURE)
     axis = figure.axes[0]
     lines = lines_by_label(axis)
     np.testing.assert_array_equal(lines["PEM"].get_ydata(), pem["sd"].sel(source="combined", output=OUTPUTS[0]).values)
@@ -290,8 +291,8 @@ def test_writing_in_place_removes_the_figures_of_an_earlier_result(tmp_path):
     monte_carlo = synthetic_response("monte_carlo")
     one = RandomResponse(time=monte_carlo.time, sources=SOURCES, outputs=OUTPUTS[:1], units=UNITS[:1],
                          variance=monte_carlo.variance[:, :1], mean=monte_carlo.mean[:1], method="monte_carlo",
-                         n_samples=50, seed=3, sd_lower=monte_carlo.sd_lower[:, :1], sd_upper=monte_carlo.sd_upper[:, :1],
-                         confidence_level=0.95, confidence_method="chi-square")
+                         n_samples=50, seed=3, sd_lower=monte_carlo.sd_lower[:, :1],
+                         sd_upper=monte_carlo.sd_upper[:, :1], confidence_level=0.95, confidence_method="chi-square")
     write_results(one, folder)  # overwrite=None: file by file, as a sweep writes its cases
     assert sorted(path.name for path in folder.iterdir()) == ["case.toml", "results.nc", "sd_vehicles.png",
                                                               "summary.json"]

@@ -30,7 +30,8 @@ def check_figure_outputs(names, case, assessment: bool = True) -> tuple[str, ...
                                                    if assessment and case.assessment.enabled else ()))))
     unknown = [name for name in names if name not in allowed]
     if unknown:
-        shown = ", ".join(allowed[:_LISTED]) + (f", … (+{len(allowed) - _LISTED} more)" if len(allowed) > _LISTED else "")
+        more = len(allowed) - _LISTED
+        shown = ", ".join(allowed[:_LISTED]) + (f", … (+{more} more)" if more > 0 else "")
         raise InputError(f"--figures {' '.join(unknown)}: not an output of the case {case.name!r}; "
                          f"allowed {shown} (add an output to the case's [outputs] names to draw it)")
     return tuple(dict.fromkeys(names))

@@ -139,7 +139,8 @@ def _record_set(args) -> int:
     from tbsym.solve.methods.record_set import run_record_set, write_record_set
 
     given = [name for name, value in (("--ground-motion", args.ground_motion), ("--vertical", args.vertical),
-                                      ("--irregularity", args.irregularity)) if value is not None]
+                                      ("--irregularity", args.irregularity), ("--figures", args.figures))
+             if value is not None]
     if given:
         raise InputError(f"--record-set and {', '.join(given)}: give a record set alone")
     if len(args.record_set) < 2:

@@ -106,8 +106,8 @@ def plot_wheel_force_sd(dataset: "xarray.Dataset", outputs: Sequence[str], path,
                             f"SD of margin ({style.unit_text(unit_of(dataset, members[0]))})")
             axis.set_ylim(bottom=0.0)
         _shared_legend(figure, axes, columns=4)
-        style.figure_title(figure, title or f"wheel–rail forces, standard deviation over time ({style.source_text(source)}): "
-                                 f"{label_of(dataset)}")
+        style.figure_title(figure, title or f"wheel–rail forces, standard deviation over time "
+                                            f"({style.source_text(source)}): {label_of(dataset)}")
         return style.save(figure, path)
 
 

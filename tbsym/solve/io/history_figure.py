@@ -43,8 +43,8 @@ def plot_history(
     rows = math.ceil(count / columns)
     has_record = record_acceleration is not None
     with style.figure_style():
-        figure = Figure(figsize=(style.PANEL_WIDTH_IN * columns, style.PANEL_HEIGHT_IN * (rows + 0.9 * has_record) + 0.7),
-                        layout="constrained")
+        height = style.PANEL_HEIGHT_IN * (rows + 0.9 * has_record) + 0.7
+        figure = Figure(figsize=(style.PANEL_WIDTH_IN * columns, height), layout="constrained")
         grid = figure.add_gridspec(rows + has_record, columns,
                                    height_ratios=[1.0] * rows + ([0.9] if has_record else []))
         axes = [figure.add_subplot(grid[k // columns, k % columns]) for k in range(count)]
