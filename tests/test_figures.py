@@ -312,12 +312,14 @@ enabled = false
 @pytest.mark.parametrize("command", [["run"], ["mc", "--samples", "2", "--seed", "1"],
                                      ["history", "--irregularity", "profile.csv"]])
 def test_an_unknown_figures_output_fails_on_one_line_before_computing(tmp_path, capsys, monkeypatch, command):
-    from tbsym.solve.methods import runner
+    from tbsym.solve.methods import montecarlo_chunks, runner
 
     def refuse(*args, **kwargs):
         raise AssertionError("the model was built: --figures was not checked first")
 
-    monkeypatch.setattr(runner, "build_model", refuse)
+    # every module holding the name, imported before the patch so that none keeps the refusal
+    for module in (runner, montecarlo_chunks):
+        monkeypatch.setattr(module, "build_model", refuse)
     case_file = tmp_path / "tiny.toml"
     case_file.write_text(TINY_CASE)
     out = tmp_path / "out"

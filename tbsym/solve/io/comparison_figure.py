@@ -49,7 +49,7 @@ def plot_pem_against_monte_carlo(
         if attrs.get("confidence_method"):
             band_name += f" ({attrs['confidence_method']})"
     with style.figure_style():
-        figure, axes = style.panels(len(outputs), legend_rows=0 if len(outputs) == 1 else 1)
+        figure, axes = style.panels(len(outputs), legend_rows=1 if len(outputs) > 1 else 3)
         for axis, output in zip(axes, outputs):
             if has_band:
                 lower = monte_carlo["sd_lower"].sel(source=source, output=output).values
@@ -72,9 +72,6 @@ def plot_pem_against_monte_carlo(
         handles, names = axes[0].get_legend_handles_labels()
         order = [names.index(name) for name in (label_of(pem), label_of(monte_carlo), band_name) if name in names]
         handles, names = [handles[k] for k in order], [names[k] for k in order]
-        if len(axes) == 1:
-            axes[0].legend(handles, names, loc="lower right")
-        else:
-            style.figure_legend(figure, handles, names, len(names))
+        style.figure_legend(figure, handles, names, len(names) if len(outputs) > 1 else 1)
         style.figure_title(figure, f"PEM against Monte Carlo: standard deviation over time ({style.source_text(source)})")
         return style.save(figure, path)

@@ -35,6 +35,7 @@ PANEL_WIDTH_IN, PANEL_HEIGHT_IN = 4.6, 2.9
 # (bottom), in inches; the figure's title lines and legend rows; a colour bar beside a panel.
 CELL_LEFT_IN, CELL_RIGHT_IN, CELL_TOP_IN, CELL_BOTTOM_IN = 0.95, 0.2, 0.35, 0.6
 TITLE_LINE_IN, LEGEND_ROW_IN, COLOUR_BAR_IN = 0.25, 0.24, 1.05
+SINGLE_PANEL_WIDENING = 1.5
 FONT_SIZE, LEGEND_FONT_SIZE, TITLE_FONT_SIZE = 10, 9, 10
 SOURCE_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1)))
 # PSD figures keep the frequencies holding this fraction of the power (over every kept time).
@@ -172,6 +173,8 @@ def panels(count: int, columns: int | None = None, width: float = PANEL_WIDTH_IN
 
     if count < 1:
         raise InputError("no outputs to plot")
+    if count == 1 and columns is None:
+        width *= SINGLE_PANEL_WIDENING  # the figure's title and legend need the room
     columns = columns or (1 if count == 1 else 2)
     rows = math.ceil(count / columns)
     bar = COLOUR_BAR_IN if colour_bars else 0.0

@@ -51,10 +51,11 @@ def plot_sd(
         require_names(dataset, "output", outputs, label)
         require_names(dataset, "source", sources, label)
 
-    entries = len(datasets) * len(sources) * (2 if any("sd_lower" in dataset for dataset in datasets) else 1)
+    has_bands = any("sd_lower" in dataset for dataset in datasets)
+    entries = len(datasets) * len(sources) * (2 if has_bands else 1)
     columns = len(sources) * len(datasets)
     with style.figure_style():
-        figure, axes = style.panels(len(outputs), legend_rows=0 if len(outputs) == 1 else -(-entries // columns))
+        figure, axes = style.panels(len(outputs), legend_rows=-(-entries // columns), title_lines=1 + has_bands)
         for axis, output in zip(axes, outputs):
             for dataset_index, (dataset, label) in enumerate(zip(datasets, labels)):
                 for source_index, source in enumerate(sources):
@@ -71,7 +72,7 @@ def plot_sd(
         heading = title or (f"standard deviation over time: {labels[0]}" if len(datasets) == 1
                             else "standard deviation over time")
         bands = [dataset for dataset in datasets if "sd_lower" in dataset]
-        style.figure_title(figure, f"{heading}; hatched: {band_label(bands[0])} of the SD" if bands else heading)
+        style.figure_title(figure, f"{heading}\nhatched: {band_label(bands[0])} of the SD" if bands else heading)
         return style.save(figure, path)
 
 
@@ -135,6 +136,7 @@ def draw_result_figures(
     groups: dict[str, str] | None = None,
     psd_at: float | None = None,
     suffix: str = ".png",
+    notify=None,
 ) -> list[Path]:
     """The figures of a result into the existing ``folder``, one per group of outputs
     (:data:`~tbsym.solve.io.figure_style.GROUPS`; ``groups`` maps an output to its group, default
@@ -142,7 +144,11 @@ def draw_result_figures(
     and, for a result with PSDs, for the outputs of ``psd_outputs`` (default ``outputs`` without
     the wheel–rail forces) ``psd_map_GROUP`` (S(ω, t) maps) and ``psd_GROUP`` (the PSD at three
     times, log scale; ``psd_at`` (s) replaces the time of each output's maximum SD). ``outputs``
-    default: every output. Returns the paths written, in order."""
+    default: every output. ``notify(text)``, if given, is told when the drawing starts and how
+    long it took. Returns the paths written, in order."""
+    import time
+
+    started = time.perf_counter()
     folder = Path(folder)
     label = label_of(dataset)
     outputs = [str(name) for name in (dataset["output"].values if outputs is None else outputs)]
@@ -151,6 +157,8 @@ def draw_result_figures(
     if psd_outputs is None:
         psd_outputs = [name for name in outputs if (groups or {}).get(name, style.guess_group(name)) != "wheel_forces"]
     require_names(dataset, "output", psd_outputs, label)
+    if notify is not None:
+        notify("drawing figures…")
     written = []
     for group, members in by_group.items():
         path = folder / f"sd_{group}{suffix}"
@@ -168,6 +176,8 @@ def draw_result_figures(
             path = folder / f"psd_{group}{suffix}"
             plot_psd(dataset, members, psd_at, path, title=f"{style.GROUPS[group]}, PSD: {label}")
             written.append(path)
+    if notify is not None:
+        notify(f"drew {len(written)} figures in {time.perf_counter() - started:.1f} s")
     return written
 
 
@@ -221,13 +231,9 @@ def _sd_axes(axis, dataset, output: str) -> None:
 
 
 def _shared_legend(figure, axes, columns: int | None = None) -> None:
-    """One legend for the figure under its panels (every panel draws the same entries), or the
-    panel's own when there is one panel."""
+    """One legend for the figure under its panels (every panel draws the same entries)."""
     handles, names = axes[0].get_legend_handles_labels()
     if not handles:
-        return
-    if figure.tbsym_layout["bottom_in"] == 0.0:  # no room below: one panel
-        axes[0].legend(loc="best")
         return
     style.figure_legend(figure, handles, names, columns or min(len(names), 3))
 

@@ -488,8 +488,7 @@ def write_results(
     figure_outputs: tuple[str, ...] | None = None,
     overwrite: bool | None = None,
 ) -> Path:
-    """Write ``DIR/results.nc``, ``DIR/summary.json`` and the figures (``sd_GROUP.png``, and for
-    PEM ``psd_map_GROUP.png`` and ``psd_GROUP.png``; contents: :func:`write_result_files`).
+    """Write ``DIR/results.nc``, ``DIR/summary.json`` and the figures (:func:`write_result_files`).
 
     Everything is written into a staging folder beside ``DIR`` first and published at the end
     (:func:`~tbsym.solve.io.files.staged_directory`): an exception or interrupt leaves ``DIR`` as it
@@ -497,9 +496,8 @@ def write_results(
     with True, an earlier tbsym result, which is then replaced as a whole, in one step; any other
     non-empty ``DIR`` is refused. ``overwrite`` None (the default, for callers that keep their own
     files in ``DIR``): the files are moved into ``DIR`` one by one, replacing same-named ones,
-    ``results.nc`` last, and the stale figures of an earlier result (another method, other
-    groups, the single ``sd.png``/``psd.png`` of earlier versions) are removed. Creates ``DIR``
-    (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it cannot
+    ``results.nc`` last, and the figures of an earlier result that this one has not are removed.
+    Creates ``DIR`` (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it cannot
     be written or is refused.
     """
     directory = Path(directory)
@@ -534,32 +532,16 @@ def write_result_files(
     notify=None,
 ) -> None:
     """Write the result files straight into the existing ``folder`` (a staging folder; no
-    atomicity of its own): the figures of :func:`~tbsym.solve.io.figures.draw_result_figures`,
-    ``summary.json`` and ``results.nc``.
-
-    ``psd_at`` (s): the first time of the PSD figures (the nearest kept PSD time is used);
-    default each output's time of maximum combined SD. ``figure_outputs``: the outputs in the
-    figures (default all); ``psd_outputs``: those with PSD figures (default the figure outputs
-    but the wheel–rail forces); ``figure_groups``: output → figure group (vehicles, bridge,
-    wheel_forces; default guessed from the names). ``dataset``: :func:`to_dataset` of
-    ``response`` when the caller has it already. ``notify(text)``, if given, is told when the
-    figures are being drawn and how long they took.
-    """
-    import time
-
+    atomicity of its own): the figures of :func:`~tbsym.solve.io.figures.draw_result_figures`
+    (its ``psd_at``, ``psd_outputs``, ``figure_groups`` as ``groups``, ``notify``) of
+    ``figure_outputs`` (default all), ``summary.json`` and ``results.nc``. ``dataset``:
+    :func:`to_dataset` of ``response`` when the caller has it already."""
     from tbsym.solve.io import figures
 
     folder = Path(folder)
     dataset = to_dataset(response) if dataset is None else dataset
-    outputs = _figure_outputs(response, figure_outputs)
-    if psd_outputs is not None:
-        _figure_outputs(response, psd_outputs)
-    if notify is not None:
-        notify("drawing figures…")
-    started = time.perf_counter()
-    drawn = figures.draw_result_figures(dataset, folder, outputs, psd_outputs, figure_groups, psd_at)
-    if notify is not None:
-        notify(f"drew {len(drawn)} figures in {time.perf_counter() - started:.1f} s")
+    figures.draw_result_figures(dataset, folder, _figure_outputs(response, figure_outputs), psd_outputs,
+                                figure_groups, psd_at, notify=notify)
     with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
         json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
         handle.write("\n")
