@@ -10,6 +10,7 @@ The public face, one function per thing a user does (each mirrors a command):
 - :func:`run_monte_carlo` the Monte Carlo analysis (``tbsym mc``);
 - :func:`history` deterministic time histories under a record (``tbsym history``);
 - :func:`read_results` a result directory back as an xarray Dataset;
+- :func:`export_csv` a result directory as CSV files (``tbsym export``);
 - :func:`compare` the SD curves of two results (``tbsym compare``).
 
 Quantities are SI throughout: s, m, rad, m/s, m/s², N; PSDs two-sided in ω (rad/s).
@@ -44,6 +45,7 @@ __all__ = [
     "run_monte_carlo",
     "history",
     "read_results",
+    "export_csv",
     "compare",
     "Case",
     "RandomResponse",
@@ -118,9 +120,10 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     Returns the :class:`RandomResponse`: ``time`` (s), ``variance`` (source, output, time) in
     unit² of each output (``units``: m, m/s, m/s², rad, N), ``mean`` (output, time) the gravity
     response in the unit, ``omega`` (rad/s) with ``psd`` (unit²·s/rad, two-sided) at ``psd_time``
-    (s). ``out``: also write the result directory (``results.nc``, ``summary.json``, ``sd.png``,
-    ``psd.png`` and, unless the case disables it, ``assessment.json``: running safety and ride
-    comfort). It must be new or empty or, with ``overwrite``, an earlier tbsym result (replaced
+    (s). ``out``: also write the result directory (``results.nc``, ``summary.json``, the figures
+    ``sd_GROUP.png``, ``psd_map_GROUP.png`` and ``psd_GROUP.png`` per output group — vehicles,
+    bridge, wheel_forces — and, unless the case disables it, ``assessment.json``: running safety
+    and ride comfort). It must be new or empty or, with ``overwrite``, an earlier tbsym result (replaced
     as a whole); it is checked before computing and written in one step. ``progress``: a
     progress bar on a terminal. ``sources``: the random sources
     (:class:`~tbsym.solve.excitation.sources.RandomSource`; default those the case names), for
@@ -148,7 +151,7 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
     >>> sd.shape == (len(response.outputs), response.time.size)
     True
     >>> sorted(path.name for path in out.iterdir())
-    ['assessment.json', 'psd.png', 'results.nc', 'sd.png', 'summary.json']
+    ['assessment.json', 'psd_map_vehicles.png', 'psd_vehicles.png', 'results.nc', 'sd_vehicles.png', 'summary.json']
     """
     from tbsym.solve.io.files import check_output_directory
     from tbsym.solve.io.progress import step_progress
@@ -178,7 +181,7 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     ensemble variance (unit²) per source and combined, the gravity mean (unit), 95 %
     chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every sample's maximum and
     minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
-    ``progress`` and ``sources`` as in :func:`run` (no ``psd.png``; the running-safety events of
+    ``progress`` and ``sources`` as in :func:`run` (no PSD figures; the running-safety events of
     ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
 
     >>> import tbsym
@@ -287,7 +290,10 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     """The result in ``directory`` (the ``out`` of :func:`run` or :func:`run_monte_carlo`, the
     ``--out`` of ``tbsym run`` or ``tbsym mc``) as an xarray Dataset, loaded into memory.
 
-    Coordinates ``time`` (s), ``source`` (the sources and ``"combined"``), ``output``; variables
+    Coordinates ``time`` (s), ``source`` (the sources and ``"combined"``), ``output``, and along
+    ``output`` the units: ``unit`` (kept by a selection), ``variance_unit``, ``psd_unit``
+    (UDUNITS); CF-1.10 attributes (``Conventions``, ``title``, ``history``, ``source``,
+    ``references``) and ``units``/``long_name`` on every variable. Variables
     ``sd`` (source, output, time) in each output's ``unit``, ``variance`` (unit²), ``mean`` (the
     gravity response, unit), ``max_sd`` and ``t_max`` (s) per source and output, and for PEM
     ``psd`` (unit²·s/rad, two-sided, over ``omega`` in rad/s at ``psd_time`` in s); the case's
@@ -314,6 +320,36 @@ def read_results(directory: str | os.PathLike) -> "xarray.Dataset":
     from tbsym.solve.io.results import read_results as _read
 
     return _read(directory)
+
+
+def export_csv(directory: str | os.PathLike, out: str | os.PathLike, psd_times=None) -> dict[str, int]:
+    """Export the result in ``directory`` (of :func:`run`, :func:`run_monte_carlo` or
+    :func:`history`) to CSV files in ``out``, a new or empty directory, as ``tbsym export`` does:
+    ``sd.csv``, ``max_sd.csv``, ``mean.csv``, ``psd.csv`` (PEM) from ``results.nc`` and
+    ``history.csv`` from ``history.nc``, one long-format file per quantity with a header row
+    naming the columns and units (s, rad/s, each row's unit), every number exact (it reads back
+    as the same float); ``psd_times`` (s): the PSD only at the kept times nearest to these.
+    Returns {file name: data rows}; :class:`InputError` naming the directory
+    when it holds no tbsym result or ``out`` is not new or empty, and nothing is written then.
+
+    >>> import csv, tempfile, numpy as np, tbsym
+    >>> from pathlib import Path
+    >>> from tbsym.solve.io.results import write_results
+    >>> root = Path(tempfile.mkdtemp())
+    >>> t = np.linspace(0.0, 1.0, 5)
+    >>> result = tbsym.RandomResponse(time=t, sources=("earthquake",), outputs=("locomotive.roll_displacement",),
+    ...     units=("rad",), variance=(1e-3 * (1 + t))[None, None] ** 2, mean=np.zeros((1, 5)), method="pem",
+    ...     omega=np.array([1.0, 2.0]), psd_time=t[::2], psd=np.ones((1, 1, 2, 3)))
+    >>> _ = write_results(result, root / "run")
+    >>> tbsym.export_csv(root / "run", root / "csv")
+    {'sd.csv': 10, 'max_sd.csv': 2, 'mean.csv': 5, 'psd.csv': 12}
+    >>> rows = list(csv.reader(open(root / "csv" / "max_sd.csv")))
+    >>> rows[0], rows[1]
+    (['source', 'output', 'unit', 'max_sd [unit]', 't_max [s]'], ['earthquake', 'locomotive.roll_displacement', 'rad', '0.002', '1.0'])
+    """
+    from tbsym.solve.io.csv_export import export_csv as _export
+
+    return _export(directory, out, psd_times)
 
 
 def _as_dataset(result, letter: str):

@@ -140,7 +140,9 @@ def test_keys_without_a_default_are_covered_by_valid_tables():
                     covered.add(f"{prefix}.{inner}")
     left = {key.path for key in CASE_KEYS if key.path not in defaults
             and (key.example is NO_EXAMPLE or key.example is None)}
-    assert left and left <= covered, sorted(left - covered)
+    # a bridge built elsewhere needs its folder or script (tests/test_bridge_import.py)
+    imported = {"bridge.model", "bridge.opensees", "bridge.deck_line", "bridge.foundations"}
+    assert left and left - imported <= covered, sorted(left - imported - covered)
 
 
 def test_every_vehicle_key_is_in_the_built_in_files_and_the_loader_needs_or_defaults_it():

@@ -152,7 +152,7 @@ def test_every_long_phase_has_a_line_on_stderr_and_quiet_silences_them(tiny_runs
     code, out, err = streams["plain"]
     assert code == 0
     for phase in ("building the model …", "PEM: ", "assessing running safety and ride comfort …",
-                  "drawing figures …", "writing results.nc …"):
+                  "drawing figures…", "writing results.nc …"):  # figures: the figures module's notice
         assert f"tbsym run: {phase}" in err, phase
     assert out.splitlines()[-1] == f"wrote {root / 'plain'}" and "locomotive.lateral_acceleration" in out
     code, out, err = streams["quiet"]

@@ -26,25 +26,7 @@ from tbsym.solve.methods.history import HistoryResult, write_history
 from tbsym.solve.io.results import RandomResponse, read_results, write_results
 
 REPO = Path(__file__).resolve().parents[1]
-TINY_CASE = """
-[case]
-name = "tiny"
-[bridge]
-n_modes = 4
-[train]
-vehicles = ["locomotive"]
-speed_kmh = 180.0
-lead_in = 5.0
-[excitation]
-sources = ["earthquake"]
-[analysis]
-duration = 0.1
-dt = 0.005
-[outputs]
-names = ["locomotive.lateral_acceleration"]
-[assessment]
-enabled = false
-"""
+TINY_CASE = (REPO / "tests" / "data" / "tiny.toml").read_text()
 
 # the tiny case takes coarse steps on purpose
 pytestmark = pytest.mark.filterwarnings("ignore:analysis.dt")
@@ -159,18 +141,18 @@ def test_overwrite_replaces_an_earlier_result_as_a_whole_and_mc_results_are_repr
     case_file = tiny_case(tmp_path)
     first, second = tmp_path / "first", tmp_path / "second"
     old = earlier_result(second)
-    assert {"psd.png", "assessment.json"} <= set(old)
+    assert {"psd_vehicles.png", "psd_map_vehicles.png", "assessment.json"} <= set(old)
     assert main(["mc", str(case_file), "--samples", "3", "--seed", "5", "--out", str(first), "--quiet"]) == 0
     assert main(["mc", str(case_file), "--samples", "3", "--seed", "5", "--out", str(second), "--quiet",
                  "--overwrite"]) == 0
-    assert sorted(path.name for path in second.iterdir()) == ["results.nc", "sd.png", "summary.json"]
+    assert sorted(path.name for path in second.iterdir()) == ["results.nc", "sd_vehicles.png", "summary.json"]
     assert (first / "results.nc").read_bytes() == (second / "results.nc").read_bytes()
     assert staging_beside(first) == [] and staging_beside(second) == []
 
-    from scipy.io import netcdf_file
+    import h5py
 
-    with netcdf_file(second / "results.nc", "r", mmap=False) as handle:
-        assert not hasattr(handle, "wall_time_s")
+    with h5py.File(second / "results.nc", "r") as handle:
+        assert "wall_time_s" not in handle.attrs and "seed" in handle.attrs
     times = [json.loads((folder / "summary.json").read_text())["wall_time_s"] for folder in (first, second)]
     assert all(value > 0 for value in times)
     assert read_results(second).attrs["wall_time_s"] == times[1]  # put back for readers such as sweeps
@@ -258,7 +240,7 @@ def test_a_kill_before_publishing_leaves_no_result_and_the_next_write_cleans_up(
     out = tmp_path / "out"
     process, _ = start_held_run(tmp_path, out)
     [staging] = staging_beside(out)  # everything staged together, beside the output directory
-    assert {"results.nc", "summary.json", "sd.png"} <= set(os.listdir(tmp_path / staging))
+    assert {"results.nc", "summary.json", "sd_vehicles.png"} <= set(os.listdir(tmp_path / staging))
     process.send_signal(signal.SIGKILL)
     process.communicate()
     assert not out.exists() and staging_beside(out) == [staging]

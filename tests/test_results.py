@@ -105,7 +105,7 @@ def test_round_trip_keeps_values_coordinates_units_and_attributes(pem_directory,
     assert json.loads(attrs["grid"]) == {"n_omega": 23, "refined": True}
     assert attrs["flag"] == 1
     assert attrs["dt_omega_max"] == 0.25  # netCDF names cannot hold '/'
-    assert dataset["time"].attrs["units"] == "s" and dataset["omega"].attrs["units"] == "rad/s"
+    assert dataset["time"].attrs["units"] == "s" and dataset["omega"].attrs["units"] == "rad s-1"
 
 
 def test_summary_maxima_equal_an_independent_search(pem_directory, pem_response):
@@ -132,11 +132,16 @@ def test_summary_maxima_equal_an_independent_search(pem_directory, pem_response)
             assert entry["t_max_by_source"][source] == float(pem_response.time[int(curve.argmax())])
 
 
-def test_figures_are_png_files(pem_directory):
-    for name in ("sd.png", "psd.png"):
+PEM_FIGURES = ["psd_bridge.png", "psd_map_bridge.png", "psd_map_vehicles.png", "psd_vehicles.png",
+               "sd_bridge.png", "sd_vehicles.png"]
+
+
+def test_figures_are_png_files_one_per_group(pem_directory):
+    for name in PEM_FIGURES:
         content = (pem_directory / name).read_bytes()
         assert content.startswith(PNG_SIGNATURE) and len(content) > 10_000
-    assert sorted(path.name for path in pem_directory.iterdir()) == ["psd.png", "results.nc", "sd.png", "summary.json"]
+    assert sorted(path.name for path in pem_directory.iterdir()) == sorted(PEM_FIGURES + ["results.nc",
+                                                                                          "summary.json"])
 
 
 def test_plot_psd_uses_the_nearest_kept_time_and_plot_sd_overlays(tmp_path, pem_directory):
@@ -157,7 +162,9 @@ def test_monte_carlo_result_keeps_samples_seed_and_band_and_has_no_psd(tmp_path,
     write_results(pem_response, directory)  # an earlier PEM result in the same directory
     monte_carlo = synthetic_monte_carlo(pem_response)
     write_results(monte_carlo, directory, overwrite=True)
-    assert sorted(path.name for path in directory.iterdir()) == ["results.nc", "sd.png", "summary.json"]
+    # the earlier PEM result's PSD figures are gone: a Monte Carlo result keeps no PSD
+    assert sorted(path.name for path in directory.iterdir()) == ["results.nc", "sd_bridge.png", "sd_vehicles.png",
+                                                                 "summary.json"]
 
     dataset = read_results(directory)
     assert dataset.attrs["method"] == "monte_carlo"
@@ -229,7 +236,7 @@ def test_read_results_errors_name_the_directory(tmp_path):
     with pytest.raises(InputError, match="no results.nc"):
         read_results(tmp_path)
     (tmp_path / "results.nc").write_bytes(b"not a netCDF file at all")
-    with pytest.raises(InputError, match="not a readable netCDF3 file"):
+    with pytest.raises(InputError, match="not a readable netCDF file"):
         read_results(tmp_path)
     xr.Dataset({"x": ("time", np.arange(3.0))}).to_netcdf(tmp_path / "results.nc", engine="scipy")
     with pytest.raises(InputError, match="not a tbsym result") as caught:

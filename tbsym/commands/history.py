@@ -8,6 +8,8 @@ HELP = ("deterministic time histories under a recorded ground acceleration and/o
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     add_case(parser)
     parser.add_argument("--ground-motion", metavar="FILE", default=None,
                         help="the left abutment's ground acceleration, applied to every foundation with the "
@@ -43,6 +45,7 @@ def add_arguments(parser) -> None:
     add_overwrite(parser)
     add_quiet(parser)
     add_json(parser)
+    add_figure_arguments(parser)
 
 
 def run(args) -> int:
@@ -53,10 +56,11 @@ def run(args) -> int:
     import warnings
 
     from tbsym.commands.conventions import print_json, report_written
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.errors import InputError
     from tbsym.solve.config.case import load_case
     from tbsym.solve.engine.newmark_stability import NonFiniteStateError
-    from tbsym.solve.io.progress import phase, phase_log, step_progress
+    from tbsym.solve.io.progress import phase_log, step_progress
     from tbsym.solve.methods.history import run_history, write_history
 
     if args.record_set is not None:
@@ -69,6 +73,7 @@ def run(args) -> int:
     formatwarning = warnings.formatwarning
     with phase_log("history", enabled=not args.quiet) as log:
         case = load_case(args.case)
+        figure_outputs = check_figure_outputs(args.figures, case, assessment=False)  # before computing
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("always")
@@ -80,8 +85,10 @@ def run(args) -> int:
             raise InputError(f"{error}; nothing written") from None
         finally:
             warnings.formatwarning = formatwarning
-        with phase("writing history.csv, history.nc, history.png"):
-            directory = write_history(result, args.out, overwrite=args.overwrite)
+        notify = figure_notice("history", args.quiet)
+        if notify is not None:
+            notify("drawing figures…")
+        directory = write_history(result, args.out, overwrite=args.overwrite, figure_outputs=figure_outputs)
         if log is not None:
             log.line(f"{case.name}: {result.time.size - 1} steps of {result.attrs['dt_s']:g} s; {log.timings()}")
     peaks = history_peaks(result)
@@ -147,7 +154,8 @@ def _record_set(args) -> int:
     from tbsym.solve.methods.record_set import run_record_set, write_record_set
 
     given = [name for name, value in (("--ground-motion", args.ground_motion), ("--vertical", args.vertical),
-                                      ("--irregularity", args.irregularity)) if value is not None]
+                                      ("--irregularity", args.irregularity), ("--figures", args.figures))
+             if value is not None]
     if given:
         raise InputError(f"--record-set and {', '.join(given)}: give a record set alone")
     if len(args.record_set) < 2:

@@ -8,6 +8,8 @@ HELP = ("Monte Carlo analysis of a case (N seeded samples); writes results.nc, s
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     add_case(parser)
     parser.add_argument("--samples", type=int, required=True, metavar="N", help="number of samples per source (>= 2)")
     parser.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (integer >= 0)")
@@ -23,6 +25,7 @@ def add_arguments(parser) -> None:
     add_assessment_switch(parser)
     add_quiet(parser)
     add_json(parser)
+    add_figure_arguments(parser)
 
 
 def run(args) -> int:
@@ -37,12 +40,14 @@ def run(args) -> int:
     from tbsym.solve.config.case import load_case
     from tbsym.solve.io.progress import phase_log, step_progress
     from tbsym.solve.methods.montecarlo import run_mc_case
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
 
     previous_format = warnings.formatwarning  # catch_warnings does not restore it
     with phase_log("mc", enabled=not args.quiet) as log:
         case = with_assessment_switch(load_case(args.case), args.assess)
+        figure_outputs = check_figure_outputs(args.figures, case)  # before computing
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("always")
@@ -51,7 +56,9 @@ def run(args) -> int:
                     response = run_mc_case(case, args.samples, args.seed, args.chunk_size, progress)
         finally:
             warnings.formatwarning = previous_format
-        directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
+        directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
+                                                   figure_outputs=figure_outputs,
+                                                   notify=figure_notice("mc", args.quiet))
         if log is not None:
             attrs = response.attrs
             earthquake = f" ({attrs['earthquake_input']} earthquake)" if "earthquake_input" in attrs else ""

@@ -7,12 +7,15 @@ HELP = ("PEM analysis of a case (default: the paper's Sect. 6.1 case); writes re
 
 
 def add_arguments(parser) -> None:
+    from tbsym.commands.figure_options import add_figure_arguments
+
     add_case(parser)
     add_out(parser, "result directory: a new or empty one (checked before computing; written in one step)")
     add_overwrite(parser)
     add_assessment_switch(parser)
     add_quiet(parser)
     add_json(parser)
+    add_figure_arguments(parser)
 
 
 def add_assessment_switch(parser) -> None:
@@ -49,18 +52,22 @@ def run(args) -> int:
     from tbsym.solve.config.case import load_case
     from tbsym.solve.io.progress import phase_log, step_progress
     from tbsym.solve.methods.runner import run_pem_case
+    from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
 
     with phase_log("run", enabled=not args.quiet) as log:
         case = with_assessment_switch(load_case(args.case), args.assess)
+        figure_outputs = check_figure_outputs(args.figures, case)  # before computing
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             # restored on leaving catch_warnings
             warnings.showwarning = lambda message, *rest: print(f"tbsym run: warning: {message}", file=sys.stderr)
             with step_progress("PEM", enabled=not args.quiet, building="building the model") as progress:
                 response = run_pem_case(case, progress=progress)
-        directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite)
+        directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
+                                                   figure_outputs=figure_outputs,
+                                                   notify=figure_notice("run", args.quiet))
         if log is not None:
             log.line(f"{case.name}: {response.attrs['n_columns']} pseudo-excitation columns, "
                      f"{response.attrs['n_steps']} steps; {log.timings()}")

@@ -25,7 +25,8 @@ from tbsym.solve.excitation.ground_motion import EARTHQUAKE_KEYS, EARTHQUAKE_LIM
 from tbsym.solve.excitation.modulation import MODULATION_LIMITS
 from tbsym.solve.excitation.spectra import CLOUGH_PENZIEN_LIMITS, TRACK_SPECTRA
 from tbsym.solve.excitation.spectrum_input import CODES, SPECTRUM_KEYS
-from tbsym.solve.model.bridge import LONGITUDINAL_RESTRAINTS, BridgeSpec, PierSection, Section
+from tbsym.solve.model.bridge import JOINTS, LONGITUDINAL_RESTRAINTS, BridgeSpec, PierSection, Section
+from tbsym.solve.model.bridge_import import IMPORT_KEYS
 from tbsym.solve.model.defaults import NO_VALUE, SOURCES, TRUNCATION, UNITS
 from tbsym.solve.model.vehicle import SIGNED, STANDARD_GRAVITY
 from tbsym.vehicle_schema import BODIES, PARAMETERS
@@ -137,6 +138,25 @@ CASE_KEYS: tuple[Key, ...] = (
     Key("bridge.rayleigh_beta", "Rayleigh damping: β (reading 0.1583e-2, docs/model.md §4)",
         "a number ≥ 0 (α, β not both 0)"),
     Key("bridge.longitudinal_restraint", "deck end(s) restrained along x", _choices(LONGITUDINAL_RESTRAINTS)),
+    Key("bridge.deck_sections", "one deck section per span (tables with the keys of [bridge.deck])",
+        "[] or a list of one table per span", default="[]: [bridge.deck] for every span"),
+    Key("bridge.pier_sections", "one pier section per pier (tables with the keys of [bridge.pier])",
+        "[] or a list of one table per pier", default="[]: [bridge.pier] for every pier"),
+    Key("bridge.pier_heights", "one height per pier, deck centroid to pier base",
+        "[] or a list of numbers > 0, one per pier", unit="m", default="[]: pier_height for every pier"),
+    Key("bridge.joints", "the deck at each interior joint: continuous, or simply supported on bearings",
+        "[] or a list of " + _choices(JOINTS) + ", one per interior joint", default="[]: continuous"),
+    Key("bridge.bearing_stiffness", "bearings of the simply supported joints: longitudinal, lateral, vertical "
+        "(N/m), torsion (N·m/rad)", "four numbers > 0 in that order", unit="N/m, N·m/rad"),
+    Key("bridge.model", "a bridge built elsewhere: its exchange folder (docs/bridges.md); the parametric keys "
+        "then do not apply", "a folder path from the case file's folder", unit="–",
+        default="none: the parametric bridge"),
+    Key("bridge.opensees", "a bridge built elsewhere: an OpenSeesPy script (docs/bridges.md)",
+        "a .py path from the case file's folder", unit="–", default="none: the parametric bridge"),
+    Key("bridge.deck_line", "with opensees: the deck's node tags, left to right", "a list of integers",
+        unit="–", default="the script's"),
+    Key("bridge.foundations", "with opensees: the foundations' node tags, left to right", "a list of integers",
+        unit="–", default="the script's"),
     *(Key(f"bridge.deck.{f.name}", f"deck {_SECTION_MEANINGS[f.name]}",
           "a number in (−1, 0.5)" if f.name == "poisson_ratio" else _POSITIVE,
           unit="–" if f.name == "poisson_ratio" else "") for f in fields(Section)),
@@ -262,7 +282,7 @@ def accepted_case_keys() -> set[str]:
     paths -= {"excitation.earthquake", "excitation.irregularity", "outputs.points", "assessment.thresholds"}
     paths |= {"outputs.points.*.vehicle", "outputs.points.*.body", "outputs.points.*.x", "assessment.thresholds.*"}
     bridge = [f.name for f in fields(BridgeSpec)]
-    paths |= {f"bridge.{name}" for name in bridge if name not in ("deck", "pier")}
+    paths |= {f"bridge.{name}" for name in bridge + list(IMPORT_KEYS) if name not in ("deck", "pier")}
     paths |= {f"bridge.deck.{f.name}" for f in fields(Section)} | {f"bridge.pier.{f.name}" for f in fields(PierSection)}
     earthquake = set(EARTHQUAKE_KEYS + SPATIAL_KEYS + ("truncation",)) - {
         "modulation", "lateral", "vertical", "spectrum", "coherency", "sites"}

@@ -35,12 +35,14 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 
 from tbsym.errors import InputError
+from tbsym.solve.io.figure_style import RESULT_FIGURE_NAMES
 
 # Every file name tbsym writes into a result directory (run, mc, history); a directory holding
-# anything else is the user's and is never replaced. Kept here, not imported, because the writers
-# import this module.
-RESULT_FILE_NAMES = frozenset({
-    "results.nc", "summary.json", "sd.png", "psd.png", "assessment.json",
+# anything else is the user's and is never replaced. Listed here, not taken from the writers,
+# because they import this module (the figures' names come from the style module, which imports
+# nothing of tbsym's but the errors).
+RESULT_FILE_NAMES = RESULT_FIGURE_NAMES | frozenset({
+    "results.nc", "summary.json", "assessment.json",
     "history.nc", "history.csv", "history.png",
     "ground_motion.json", "ground_motion.png", "record_set.json",
 })
@@ -98,11 +100,10 @@ def _has_marker(path: Path, attribute: str) -> bool:
         except Exception:  # unreadable or not JSON: not tbsym's
             return False
     try:
-        from scipy.io import netcdf_file
+        from tbsym.solve.io.netcdf_files import global_attribute
 
-        with netcdf_file(path, "r", mmap=True) as handle:  # the header only
-            return hasattr(handle, attribute)
-    except Exception:  # unreadable or not netCDF3: not tbsym's
+        return global_attribute(path, attribute) is not None  # netCDF3 or netCDF4, the header only
+    except Exception:  # unreadable or not netCDF: not tbsym's
         return False
 
 

@@ -3,32 +3,42 @@
 ``tbsym run`` (PEM) and ``tbsym mc`` (Monte Carlo) both hand a :class:`RandomResponse` to
 :func:`write_results`; ``tbsym compare`` and users read it back with :func:`read_results`.
 
-Layout of ``DIR/results.nc`` (netCDF3 written by xarray's scipy engine, so no netCDF library is
-needed; netCDF3 has no complex numbers, no 64-bit integers and no booleans, hence the attribute
-encoding of :func:`_netcdf_attribute`):
+Layout of ``DIR/results.nc``: netCDF4/HDF5, CF-1.10, written by
+:func:`~tbsym.solve.io.netcdf_files.write_netcdf` (compressed, variable-length strings, no fill
+value on coordinates); the netCDF3 files of earlier tbsym versions, with ``unit`` a data
+variable, read as before. Every variable and coordinate has a ``long_name``, every numeric one
+its ``units`` (UDUNITS: "s", "rad s-1", "m s-2", …):
 
-- dims ``source`` (the run's sources, then ``"combined"``), ``output``, ``time``, and for PEM
-  ``omega`` and ``psd_time``;
+- dims ``source`` (the run's sources, then ``"combined"``), ``output``, ``time`` (s), and for PEM
+  ``omega`` (rad s-1) and ``psd_time`` (s);
+- coordinates along ``output``: ``unit`` the SI unit of every output (tbsym's notation, e.g.
+  "m/s^2", which UDUNITS parses), ``variance_unit`` (unit², UDUNITS) and, for PEM, ``psd_unit``
+  (unit² per rad/s = unit² s, the radian dropped; "m2 s-3" for an acceleration); as coordinates
+  they stay with a selection (``ds.sd.sel(output=…)`` keeps its ``unit``);
 - ``sd`` (source, output, time) and ``variance`` (idem) in the output's unit and unit²;
 - ``psd`` (source, output, omega, psd_time), two-sided in ω, unit² per rad/s;
 - ``mean`` (output, time) the deterministic (gravity) response, unit;
 - ``max_sd`` and ``t_max`` (source, output): the maximum over time of ``sd`` and its time (s);
-- ``unit`` (output): the SI unit string of every output;
+- a variable in the output's unit (or its square, or per rad/s) has ``units`` when every output
+  shares one unit, and always ``units_coordinate`` naming the coordinate that holds them;
 - Monte Carlo only: ``sd_lower``/``sd_upper`` (source, output, time), the confidence band of ``sd``;
   and, when the run recorded them, ``sample_max``/``sample_min`` (source, output, sample): every
   sample's maximum and minimum over time of mean + response, unit (dim ``sample``, the sample
   index 0 … N − 1). Optional variables: a result without them (PEM, or a Monte Carlo result of an
   earlier tbsym) reads as before, and an earlier reader ignores them, so the format stays 1;
-- attributes: ``tbsym_result_format``, ``tbsym_version``, ``psd_convention``, ``method``,
-  ``combined_rule``, ``case_toml`` and every entry of :attr:`RandomResponse.attrs`.
+- attributes: the CF ones (``Conventions``, ``title``, ``history`` — without a time stamp —,
+  ``source``, ``references``: the paper), ``tbsym_result_format``, ``tbsym_version`` (the one
+  version attribute), ``psd_convention``, ``method``, ``combined_rule``, ``case_toml``, for Monte
+  Carlo ``n_samples`` and ``seed`` (integers; 64-bit, text only for a seed beyond 2⁶⁴), and every
+  entry of :attr:`RandomResponse.attrs` (booleans as 0/1, tables as JSON text).
 
 The run's wall time is kept out of ``results.nc``, in ``summary.json`` only (``wall_time_s``, s;
 :func:`read_results` puts it back among the dataset's attributes), so that ``results.nc`` depends
 on the case, the method's settings (seed, sample count) and the tbsym version alone: two
-same-seed Monte Carlo runs, or two PEM runs of one case, give byte-identical ``results.nc``
-(and ``assessment.json``; the figures too with the same matplotlib). ``summary.json`` differs
-only in ``wall_time_s``. Results of earlier versions, with ``wall_time_s`` in ``results.nc``,
-read as before.
+same-seed Monte Carlo runs, or two PEM runs of one case, give byte-identical ``results.nc`` with
+the same h5py and HDF5 (HDF5 keeps no time stamps here), ``assessment.json`` too, the figures
+with the same matplotlib. ``summary.json`` differs only in ``wall_time_s``. Results of earlier
+versions, with ``wall_time_s`` in ``results.nc``, read as before.
 
 The combined source is the sum of the sources' variances and PSDs (Eq. 41: the sources are
 independent) unless the run supplies its own combined variance (a Monte Carlo ensemble driven by
@@ -49,7 +59,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.io.figure_style import RESULT_FIGURE_NAMES
 from tbsym.solve.io.files import staged_directory
+from tbsym.solve.io.netcdf_files import cf_attributes, psd_unit, udunits, unit_attributes, unit_power, write_netcdf
 
 if TYPE_CHECKING:
     import xarray
@@ -57,8 +69,6 @@ if TYPE_CHECKING:
 RESULT_FORMAT = 1
 RESULTS_FILE = "results.nc"
 SUMMARY_FILE = "summary.json"
-SD_FIGURE = "sd.png"
-PSD_FIGURE = "psd.png"
 COMBINED = "combined"
 METHODS = ("pem", "monte_carlo")
 PSD_CONVENTION = "two-sided in omega (rad/s): sigma^2 = integral of S over (-inf, inf) d omega"
@@ -79,7 +89,8 @@ RESERVED_ATTRIBUTES = (
     "confidence_level",
     "confidence_method",
 )
-_INT32_MAX = 2**31 - 1
+# Entries of RandomResponse.attrs that results.nc does not repeat: the version is tbsym_version.
+DROPPED_ATTRIBUTES = ("tbsym_version_run",)
 
 
 @dataclass
@@ -282,30 +293,40 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
 
     sources = np.array(response.source_names, dtype=object)
     outputs = np.array(response.outputs, dtype=object)
+    output_units = [udunits(unit) for unit in response.units]
+    variance_units = [unit_power(unit, 2) for unit in response.units]
     coords: dict[str, Any] = {
         "source": ("source", sources, {"long_name": "excitation source; 'combined' = all together"}),
         "output": ("output", outputs, {"long_name": "response quantity"}),
         "time": ("time", response.time, {"units": "s", "long_name": "time from the start of the run"}),
+        "unit": ("output", np.array(response.units, dtype=object),
+                 {"long_name": "SI unit of the output, of its sd, mean and extremes (UDUNITS-parsable)"}),
+        "variance_unit": ("output", np.array(variance_units, dtype=object),
+                          {"long_name": "unit of the output's variance (UDUNITS)"}),
     }
+    in_unit = unit_attributes(output_units, "unit")
     source_output_time = ("source", "output", "time")
     data_vars: dict[str, Any] = {
-        "sd": (source_output_time, sd, {"long_name": "standard deviation", "units_from": "unit"}),
-        "variance": (source_output_time, variances, {"long_name": "variance", "units_from": "unit, squared"}),
-        "mean": (("output", "time"), response.mean, {"long_name": "mean (gravity) response", "units_from": "unit"}),
-        "max_sd": (("source", "output"), max_sd, {"long_name": "maximum of sd over time", "units_from": "unit"}),
+        "sd": (source_output_time, sd, {"long_name": "standard deviation", **in_unit}),
+        "variance": (source_output_time, variances,
+                     {"long_name": "variance", **unit_attributes(variance_units, "variance_unit")}),
+        "mean": (("output", "time"), response.mean, {"long_name": "mean (gravity) response", **in_unit}),
+        "max_sd": (("source", "output"), max_sd, {"long_name": "maximum of sd over time", **in_unit}),
         "t_max": (("source", "output"), t_max, {"long_name": "time of max_sd", "units": "s"}),
-        "unit": ("output", np.array(response.units, dtype=object), {"long_name": "SI unit of the output"}),
     }
     if response.psd is not None:
-        coords["omega"] = ("omega", response.omega, {"units": "rad/s", "long_name": "circular frequency"})
+        psd_units = [psd_unit(unit) for unit in response.units]
+        coords["omega"] = ("omega", response.omega, {"units": "rad s-1", "long_name": "circular frequency"})
         coords["psd_time"] = ("psd_time", response.psd_time, {"units": "s", "long_name": "time of the kept PSDs"})
+        coords["psd_unit"] = ("output", np.array(psd_units, dtype=object),
+                                  {"long_name": "unit of the output's PSD, unit squared per rad/s (UDUNITS)"})
         combined_psd = response.psd.sum(axis=0, keepdims=True)
         data_vars["psd"] = (
             ("source", "output", "omega", "psd_time"),
             np.concatenate([response.psd, combined_psd], axis=0),
             {
-                "long_name": "time-dependent PSD",
-                "units_from": "unit, squared, per rad/s",
+                "long_name": "time-dependent PSD, two-sided in omega",
+                **unit_attributes(psd_units, "psd_unit"),
                 "convention": PSD_CONVENTION,
             },
         )
@@ -315,22 +336,32 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
             "confidence_method": str(response.confidence_method),
         }
         for name, bound, which in (("sd_lower", response.sd_lower, "lower"), ("sd_upper", response.sd_upper, "upper")):
-            data_vars[name] = (source_output_time, bound, {"long_name": f"{which} confidence bound of sd", **band})
+            data_vars[name] = (source_output_time, bound,
+                               {"long_name": f"{which} confidence bound of sd", **in_unit, **band})
 
     if response.sample_max is not None:
         coords["sample"] = ("sample", np.arange(response.sample_max.shape[2], dtype=np.int32),
-                            {"long_name": "sample index; sample i depends on (seed, i) only"})
+                            {"long_name": "sample index; sample i depends on (seed, i) only", "units": "1"})
         for name, values, which in (("sample_max", response.sample_max, "maximum"),
                                     ("sample_min", response.sample_min, "minimum")):
             data_vars[name] = (("source", "output", "sample"), values,
-                               {"long_name": f"{which} over time of mean + response of each sample",
-                                "units_from": "unit"})
+                               {"long_name": f"{which} over time of mean + response of each sample", **in_unit})
 
     attrs: dict[str, Any] = {}
     for key, value in response.attrs.items():
         name = _attribute_name(key)
-        if name not in RESERVED_ATTRIBUTES:
+        if name not in RESERVED_ATTRIBUTES and name not in DROPPED_ATTRIBUTES:
             attrs[name] = _netcdf_attribute(value)
+    described = {"pem": "the time-dependent pseudo-excitation method (PEM)",
+                 "monte_carlo": "Monte Carlo simulation on the same Newmark engine"}[response.method]
+    written_by = {"pem": "`tbsym run` or tbsym.run", "monte_carlo": "`tbsym mc` or tbsym.run_monte_carlo"}
+    attrs.update(cf_attributes(
+        title=f"Non-stationary random response of a train crossing a bridge: {', '.join(response.sources)} "
+              f"({response.method})",
+        history=f"written by tbsym {__version__} ({written_by[response.method]}); no time stamp, so that the "
+                "file is byte-identical for the same case and tbsym version (the wall time is in summary.json)",
+        source=f"tbsym {__version__}, {described}",
+    ))
     attrs.update(
         tbsym_result_format=RESULT_FORMAT,
         tbsym_version=__version__,
@@ -342,8 +373,7 @@ def to_dataset(response: RandomResponse) -> "xarray.Dataset":
     if response.n_samples is not None:
         attrs["n_samples"] = _netcdf_attribute(int(response.n_samples))
     if response.seed is not None:
-        # Decimal text: a seed may exceed netCDF3's 32-bit integers; read_results turns it back.
-        attrs["seed"] = str(int(response.seed))
+        attrs["seed"] = _netcdf_attribute(int(response.seed))  # an integer (text only beyond 64 bits)
     if response.sd_lower is not None:
         attrs["confidence_level"] = float(response.confidence_level)
         attrs["confidence_method"] = str(response.confidence_method)
@@ -357,12 +387,16 @@ def _attribute_name(key) -> str:
 
 
 def _netcdf_attribute(value):
-    """``value`` in a type netCDF3 stores: str, float, 32-bit int or a numeric array; booleans
-    become 0/1, larger integers decimal text, anything else (dicts, None, mixed lists) JSON text."""
+    """``value`` in a type a netCDF4 attribute stores: str, float, a 64-bit (or, above 2⁶³,
+    unsigned 64-bit) integer or a numeric array; booleans become 0/1, integers beyond 64 bits
+    decimal text, anything else (dicts, None, mixed lists) JSON text."""
     if isinstance(value, (bool, np.bool_)):
-        return int(value)
+        return np.int8(value)
     if isinstance(value, (int, np.integer)):
-        return int(value) if abs(int(value)) <= _INT32_MAX else str(int(value))
+        value = int(value)
+        if -(2**63) <= value < 2**63:
+            return np.int64(value)
+        return np.uint64(value) if 0 <= value < 2**64 else str(value)
     if isinstance(value, (float, np.floating)):
         return float(value)
     if isinstance(value, str):
@@ -371,8 +405,8 @@ def _netcdf_attribute(value):
         array = np.asarray(value)
         if array.ndim == 1 and array.size and array.dtype.kind == "f":
             return array.astype(float)
-        if array.ndim == 1 and array.size and array.dtype.kind in "iu" and np.all(np.abs(array) <= _INT32_MAX):
-            return array.astype(np.int32)
+        if array.ndim == 1 and array.size and array.dtype.kind in "iu" and np.all(np.abs(array) < 2**63):
+            return array.astype(np.int64)
     return json.dumps(_json_safe(value))
 
 
@@ -454,8 +488,7 @@ def write_results(
     figure_outputs: tuple[str, ...] | None = None,
     overwrite: bool | None = None,
 ) -> Path:
-    """Write ``DIR/results.nc``, ``DIR/summary.json``, ``DIR/sd.png`` and (PEM) ``DIR/psd.png``
-    (contents: :func:`write_result_files`).
+    """Write ``DIR/results.nc``, ``DIR/summary.json`` and the figures (:func:`write_result_files`).
 
     Everything is written into a staging folder beside ``DIR`` first and published at the end
     (:func:`~tbsym.solve.io.files.staged_directory`): an exception or interrupt leaves ``DIR`` as it
@@ -463,17 +496,19 @@ def write_results(
     with True, an earlier tbsym result, which is then replaced as a whole, in one step; any other
     non-empty ``DIR`` is refused. ``overwrite`` None (the default, for callers that keep their own
     files in ``DIR``): the files are moved into ``DIR`` one by one, replacing same-named ones,
-    ``results.nc`` last, and a stale ``psd.png`` of an earlier PEM result is removed. Creates
-    ``DIR`` (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it
-    cannot be written or is refused.
+    ``results.nc`` last, and the figures of an earlier result that this one has not are removed.
+    Creates ``DIR`` (and its parents) if needed. Returns ``DIR``. Raises InputError naming ``DIR`` if it cannot
+    be written or is refused.
     """
     directory = Path(directory)
     dataset = to_dataset(response)
     _figure_outputs(response, figure_outputs)  # before anything is created
     with staged_directory(directory, "results", last=RESULTS_FILE, overwrite=overwrite) as staging:
         write_result_files(response, staging, psd_at=psd_at, figure_outputs=figure_outputs, dataset=dataset)
-    if overwrite is None and "psd" not in dataset and (directory / PSD_FIGURE).exists():
-        (directory / PSD_FIGURE).unlink()  # a stale figure of an earlier PEM run
+        written = {path.name for path in staging.iterdir()}
+    if overwrite is None:
+        for name in sorted(RESULT_FIGURE_NAMES - written):
+            (directory / name).unlink(missing_ok=True)  # a stale figure of an earlier result
     return directory
 
 
@@ -492,32 +527,28 @@ def write_result_files(
     psd_at: float | None = None,
     figure_outputs: tuple[str, ...] | None = None,
     dataset: "xarray.Dataset | None" = None,
+    psd_outputs: tuple[str, ...] | None = None,
+    figure_groups: dict[str, str] | None = None,
+    notify=None,
 ) -> None:
     """Write the result files straight into the existing ``folder`` (a staging folder; no
-    atomicity of its own): ``sd.png``, (PEM) ``psd.png``, ``summary.json`` and ``results.nc``.
-
-    ``psd_at`` (s): the time of the PSD figure (the nearest kept PSD time is used); default the
-    time of the maximum combined SD of the first figure output. ``figure_outputs``: the outputs in
-    the figures (default all). ``dataset``: :func:`to_dataset` of ``response`` when the caller
-    has it already.
-    """
+    atomicity of its own): the figures of :func:`~tbsym.solve.io.figures.draw_result_figures`
+    (its ``psd_at``, ``psd_outputs``, ``figure_groups`` as ``groups``, ``notify``) of
+    ``figure_outputs`` (default all), ``summary.json`` and ``results.nc``. ``dataset``:
+    :func:`to_dataset` of ``response`` when the caller has it already."""
     from tbsym.solve.io import figures
     from tbsym.solve.io.progress import phase
 
     folder = Path(folder)
     dataset = to_dataset(response) if dataset is None else dataset
-    outputs = _figure_outputs(response, figure_outputs)
-    with phase("drawing figures"):
-        figures.plot_sd(dataset, outputs, folder / SD_FIGURE)
-        if "psd" in dataset:
-            if psd_at is None:
-                psd_at = float(dataset["t_max"].sel(source=COMBINED, output=outputs[0]))
-            figures.plot_psd(dataset, outputs, psd_at, folder / PSD_FIGURE)
+    # its own lines: notify
+    figures.draw_result_figures(dataset, folder, _figure_outputs(response, figure_outputs), psd_outputs,
+                                figure_groups, psd_at, notify=notify)
     with phase("writing results.nc"):
         with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
             json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
             handle.write("\n")
-        dataset.to_netcdf(folder / RESULTS_FILE, engine="scipy")
+        write_netcdf(dataset, folder / RESULTS_FILE)
 
 
 def _wall_time(response: RandomResponse) -> float:

@@ -91,11 +91,7 @@ def _write_case(task: CaseTask, response) -> None:
     directory = Path(task.directory)
     directory.mkdir(parents=True, exist_ok=True)
     _atomic_write_text(directory / CASE_FILE, task.text)
-    # the figures show the case's outputs, not the assessment's 24 wheel forces per vehicle
-    # (drawing them tripled a small case's time; they are in results.nc)
-    names = task.data.get("outputs", {}).get("names", ())
-    shown = tuple(name for name in response.outputs if name in names) or None
-    write_results(response, directory, figure_outputs=shown)
+    write_results(response, directory)
 
 
 def merge_case_task(task: CaseTask, part_directories: Sequence[Path | None]) -> CaseOutcome:
@@ -130,18 +126,10 @@ def finished(directory: str | Path, digest: str) -> bool:
     path = Path(directory) / "results.nc"
     if not path.is_file():
         return False
-    from scipy.io import netcdf_file
+    from tbsym.solve.io.netcdf_files import global_attribute
 
-    from tbsym.solve.io.netcdf_files import ENGINE_ERRORS
-
-    try:
-        with netcdf_file(path, "r") as handle:  # memory-mapped: only the header is read
-            recorded = getattr(handle, DIGEST_ATTRIBUTE, None)
-    except ENGINE_ERRORS:  # unreadable: not finished
-        return False
-    if isinstance(recorded, bytes):
-        recorded = recorded.decode("utf-8", "replace")
-    return recorded == digest
+    # netCDF3 (earlier tbsym) or netCDF4, the header only; None when unreadable: not finished
+    return global_attribute(path, DIGEST_ATTRIBUTE) == digest
 
 
 def finished_directory(cases_dir: Path, case: SweepCase) -> Path | None:
