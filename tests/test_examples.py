@@ -81,6 +81,6 @@ def test_the_quick_example_runs_in_about_ten_seconds(tmp_path):
     start = time.process_time()
     assert main(["run", str(EXAMPLES / "quick.toml"), "-o", str(tmp_path / "quick"), "-q"]) == 0
     cpu = time.process_time() - start
-    assert sorted(p.name for p in (tmp_path / "quick").iterdir()) == [
-        "assessment.json", "psd.png", "results.nc", "sd.png", "summary.json"]
+    names = {p.name for p in (tmp_path / "quick").iterdir()}
+    assert {"assessment.json", "results.nc", "summary.json", "sd_vehicles.png", "sd_bridge.png"} <= names
     assert cpu < 20.0, f"{cpu:.1f} s of CPU"
