@@ -10,6 +10,7 @@ import contextlib
 import io
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -19,27 +20,7 @@ from tbsym.commands.conventions import JSON_HELP
 CASE_COMMANDS = ("run", "mc", "history", "modes", "ground-motion", "case")
 JSON_COMMANDS = ("run", "mc", "history", "compare", "report", "modes", "case", "vehicle-modes")
 
-TINY_CASE = """\
-[case]
-name = "tiny"
-[bridge]
-n_modes = 10
-[train]
-vehicles = ["locomotive"]
-[excitation.earthquake]
-band = [1.0, 25.0]
-[excitation.irregularity]
-band = [0.1, 0.8]
-[analysis]
-duration = 0.2
-[grid]
-n_base = 4
-points_per_halfwidth = 0.25
-[outputs]
-names = ["locomotive.lateral_acceleration", "bridge_midpoint.vertical_displacement"]
-[assessment]
-vehicles = []
-"""
+TINY_CASE = (Path(__file__).parent / "data" / "tiny_train.toml").read_text(encoding="utf-8")
 
 
 def subcommands() -> dict[str, argparse.ArgumentParser]:

@@ -18,23 +18,10 @@ from tbsym.cli import build_parser
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
-TINY_CASE = """\
-[bridge]
-n_modes = 10
-[train]
-vehicles = ["locomotive"]
-[excitation.earthquake]
-band = [1.0, 25.0]
-[excitation.irregularity]
-band = [0.1, 0.8]
-[analysis]
-duration = 0.2
-[grid]
-n_base = 4
-points_per_halfwidth = 0.25
-[outputs]
-names = ["locomotive.lateral_acceleration"]
-"""
+# the shared tiny case with the assessment's defaults (the README's example reads assessment.json)
+TINY_CASE = (ROOT / "tests" / "data" / "tiny_train.toml").read_text(encoding="utf-8").replace(
+    "[assessment]\nvehicles = []\n", "")
+assert "[assessment]" not in TINY_CASE
 
 
 def blocks(language: str) -> list[str]:
