@@ -343,9 +343,9 @@ def test_modes_reads_the_bridge_table_of_a_case(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv_tail, contents, fragment",
     [
-        (["--n", "0"], None, "--n = '0'"),
-        (["--n", "x"], None, "--n = 'x'"),
-        (["--n", "100000"], None, "--n = 100000: expected at most 707"),
+        (["--n", "0"], None, "--count = '0'"),
+        (["--n", "x"], None, "--count = 'x'"),
+        (["--n", "100000"], None, "--count = 100000: expected at most 707"),
         ([], '[bridge]\nspans = [40, -3]\n', "bridge.spans[1] = -3"),
         ([], '[bridge\n', "not valid TOML"),
         ([], "[bridge]\nspan = 3\n", "bridge.span: unknown key"),
