@@ -44,14 +44,15 @@ its ratio to the target rescales the stationary goal until the modulated spectru
 ``tolerance`` (accepting up to :data:`MODULATED_ACCEPTED` where a steeply falling spectrum cannot
 be met closer, and raising beyond).
 
-Measured (5 %, 0.1-4 s, the worst period; 1000 samples, standard error of the mean 0.4-1.3 %):
-for EC8 Type 1 ground C, a_g = 0.15 g, a 10 s window, the samples' mean is within 6.1 % of the
-target with the modulated match (5.6 % above it near 0.6-0.9 s, 5.3 % below at 4 s), 6.0 % with
-the stationary one; for GB 50011 8 degrees (0.20 g) fortification, group 2, site II, whose
-spectrum stays high to 6 s, within 4.8 % with the modulated match and 10.8 % with the stationary
-one (whose long-period oscillators see too few cycles for its build-up and peak factor). Under
-the paper's Eq. (8) envelope (6.2 s strong phase) the modulated match keeps EC8's samples within
-7 % (400 samples), where a PSD matched for a 10 s stationary input puts them 15 % below at long
+Measured (5 %, 0.1-4 s, the worst period; two sets of 1000 samples, seed 1 and seeds
+100-103; standard error of the mean 0.4-1.3 %): for EC8 Type 1 ground C, a_g = 0.15 g, a 10 s
+window, the samples' mean is within 6.1-7.8 % of the target with the modulated match (about 5 %
+above it near 0.6-0.9 s, 5-8 % below at 3-4 s), 6.0-6.3 % with the stationary one; for GB 50011
+8 degrees (0.20 g) fortification, group 2, site II, whose spectrum stays high to 6 s, within
+4.8-5.2 % with the modulated match and 10.8-11.2 % with the stationary one (whose long-period
+oscillators see too few cycles for its build-up and peak factor). Under the paper's Eq. (8)
+envelope (6.2 s strong phase) the modulated match keeps EC8's samples within 7 % (400 samples),
+where a PSD matched for a 10 s stationary input puts them 15 % below at long
 periods. Der Kiureghian's peak factor (``peak_factor``) changes the stationary first step only.
 
 Why not pyRVT
