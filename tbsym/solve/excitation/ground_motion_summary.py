@@ -34,7 +34,7 @@ from tbsym.solve.excitation.ground_motion import GroundMotion
 from tbsym.solve.excitation.modulation import Modulation
 from tbsym.solve.excitation.psd_fit import fit_clough_penzien
 from tbsym.solve.excitation.sdof_response import response_spectrum
-from tbsym.solve.excitation.spectrum_compatible import StrongPhaseWindow, implied_spectrum
+from tbsym.solve.excitation.spectrum_compatible import StrongPhaseWindow, default_record_length, implied_spectrum
 from tbsym.validation import check_integer
 
 #: Periods (s) of the spectra written: geometric over 0.05–4 s.
@@ -61,16 +61,7 @@ def _envelope(motion: GroundMotion, duration: float):
     """The envelope of the motion's records for the implied spectra: its modulation when that
     ends, else a window of the duration (s)."""
     modulation = motion.modulation
-    if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
-        return modulation
-    return StrongPhaseWindow(duration)
-
-
-def _record_end(motion: GroundMotion, duration: float) -> float:
-    modulation = motion.modulation
-    if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
-        return modulation.tc + math.log(100.0) / modulation.c  # envelope below 1 % after this
-    return duration
+    return modulation if isinstance(modulation, Modulation) and modulation.ends else StrongPhaseWindow(duration)
 
 
 def ground_motion_summary(motion: GroundMotion, n_samples: int = 50, seed: int = 1) -> dict:
@@ -103,7 +94,7 @@ def ground_motion_summary(motion: GroundMotion, n_samples: int = 50, seed: int =
         unverified = []
 
     # the samples: foundation 0 of the motion (modulated), then zeros for the free vibration
-    end = _record_end(motion, duration) + 2.0 * math.pi / band[0]
+    end = default_record_length(_envelope(motion, duration), duration, band)
     t = np.arange(int(math.floor(end / SAMPLE_DT)) + 1) * SAMPLE_DT
     accelerations = motion.sample(t, np.array([0.0]), n_samples, seed, quantities=("acceleration",)).acceleration
     sample_mean = {c: response_spectrum(accelerations[:, 0, k], SAMPLE_DT, periods, damping).mean(axis=0)

@@ -7,6 +7,7 @@ See docs/model.md §5; the earthquake that uses it is :class:`tbsym.solve.excita
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,16 @@ class Modulation:
             raise InputError(f"{key_path(where, name)} = {value!r}: expected 0 <= tb < tc (tb = {tb:g} s, "
                              f"tc = {tc:g} s)")
         return cls(**values)
+
+    @property
+    def ends(self) -> bool:
+        """True when the envelope dies out (finite tc and a decay c > 0), so a record under it
+        has an end: see :meth:`end`."""
+        return math.isfinite(self.tc) and self.c > 0.0
+
+    def end(self) -> float:
+        """Time (s) after which the envelope stays below 1 %: tc + ln(100)/c (needs :attr:`ends`)."""
+        return self.tc + math.log(100.0) / self.c
 
     def _rise_decay(self, t):
         t = np.asarray(t, dtype=float)

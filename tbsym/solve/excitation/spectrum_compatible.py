@@ -190,8 +190,7 @@ def implied_spectrum(psd, periods, damping: float, duration: float, *, band=DEFA
 
 
 def _check_envelope(modulation):
-    if isinstance(modulation, StrongPhaseWindow) or (isinstance(modulation, Modulation)
-                                                     and math.isfinite(modulation.tc) and modulation.c > 0.0):
+    if isinstance(modulation, StrongPhaseWindow) or (isinstance(modulation, Modulation) and modulation.ends):
         return modulation
     raise InputError(f"modulation = {modulation!r}: expected an Eq. (8) modulation with a finite tc and "
                      "a decay c > 0, or a StrongPhaseWindow: a record that never ends has no peak")
@@ -325,8 +324,8 @@ def default_record_length(modulation, duration: float, band) -> float:
     window, tc + ln(100)/c for Eq. (8), where its envelope is below 1 %) plus 2π/ω_low (s) of free
     vibration, the longest period the band (rad/s) drives."""
     end = duration
-    if isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0:
-        end = modulation.tc + math.log(100.0) / modulation.c
+    if isinstance(modulation, Modulation) and modulation.ends:
+        end = modulation.end()
     return end + 2.0 * math.pi / band[0]
 
 

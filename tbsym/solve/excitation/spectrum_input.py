@@ -39,7 +39,6 @@ of A, B, C, D, E``); a target no PSD can meet names the period where the iterati
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -154,7 +153,7 @@ def read_spectrum(d, band, modulation=None, where: str = "earthquake.spectrum",
     duration, and when ``modulation_given`` (the case gave it) a ``duration`` must equal it.
     Raises one InputError naming every bad key by ``where.key``.
     """
-    finite = isinstance(modulation, Modulation) and math.isfinite(modulation.tc) and modulation.c > 0.0
+    finite = isinstance(modulation, Modulation) and modulation.ends
     strong_phase = modulation.tc - modulation.tb if finite else None
     check_table(d, where)
     problems = Errors()
@@ -197,17 +196,22 @@ def read_spectrum(d, band, modulation=None, where: str = "earthquake.spectrum",
                     tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in table.items()), where, envelope)
 
 
+def _required_name(d, key: str, where: str, names: tuple[str, ...], problems: Errors) -> str | None:
+    """The value of the required ``key``, one of ``names`` in any case and spacing, upper-cased;
+    None (recorded in ``problems``) when missing or not one of them."""
+    value = d.get(key)
+    if key not in d:
+        problems.add(f"{key_path(where, key)}: missing key; expected one of {', '.join(names)}")
+    elif not isinstance(value, str) or value.strip().upper() not in names:
+        problems.add(f"{key_path(where, key)} = {value!r}: expected one of {', '.join(names)}")
+    else:
+        return value.strip().upper()
+    return None
+
+
 def _ec8(d, problems: Errors, where: str, table: dict, damping) -> dict:
     kind = problems.choice(d, "type", where, 1, (1, 2))
-    grounds = tuple(EC8_HORIZONTAL[1])
-    ground = d.get("ground")
-    if "ground" not in d:
-        problems.add(f"{key_path(where, 'ground')}: missing key; expected one of {', '.join(grounds)}")
-    elif not isinstance(ground, str) or ground.strip().upper() not in grounds:
-        problems.add(f"{key_path(where, 'ground')} = {ground!r}: expected one of {', '.join(grounds)}")
-        ground = None
-    else:
-        ground = ground.strip().upper()
+    ground = _required_name(d, "ground", where, tuple(EC8_HORIZONTAL[1]), problems)
     if "ag" not in d:
         problems.add(f"{key_path(where, 'ag')}: missing key; expected the reference peak ground acceleration "
                      f"in g (0 < ag <= {MAX_AG:g})")
@@ -220,14 +224,7 @@ def _ec8(d, problems: Errors, where: str, table: dict, damping) -> dict:
 
 
 def _gb50011(d, problems: Errors, where: str, table: dict, damping) -> dict:
-    site = d.get("site_class")
-    if "site_class" not in d:
-        problems.add(f"{key_path(where, 'site_class')}: missing key; expected one of {', '.join(GB50011_SITE_CLASSES)}")
-    elif not isinstance(site, str) or site.strip().upper() not in GB50011_SITE_CLASSES:
-        problems.add(f"{key_path(where, 'site_class')} = {site!r}: expected one of {', '.join(GB50011_SITE_CLASSES)}")
-        site = None
-    else:
-        site = site.strip().upper()
+    site = _required_name(d, "site_class", where, GB50011_SITE_CLASSES, problems)
     group = problems.choice(d, "group", where, 1, tuple(GB50011_TG))
     level = problems.choice(d, "level", where, "frequent", tuple(GB50011_ALPHA_MAX))
     intensity = problems.choice(d, "intensity", where, None, tuple(GB50011_INTENSITY))
