@@ -1,82 +1,173 @@
-"""PEM on the full default case (Sect. 6.1: 11 vehicles, 60 modes, both sources, default grids).
+"""The cost account of the default analysis (Sect. 6.1), against this machine's own GEMM rate.
 
-Prints the wall time, peak memory, the columns per step, the floating-point work per step of the
-engine's fused product and the fraction of the machine's dense rate it achieves, and the same case
-done the paper's way — one Newmark run per frequency and pseudo excitation — timed on a subset of
-frequencies and extrapolated. With ``--convergence`` it also runs a grid with twice the node
-density and prints the relative change of every output's max SD (the 1 % grid-convergence check
-on the full case).
+T_g is the time this machine takes for 3613 single-precision GEMMs of (258 × 600) by (600 × 3410):
+the per-step product of the engine on the default case as it stood when the account was first
+made (issue 14: 1705 complex pseudo-excitation columns, 3613 steps, 225 DOF). It is measured in
+the same run, before and after the analyses (a virtual machine's rate drifts; both are printed,
+their mean is used), from a sample of products scaled to 3613.
 
-    python bench/bench_pem.py [--convergence] [--paper-subset 4]
+Prints, each as seconds and as a multiple of T_g:
+
+* ``tbsym run -o DIR`` on the default case, the whole command (model, PEM, assessment, results,
+  figures), in a child process;
+* ``tbsym mc --samples 500 --seed 1 -o DIR``, the whole command, in a child process;
+* the per-phase account of the PEM analysis itself (cProfile of ``run_pem_case`` in this
+  process; the profiler adds a few per cent): the engine's product over the columns, the blocks
+  formed when the matrices change, the contact and coupled matrices, the pseudo loads, the outputs
+  and their reduction to PSDs and variances, the predictors, the engine's remaining Python, and
+  the set-up (model, grids, steady start).
+
+    python bench/bench_pem.py [--skip-mc] [--skip-commands] [--samples 500] [--gemm-sample 200]
+                              [--convergence]
+
+``--convergence`` also runs the case on a grid twice as dense and prints the change of every
+output's max SD (the grid-convergence check of the full case).
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
+import cProfile
+import os
+import platform
+import pstats
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
-from tbsym.solve.methods.analysis import pem
 from tbsym.solve.config.case import case_from_dict, load_case
-from tbsym.solve.engine.frequency import FrequencyGrid
-from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
+from tbsym.solve.methods.runner import run_pem_case
 
-MACHINE_RATE = 200e9  # FLOP/s, dense complex products on this 2-core machine (issue 6)
+T_G_SHAPE = (258, 600, 3410)  # rows × inner × columns of the reference product
+T_G_STEPS = 3613
 
 
-def paper_way(case, n_subset: int) -> tuple[float, int]:
-    """Seconds for all columns of the case run one frequency at a time, extrapolated from
-    ``n_subset`` frequencies of each source; and the number of runs that would take."""
-    model = build_model(case)
-    grids = frequency_grids(model)
-    t = time_axis(model, max(g.omega[-1] for g in grids.values()))
-    total_runs = 0
-    seconds = 0.0
-    for source, grid in zip(model.sources, grids.values()):
-        pick = np.linspace(0, grid.size - 1, n_subset).astype(int)
-        elapsed = 0.0
-        for k in pick:
-            single = FrequencyGrid(grid.omega[k : k + 1], grid.weights[k : k + 1])
-            start = time.perf_counter()
-            pem(model.system, [source], [single], model.outputs, t, psd_times(case, t)[:1])
-            elapsed += time.perf_counter() - start
-        seconds += elapsed / n_subset * grid.size
-        total_runs += grid.size
-    return seconds, total_runs
+def machine() -> str:
+    """The CPU, its core count and the BLAS threads, as one line."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as info:
+            names = [line.split(":", 1)[1].strip() for line in info if line.startswith("model name")]
+            flags = next((line for line in open("/proc/cpuinfo") if line.startswith("flags")), "")
+        model = names[0] if names else model
+        model += ", AVX-512" if "avx512f" in flags else ", no AVX-512"
+    except OSError:
+        pass
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{model}, {os.cpu_count()} cores, OPENBLAS_NUM_THREADS={threads}, load {load:.2f}"
+
+
+def gemm_time(sample: int) -> float:
+    """T_g (s): ``sample`` products of the reference shape, timed and scaled to 3613."""
+    m, k, n = T_G_SHAPE
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((m, k)).astype(np.float32)
+    b = rng.standard_normal((k, n)).astype(np.float32)
+    out = np.empty((m, n), dtype=np.float32)
+    for _ in range(10):  # warm the caches and the thread pool
+        np.matmul(a, b, out=out)
+    start = time.perf_counter()
+    for _ in range(sample):
+        np.matmul(a, b, out=out)
+    return (time.perf_counter() - start) / sample * T_G_STEPS
+
+
+def command_time(arguments: list[str]) -> float:
+    """Wall time (s) of ``tbsym ARGUMENTS -o DIR -q`` in a child process, DIR a fresh folder."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "tbsym", *arguments, "-o", os.path.join(folder, "out"), "-q"],
+                       check=True)
+        return time.perf_counter() - start
+
+
+# (phase, [(module file suffix, function name)]): cumulative times summed; "less" entries are
+# subtracted (a phase called inside another one's function)
+PHASES = [
+    ("engine product over the columns", [("engine/decoupled_step.py", "product"),
+                                         ("engine/newmark_kernels.py", "gemm")]),
+    ("blocks at each change of the matrices (inverses, G, output rows)",
+     [("engine/decoupled_step.py", "form"), ("engine/decoupled_step.py", "follow")]),
+    ("contact and coupled matrices (CasADi coupling)", [("methods/problem.py", "at")]),
+    ("pseudo loads", [("methods/problem.py", "loads")]),
+    ("outputs, PSDs and variances", [("methods/analysis.py", "observe")]),
+    ("predictors", [("engine/decoupled_step.py", "advance"), ("engine/newmark_kernels.py", "advance_predictors")]),
+]
+
+
+def cumulative(stats: pstats.Stats, entries) -> float:
+    total = 0.0
+    for (filename, _, name), (_, _, _, ct, _) in stats.stats.items():
+        if any(filename.endswith(suffix) and name == function for suffix, function in entries):
+            total += ct
+    return total
+
+
+def account(case) -> tuple[list[tuple[str, float]], float, object]:
+    """The per-phase seconds of a profiled PEM run of ``case``, its profiled wall time and result."""
+    profile = cProfile.Profile()
+    start = time.perf_counter()
+    profile.enable()
+    response = run_pem_case(case)
+    profile.disable()
+    wall = time.perf_counter() - start
+    stats = pstats.Stats(profile)
+    seconds = {name: cumulative(stats, entries) for name, entries in PHASES}
+    blocks = "blocks at each change of the matrices (inverses, G, output rows)"
+    if seconds[blocks] == 0.0:  # the dense engine: its inverses (its G products are in its gemm)
+        seconds[blocks] = cumulative(stats, [("engine/newmark_kernels.py", "explicit_inverse")])
+    # the StepState of a step is made inside its loads
+    at_inside_loads = seconds["contact and coupled matrices (CasADi coupling)"]
+    seconds["pseudo loads"] = max(seconds["pseudo loads"] - at_inside_loads, 0.0)
+    engine = cumulative(stats, [("engine/engine.py", "newmark")])
+    inside = sum(seconds.values())
+    rows = list(seconds.items())
+    rows.append(("engine, the rest (Python, checks)", max(engine - inside, 0.0)))
+    rows.append(("set-up (model, grids, steady start)", max(wall - engine, 0.0)))
+    return rows, wall, response
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-mc", action="store_true", help="leave out tbsym mc")
+    parser.add_argument("--skip-commands", action="store_true", help="the per-phase account only")
+    parser.add_argument("--samples", type=int, default=500, help="Monte Carlo samples (default 500)")
+    parser.add_argument("--gemm-sample", type=int, default=200, help="products timed for T_g")
     parser.add_argument("--convergence", action="store_true", help="also run a grid twice as dense")
-    parser.add_argument("--paper-subset", type=int, default=3, help="frequencies per source timed the paper's way")
     args = parser.parse_args()
 
-    case = load_case()
-    start = time.perf_counter()
-    response = run_pem_case(case)
-    wall = time.perf_counter() - start
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    n_cols = response.attrs["n_columns"]
-    n_steps = response.attrs["n_steps"]
-    model = build_model(case)
-    n = model.system.n_dof
-    n_out = len(model.outputs)
-    # fused product per step: (n + n_out + 1) × (3n) times 2·n_cols real columns, 2 flops per MAC
-    flops_step = 2.0 * (n + n_out + 1) * (3 * n) * (2 * n_cols)
-    print(f"full default case: {n_steps} steps, {n_cols} complex columns per step, {n} DOFs")
-    print("  frequencies: " + ", ".join(f"{k[len('n_frequencies_'):]} {v}" for k, v in response.attrs.items()
-                                       if k.startswith("n_frequencies_")))
-    print(f"  wall time {wall:.1f} s, {wall / n_steps * 1e3:.2f} ms per step, peak memory {peak_mb:.0f} MB")
-    print(f"  engine product {flops_step / 1e9:.2f} GFLOP per step; at the wall time per step that is "
-          f"{flops_step / (wall / n_steps) / 1e9:.0f} GFLOP/s = {flops_step / (wall / n_steps) / MACHINE_RATE:.0%} "
-          f"of {MACHINE_RATE / 1e9:.0f} GFLOP/s")
-    print("  paper: 48.7 CPU min on a Pentium D 3.2 GHz")
+    print(f"machine: {machine()}")
+    t_g_before = gemm_time(args.gemm_sample)
+    print(f"T_g (3613 × sgemm {T_G_SHAPE[0]}×{T_G_SHAPE[1]} by {T_G_SHAPE[1]}×{T_G_SHAPE[2]}): {t_g_before:.1f} s "
+          f"({2 * np.prod(T_G_SHAPE) * T_G_STEPS / t_g_before / 1e9:.0f} GFLOP/s)")
 
-    paper_seconds, runs = paper_way(case, args.paper_subset)
-    print(f"paper's way (one Newmark run per frequency, {runs} runs, extrapolated from "
-          f"{args.paper_subset} per source): {paper_seconds:.0f} s; batched is {paper_seconds / wall:.1f}x faster")
+    walls = {}
+    if not args.skip_commands:
+        walls["tbsym run"] = command_time(["run"])
+        print(f"tbsym run (whole command): {walls['tbsym run']:.1f} s")
+        if not args.skip_mc:
+            name = f"tbsym mc --samples {args.samples}"
+            walls[name] = command_time(["mc", "--samples", str(args.samples), "--seed", "1"])
+            print(f"{name} (whole command): {walls[name]:.1f} s")
+
+    case = load_case()
+    rows, wall, response = account(case)
+    t_g_after = gemm_time(args.gemm_sample)
+    t_g = 0.5 * (t_g_before + t_g_after)
+    print(f"T_g again after the runs: {t_g_after:.1f} s; used: {t_g:.1f} s")
+    for name, seconds in walls.items():
+        print(f"  {name}: {seconds:.1f} s = {seconds / t_g:.2f} T_g")
+
+    attrs = response.attrs
+    print(f"\nPEM account (cProfile, {attrs['n_columns']} columns, {attrs['n_steps']} steps of {attrs['dt_s'] * 1e3:.3g} ms; "
+          f"profiled wall {wall:.1f} s = {wall / t_g:.2f} T_g)")
+    print(f"  {'phase':<66} {'s':>7} {'share':>6}")
+    for name, seconds in rows:
+        print(f"  {name:<66} {seconds:7.1f} {seconds / wall:6.1%}")
 
     if args.convergence:
         import tomllib
@@ -88,10 +179,10 @@ def main() -> None:
         fine = run_pem_case(case_from_dict(data, "fine grid"))
         print(f"grid convergence (default vs {fine.attrs['n_columns']} columns), max SD per output:")
         for s, source in enumerate(response.sources):
-            for o, name in enumerate(response.outputs):
+            for o, output in enumerate(response.outputs):
                 a = np.sqrt(response.variance[s, o]).max()
                 b = np.sqrt(fine.variance[s, o]).max()
-                print(f"  {source:>12} {name:<40} {a:.5g} vs {b:.5g}: {abs(a / b - 1):.2%}")
+                print(f"  {source:>12} {output:<40} {a:.5g} vs {b:.5g}: {abs(a / b - 1):.2%}")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,11 @@ against values stored before it (``tests/data/pem_1736d9f_*.npz``, computed by c
 the last one before the layered package, from the ``CASE`` below on a 2-core AMD EPYC).
 
 Double precision must agree to 1e-9 of each output's peak, the default single-precision engine
-product to 1e-5 (its rounding depends on the CPU's BLAS kernels, not on the code's layout)."""
+product to 5e-5: its rounding depends on the CPU's BLAS kernels and on the order of the sums,
+which the product over uncoupled parts (tbsym.solve.engine.decoupled_step) changes; the worst
+output is the gravity mean of a lateral wheel force, small against the float32 rounding of the
+vertical forces it is computed beside (1.2e-5 from double with the dense product, 3.0e-5 with
+the new one). The scheme is that of then: no prewarping (``analysis.prewarp = false``)."""
 
 from __future__ import annotations
 
@@ -41,10 +45,10 @@ def relative_to_peak(actual: np.ndarray, expected: np.ndarray, output_axis: int)
     return float((np.abs(moved_actual - moved_expected).max(axis=1) / peak).max())
 
 
-@pytest.mark.parametrize("precision, tolerance", [("double", 1e-9), ("single", 1e-5)])
+@pytest.mark.parametrize("precision, tolerance", [("double", 1e-9), ("single", 5e-5)])
 def test_pem_numbers_are_those_before_the_restructuring(precision, tolerance):
     stored = np.load(DATA / f"pem_1736d9f_{precision}.npz")
-    data = {**CASE, "analysis": {**CASE["analysis"], "precision": precision}}
+    data = {**CASE, "analysis": {**CASE["analysis"], "precision": precision, "prewarp": False}}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         response = run_pem_case(case_from_dict(data, "regression.toml"))

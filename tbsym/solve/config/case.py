@@ -15,7 +15,7 @@ Sections (every key optional; absent keys take the paper's Sect. 6.1 values, all
                                of the foundations, decomposed keeping 1 − ``truncation`` of its
                                variance per frequency (default 1e-3)
     [excitation.irregularity]  see TrackIrregularity.from_dict
-    [analysis]                 dt (s), duration (s), steady_start, newmark_gamma, newmark_beta,
+    [analysis]                 dt (s), duration (s), steady_start, prewarp, newmark_gamma, newmark_beta,
                                allow_negative_numerical_damping (false: newmark_gamma < ½ refused),
                                precision ("single" default: the engine's product in float32,
                                SDs agree with "double" to ~1e-6), psd_times (s), psd_decimation
@@ -81,7 +81,7 @@ SECTION_KEYS = {
     "case": ("name", "description"),
     "train": ("vehicles", "speed", "speed_kmh", "lead_in", "ground"),
     "excitation": ("sources", "earthquake", "irregularity"),
-    "analysis": ("dt", "duration", "steady_start", "newmark_gamma", "newmark_beta", "precision",
+    "analysis": ("dt", "duration", "steady_start", "prewarp", "newmark_gamma", "newmark_beta", "precision",
                  "psd_times", "psd_decimation", "allow_negative_numerical_damping"),
     "grid": ("n_base", "points_per_halfwidth"),
     "outputs": ("names", "points"),
@@ -121,6 +121,8 @@ class Case:
     assessment: Assessment = field(default_factory=Assessment)  # running safety and ride comfort
     # newmark_gamma < ½ amplifies every mode: run only when asked for (checked by runner.time_axis)
     allow_negative_numerical_damping: bool = False
+    # PEM columns sampled at their carrier frequency (tbsym.solve.engine.harmonic.carrier_frequency)
+    prewarp: bool = True
     # the case as a case file, every default filled in (module notes); set by case_from_dict, as read
     # (dataclasses.replace leaves it as it was)
     resolved: dict = field(default_factory=dict, compare=False, repr=False)
@@ -372,6 +374,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
     duration = errors.number(analysis, "duration", "analysis", None, **POSITIVE)
     given = DEFAULTS["analysis"]
     steady_start = errors.boolean(analysis, "steady_start", "analysis", given["steady_start"])
+    prewarp = errors.boolean(analysis, "prewarp", "analysis", given["prewarp"])
     gamma = errors.number(analysis, "newmark_gamma", "analysis", given["newmark_gamma"], **POSITIVE)
     beta = errors.number(analysis, "newmark_beta", "analysis", given["newmark_beta"], **POSITIVE)
     allow_growth = errors.boolean(analysis, "allow_negative_numerical_damping", "analysis",
@@ -451,6 +454,7 @@ def case_from_dict(data: dict, where: str = "<case>", text: str = "", *, base_di
         precision=precision,
         n_base=int(n_base), points_per_halfwidth=float(per_halfwidth), outputs=tuple(names), points=points,
         text=text, source=where, assessment=assessment, allow_negative_numerical_damping=allow_growth is True,
+        prewarp=prewarp is True,
     )
     resolved = _resolved(case, meta, earthquake_table)
     if not text:  # a case built in memory records itself as a file would

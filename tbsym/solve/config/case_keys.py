@@ -231,6 +231,8 @@ CASE_KEYS: tuple[Key, ...] = (
     Key("analysis.duration", "analysed time from t = 0", _POSITIVE, default=NO_VALUE["analysis.duration"],
         example=3.0),
     Key("analysis.steady_start", "irregularity responses start in their steady state", "true or false"),
+    Key("analysis.prewarp", "PEM: sample each pseudo excitation at the frequency Newmark's recurrence answers "
+        "with the transfer function at its own ω (average acceleration only)", "true or false"),
     Key("analysis.newmark_gamma", "Newmark γ; < ½ only with allow_negative_numerical_damping", _POSITIVE, unit="–"),
     Key("analysis.newmark_beta", "Newmark β (stability checked before the run)", _POSITIVE, unit="–"),
     Key("analysis.allow_negative_numerical_damping", "accept newmark_gamma < ½ (amplifies every mode)",

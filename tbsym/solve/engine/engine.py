@@ -86,6 +86,7 @@ from typing import Callable
 import numpy as np
 
 from tbsym.errors import InputError
+from tbsym.solve.engine.decoupled_step import DecoupledStep
 from tbsym.solve.engine.linear_system import FactoredLoad, LinearSystem, OutputMatrices, as_factored_load, checked_matrices
 from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, axpy, chunk_scratch, explicit_inverse, gemm,
                                          state_view)
@@ -205,6 +206,7 @@ def newmark(
     beta: float = 0.25,
     precision: str = "double",
     displacement_bound=None,
+    structure: str = "auto",
 ) -> NewmarkResult:
     """Integrate all load columns of ``system`` over the uniform ``t_grid`` (s).
 
@@ -236,6 +238,10 @@ def newmark(
         :data:`~tbsym.solve.engine.newmark_stability.BOUND_CHECK_INTERVAL` steps and at the last one.
         None: the bound of an enclosing
         :func:`~tbsym.solve.engine.newmark_stability.bounded_displacements`, if any.
+    structure: "auto" (default) multiplies only the parts of the system that its matrices couple
+        (:mod:`~tbsym.solve.engine.decoupled_step`) when the loads are a plain block and no
+        ``observe`` asks for the full state; "dense" always forms the whole product (the
+        reference the other is tested against).
 
     Returns the final state and counters. Raises
     :class:`~tbsym.solve.engine.newmark_stability.NonFiniteStateError` naming the time and the DOF when
@@ -249,6 +255,8 @@ def newmark(
         raise InputError(f"Newmark gamma = {gamma!r}, beta = {beta!r}: expected finite numbers > 0")
     if precision not in ("double", "single"):
         raise InputError(f"precision = {precision!r}: expected 'double' or 'single'")
+    if structure not in ("auto", "dense"):
+        raise InputError(f"structure = {structure!r}: expected 'auto' or 'dense'")
     work = np.float32 if precision == "single" else np.float64
     if observe_outputs is not None and outputs is None:
         raise InputError("observe_outputs given without outputs: pass outputs=OutputMatrices(...)")
@@ -306,6 +314,9 @@ def newmark(
     # Stacked predictor block, rows: [load coefficients (m); ṽ (n); ũ (n)].
     X = X0 if work is np.float64 else X0.astype(work)
     del X0, P0, V, U, residual, acceleration
+    if structure == "auto" and pattern_is_identity and observe is None:
+        return _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, gamma, beta,
+                              (M, C, K), time_invariant, bound, bound_floor, ncols, is_complex, work)
     P_rows, V_pred, U_pred = X[:m], X[m : m + n], X[m + n :]
     scratch = chunk_scratch(n, ncr, work)
 
@@ -414,6 +425,75 @@ def newmark(
     u_final = U_pred + (beta * dt * dt) * a_final
     v_final = V_pred + (gamma * dt) * a_final
 
+    return NewmarkResult(
+        u=_as_out(u_final, work, is_complex), v=_as_out(v_final, work, is_complex),
+        a=_as_out(a_final, work, is_complex),
+        n_steps=t.size - 1, n_factorisations=n_factorisations,
+    )
+
+
+def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, gamma, beta, first_matrices,
+                   time_invariant, bound, bound_floor, ncols, is_complex, work) -> NewmarkResult:
+    """The step loop of :func:`newmark` on :class:`~tbsym.solve.engine.decoupled_step.DecoupledStep`
+    (plain load blocks, no full-state observer); ``X`` the predictors of step 1."""
+    n = int(system.n_dof)
+    n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
+    state = DecoupledStep(X, n, n_out, dt, gamma, beta)
+    del X
+    matrices_prev = first_matrices
+    blocks_prev = None
+    formed = False
+    n_factorisations = 0
+    c_pred_u = (gamma - 0.5) * dt * dt
+    with np.errstate(over="ignore", invalid="ignore"):
+        for step in range(1, t.size):
+            t_now = t[step]
+            load = as_factored_load(system.loads(t_now), n, t_now, ncols)
+            _pattern_of(load, t_now, n, n, True)
+            state.set_loads(_load_coefficients(load, t_now, n, ncols, is_complex))
+
+            matrices_changed = not formed
+            if not (time_invariant and formed):
+                M, C, K = checked_matrices(system.matrices(t_now), n, f"matrices at t = {t_now:.6g} s")
+                if formed:
+                    matrices_changed = not all(np.array_equal(x, y) for x, y in zip((M, C, K), matrices_prev))
+            else:
+                M, C, K = matrices_prev
+            blocks = output_blocks
+            outputs_changed = False
+            if n_out and not isinstance(outputs, OutputMatrices):
+                blocks = _output_blocks(outputs, t_now, n, n)
+                outputs_changed = blocks_prev is None or not all(
+                    np.array_equal(x, y) for x, y in zip(blocks, blocks_prev))
+            if matrices_changed or outputs_changed:
+                state.follow(M, C, K)
+                state.form(M, C, K, blocks, t_now)
+                if matrices_changed:
+                    n_factorisations += 1
+                    matrices_prev = (M.copy(), C.copy(), K.copy())
+                if n_out and not isinstance(outputs, OutputMatrices):
+                    blocks_prev = tuple(x.copy() for x in blocks)
+                formed = True
+
+            state.product()
+            if not state.finite():
+                raise locate_non_finite(
+                    t_now, step, [("load", state.loads()), ("predicted displacement", state.displacement_predictor()),
+                                  ("predicted velocity", state.velocity_predictor()),
+                                  ("acceleration", state.acceleration())])
+            if bound_floor < math.inf and (step % BOUND_CHECK_INTERVAL == 0 or step + 1 == t.size) \
+                    and state.largest_displacement() > bound_floor:
+                grown = grown_past_bound(t_now, step, state.displacement_predictor(), bound)
+                if grown is not None:
+                    raise grown
+            if observe_outputs is not None:
+                observe_outputs(step, t_now, state_view(state.outputs, is_complex))
+            if step + 1 < t.size:
+                state.advance(c_pred_u)
+
+    a_final = state.acceleration()
+    u_final = state.displacement_predictor() + (beta * dt * dt) * a_final
+    v_final = state.velocity_predictor() + (gamma * dt) * a_final
     return NewmarkResult(
         u=_as_out(u_final, work, is_complex), v=_as_out(v_final, work, is_complex),
         a=_as_out(a_final, work, is_complex),

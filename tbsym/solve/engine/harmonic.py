@@ -15,7 +15,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.engine.linear_system import checked_matrices
 
-__all__ = ["discrete_frequency", "independent_blocks", "harmonic_steady_state"]
+__all__ = ["carrier_frequency", "discrete_frequency", "independent_blocks", "harmonic_steady_state"]
 
 
 def discrete_frequency(omega, dt: float, gamma: float = 0.5, beta: float = 0.25) -> np.ndarray:
@@ -30,6 +30,21 @@ def discrete_frequency(omega, dt: float, gamma: float = 0.5, beta: float = 0.25)
     if (gamma, beta) != (0.5, 0.25):
         return omega
     return (2.0 / dt) * np.tan(omega * dt / 2.0)
+
+
+def carrier_frequency(omega, dt: float, gamma: float = 0.5, beta: float = 0.25) -> np.ndarray:
+    """The frequency (rad/s) at which to sample a harmonic load so that Newmark's recurrence
+    answers with the continuous steady state at ``omega``: the inverse of
+    :func:`discrete_frequency`, ω_c = (2/Δt)·arctan(ωΔt/2) for average acceleration (the
+    bilinear transform's prewarping). A pseudo excitation whose load is formed with the rates of ω
+    (iω, −ω²) but sampled as e^{iω_c t_n} is then answered by H(ω) exactly on a time-invariant
+    system, whatever Δt: the step no longer limits the accuracy of the transfer function, only that
+    of the system's own variation in time. Other parameters return ω unchanged.
+    """
+    omega = np.asarray(omega, dtype=float)
+    if (gamma, beta) != (0.5, 0.25):
+        return omega
+    return (2.0 / dt) * np.arctan(omega * dt / 2.0)
 
 
 def independent_blocks(M, C, K) -> list[np.ndarray]:

@@ -65,6 +65,9 @@ class _StepCache:
             self._value, self._step = compute(step), step
         return self._value
 
+    def holds(self, step: StepState) -> bool:
+        return self._step is step
+
 
 class GroundInput(InputSet):
     """Free-field ground motion: the foundations move, and so does the ground under the wheelsets
@@ -93,9 +96,17 @@ class GroundInput(InputSet):
         return tuple(motion)
 
     def loads(self, step: StepState) -> np.ndarray:
-        rows_u, rows_v, rows_a, _ = step.ground_rows
-        # one gemm: the rows per unit ground displacement, velocity and acceleration together
-        return real_times(np.hstack([rows_u, rows_v, rows_a]), np.vstack(self.ground_points(step)))
+        # the wheelset-space input the modal deck does not carry, plus the foundations' Eq. (17) load
+        system = step.system
+        if system.n_vehicles == 0:
+            F = np.zeros((system.n_dof, self.n_columns), dtype=self.dtype)
+            F[system.bridge_slice] = system.support_load(self.support_motion(step)[2])
+            return F
+        w = self.wheelset_input(step)
+        F = step.system.irregularity_load(step.matrices, w[:, :N_CONTACT], w[:, N_CONTACT:2 * N_CONTACT],
+                                          w[:, 2 * N_CONTACT:], contact=step.contact)
+        F[step.system.bridge_slice] += step.system.support_load(self.support_motion(step)[2])
+        return F
 
     def support_motion(self, step: StepState):
         rows = 2 * step.system.n_foundations
@@ -103,8 +114,16 @@ class GroundInput(InputSet):
 
     def wheelset_input(self, step: StepState, vehicles=None):
         W = step.wheelset_map[0]
+        if not hasattr(self, "_wheelset"):
+            self._wheelset = _StepCache()
         if vehicles is not None:
-            W = W[np.asarray(vehicles, dtype=int)]
+            if self._wheelset.holds(step):  # the loads of the step formed every vehicle's
+                return self._wheelset.get(step, None)[np.asarray(vehicles, dtype=int)]
+            return self.wheelset_motion(step, W[np.asarray(vehicles, dtype=int)])
+        return self._wheelset.get(step, lambda s: self.wheelset_motion(s, W))  # loads and outputs share it
+
+    def wheelset_motion(self, step: StepState, W: np.ndarray) -> np.ndarray:
+        """``[w; ẇ; ẅ]`` (len(W), 36, k) of the wheelset maps ``W`` (·, 12, 2N + 2P) at the step."""
         return np.concatenate([_wheelset_times(W, part) for part in self.ground_points(step)], axis=1)
 
 

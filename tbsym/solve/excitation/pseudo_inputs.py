@@ -12,6 +12,11 @@ no per-step complex exponentials over wheelsets.
 * :class:`PseudoIrregularity`, column (ω, component m): wheelset q reads
   ``sqrt(S_m(ω))·e^{iω(t − t_q)}`` in its own component.
 
+Sampling frequency: a column's loads are formed with the rates of its ω but sampled in time as
+``e^{iω_c t}``; ``carrier`` (rad/s per column, default ω itself) sets ω_c. The PEM run sets it to
+:func:`~tbsym.solve.engine.harmonic.carrier_frequency` so that Newmark's recurrence answers
+every column with the transfer function at ω itself (docs/model.md §7).
+
 Units: ω in rad/s, amplitudes per √(rad/s) of the two-sided PSD (m·√(s/rad), rad·√(s/rad)).
 """
 
@@ -24,6 +29,11 @@ import numpy as np
 from tbsym.solve.excitation.inputs import GroundInput, TrackInput, lags_of
 from tbsym.solve.model.coupled import StepState, real_times
 from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
+
+
+def _sampled(columns) -> np.ndarray:
+    """The frequencies (rad/s) at which the columns are sampled in time (module notes)."""
+    return columns.omega if columns.carrier is None else columns.carrier
 
 
 @dataclass
@@ -42,6 +52,7 @@ class PseudoEarthquake(GroundInput):
     foundation_lag: np.ndarray
     modulation: object
     apparent_velocity: float = np.inf
+    carrier: np.ndarray | None = None
 
     dtype = np.dtype(complex)
 
@@ -60,7 +71,7 @@ class PseudoEarthquake(GroundInput):
         return self.omega.size
 
     def _motion(self, t: float, envelope, amplitude):
-        acceleration = envelope[..., None, None] * amplitude * np.exp(1j * self.omega * t)
+        acceleration = envelope[..., None, None] * amplitude * np.exp(1j * _sampled(self) * t)
         return acceleration / (-(self.omega**2)), acceleration / (1j * self.omega), acceleration
 
     def foundation_motion(self, t: float):
@@ -82,6 +93,12 @@ class PseudoEarthquake(GroundInput):
         w = self.omega
         return displacement, displacement * (1j * w), displacement * (-(w**2))
 
+    def wheelset_motion(self, step: StepState, W: np.ndarray) -> np.ndarray:
+        # one product: rates and accelerations are iω and −ω² times the displacement (Eq. 29)
+        nv, rows, g = W.shape
+        w = real_times(W.reshape(nv * rows, g), self.ground_points(step)[0]).reshape(nv, rows, -1)
+        return np.concatenate([w, w * (1j * self.omega), w * (-(self.omega**2))], axis=1)
+
 
 @dataclass
 class PseudoIrregularity(TrackInput):
@@ -97,6 +114,7 @@ class PseudoIrregularity(TrackInput):
     component: np.ndarray
     amplitude: np.ndarray
     wheelset_lag: np.ndarray
+    carrier: np.ndarray | None = None
 
     dtype = np.dtype(complex)
 
@@ -142,24 +160,33 @@ class PseudoIrregularity(TrackInput):
 
     def track(self, step: StepState):
         self._prepare(step.system)
-        r = self._r_hat * np.exp(1j * self.omega * step.t)
+        r = self._r_hat * np.exp(1j * _sampled(self) * step.t)
         return r, r * (1j * self.omega), r * (-(self.omega**2))
 
     def track_of(self, step: StepState, vehicles):
         # the loads are factored (below) and never form the track: only the asked vehicles' rows
         self._prepare(step.system)
-        r = self._r_hat[np.asarray(vehicles, dtype=int)] * np.exp(1j * self.omega * step.t)
+        r = self._r_hat[np.asarray(vehicles, dtype=int)] * np.exp(1j * _sampled(self) * step.t)
         return r, r * (1j * self.omega), r * (-(self.omega**2))
 
     def loads(self, step: StepState) -> np.ndarray:
         system = step.system
-        F = np.zeros((system.n_dof, self.n_columns), dtype=complex)
+        F = np.empty((system.n_dof, self.n_columns), dtype=complex)
         if system.n_vehicles == 0:
+            F[:] = 0.0
             return F
         self._prepare(system)
-        phase = np.exp(1j * self.omega * step.t)
+        phase = np.exp(1j * _sampled(self) * step.t)
         np.multiply(self._vehicle_load, phase, out=F[: system.n_vehicle_dof])
+        # the bridge rows of the vehicles with a wheelset on the bridge (a contiguous range of the
+        # train): the others' Pb vanish
+        on = np.flatnonzero(step.contact.on_bridge.any(axis=1))
+        if on.size == 0:
+            F[system.bridge_slice] = 0.0
+            return F
+        first, last = int(on[0]), int(on[-1]) + 1
         for columns, rows, stack in self._groups:
-            Pb = step.matrices.Pb[:, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)  # (n, Nv·12)
-            F[system.bridge_slice, columns] = real_times(Pb, stack) * phase[columns]
+            Pb = step.matrices.Pb[first:last, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)
+            part = stack[first * rows.size:last * rows.size]  # rows vehicle-major, 12 per vehicle
+            F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]
         return F

@@ -19,7 +19,7 @@ import numpy as np
 
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.frequency import FrequencyGrid
-from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
+from tbsym.solve.engine.harmonic import carrier_frequency, discrete_frequency, harmonic_steady_state
 from tbsym.solve.excitation.sources import RandomSource
 from tbsym.solve.io.results import RandomResponse
 from tbsym.solve.methods.pem import PseudoResponseAccumulator, pem_response, psd_steps_for
@@ -32,8 +32,8 @@ from tbsym.solve.model.response import Output
 def steady_start_state(problem: TrainBridgeProblem, omega_of, steady: list[slice], t_grid: np.ndarray,
                        gamma: float = 0.5, beta: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
     """Initial (u0, v0) (n_dof, n_columns): rest, except the harmonic steady state at t_grid[0] of
-    the columns in ``steady`` (slices of harmonic columns with frequencies ``omega_of[i]``, rad/s),
-    the steady state of the Newmark recurrence itself
+    the columns in ``steady`` (slices of harmonic columns sampled in time at ``omega_of[i]``,
+    rad/s), the steady state of the Newmark recurrence itself
     (:func:`~tbsym.solve.engine.harmonic.discrete_frequency`)."""
     u0 = np.zeros((problem.n_dof, problem.n_columns), dtype=problem.dtype)
     v0 = np.zeros_like(u0)
@@ -58,18 +58,31 @@ def pem(
     gamma: float = 0.5,
     beta: float = 0.25,
     precision: str = "double",
+    prewarp: bool = True,
+    structure: str = "auto",
 ) -> RandomResponse:
     """Run the pseudo-excitation columns of ``sources`` (each on its grid of ``grids``, rad/s)
     together and reduce them to PSDs and variances.
 
     ``t_grid`` uniform times (s); ``psd_times`` (s) the times whose PSDs are kept (nearest step);
     ``gamma``, ``beta`` the Newmark parameters; ``precision`` of the engine's product ("double"
-    or "single", see :func:`newmark`). ``progress(step, n_steps)`` is called every step if
+    or "single", see :func:`newmark`); ``prewarp``: sample every harmonic column at its
+    :func:`~tbsym.solve.engine.harmonic.carrier_frequency`, so that the recurrence answers it with
+    the transfer function at its own ω (else at (2/Δt)·tan(ωΔt/2)); ``structure`` the engine's
+    ("auto": the uncoupled parts multiplied apart, "dense": the reference). ``progress(step, n_steps)`` is called every step if
     given. Returns a RandomResponse (method "pem") whose ``mean`` (n_out, nt) is the
     deterministic gravity response from static equilibrium at ``t_grid[0]``; its attrs hold
     ``n_columns`` (pseudo excitations, the gravity column not counted).
     """
     columns = [source.pseudo_inputs(system, grid.omega) for source, grid in zip(sources, grids)]
+    dt = float(t_grid[1] - t_grid[0])
+    sampled = []  # each input set's frequencies in time (rad/s)
+    for (inputs, node), grid in zip(columns, grids):
+        omega = grid.omega[node]
+        if prewarp and hasattr(inputs, "carrier"):
+            inputs.carrier = carrier_frequency(omega, dt, gamma, beta)
+            omega = inputs.carrier
+        sampled.append(omega)
     problem = TrainBridgeProblem(system, [inputs for inputs, _ in columns], gravity=True)
     evaluator = OutputEvaluator(system, outputs)
     keep_steps = np.unique(psd_steps_for(t_grid, psd_times)) if np.size(psd_times) else np.zeros(0, dtype=int)
@@ -94,13 +107,13 @@ def pem(
             progress(step, t_grid.size)
 
     problem.start(float(t_grid[0]))
-    steady = [(slc, grid.omega[node]) for slc, (_, node), source, grid
-              in zip(problem.column_slices, columns, sources, grids) if source.steady_start]
+    steady = [(slc, omega) for slc, omega, source in zip(problem.column_slices, sampled, sources)
+              if source.steady_start]
     u0, v0 = steady_start_state(problem, [omega for _, omega in steady], [slc for slc, _ in steady], t_grid,
                                 gamma, beta)
     static_offset = None if varying else problem.mean_offset(evaluator, float(t_grid[0]))
     newmark(problem, t_grid, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
-            gamma=gamma, beta=beta, precision=precision)
+            gamma=gamma, beta=beta, precision=precision, structure=structure)
     return pem_response(accumulator, t_grid, [o.name for o in outputs], [o.unit for o in outputs], mean,
                         attrs={"n_columns": int(n_pseudo)})
 

@@ -298,7 +298,7 @@ def run_pem_case(case: Case, progress=None, sources: list[RandomSource] | None =
     with integration_guard(model, float(t[1] - t[0])):
         response = pem(model.system, model.sources, list(grids.values()), model.outputs, t, psd_times(case, t),
                        progress=progress, gamma=case.newmark_gamma, beta=case.newmark_beta,
-                       precision=case.precision)
+                       precision=case.precision, prewarp=case.prewarp)
     source_attrs = {}
     for source in model.sources:
         source_attrs.update(source.attrs())

@@ -172,39 +172,16 @@ class TrainBridgeSystem:
         """Gravity load (n_dof,) in N and N·m on the vehicles, modal force on the bridge."""
         return np.concatenate([self.fg_v, matrices.fgb])
 
-    def ground_load_rows(self, contact: Contact, matrices: CoupledMatrices, wheelset_map=None):
-        """Load rows per unit ground displacement, velocity and acceleration at every ground point.
-
-        Ground points: the N foundations (uy, uz each; their accelerations also drive the
-        Eq. (17) modal load), then one virtual point per wheelset past the bridge, at the
-        positions ``beyond`` (P,) m it returns: a ground-motion source gives the free field
-        there (for a travelling wave, lagging by x/ve). Wheelsets on the bridge see the
-        quasi-static deck field; wheelsets before it ride the left abutment's motion (lag 0).
-        With rigid ground off the bridge those rows are zero.
-
-        Returns ``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and ``beyond``. ``wheelset_map``: the
-        :meth:`wheelset_ground_map` of ``contact`` when the caller already has it.
-        """
-        W, beyond = self.wheelset_ground_map(contact) if wheelset_map is None else wheelset_map
-        n_ground, n, n_found = W.shape[-1], self.n_modes, self.n_foundations
-        rows_u = np.zeros((self.n_dof, n_ground))
-        rows_v = np.zeros_like(rows_u)
-        rows_a = np.zeros_like(rows_u)
-        b = self.bridge_slice
-        if self.n_vehicles:
-            rows_u[: self.n_vehicle_dof] = -np.matmul(self.Kvw, W).reshape(-1, n_ground)
-            rows_v[: self.n_vehicle_dof] = -np.matmul(self.Cvw, W).reshape(-1, n_ground)
-            Pb = matrices.Pb  # (Nv, n, 36) per unit [w; ẇ; ẅ]
-            rows_u[b] = np.einsum("vnj,vjg->ng", Pb[:, :, :N_CONTACT], W)
-            rows_v[b] = np.einsum("vnj,vjg->ng", Pb[:, :, N_CONTACT : 2 * N_CONTACT], W)
-            rows_a[b] = np.einsum("vnj,vjg->ng", Pb[:, :, 2 * N_CONTACT :], W)
-        rows_a[b, : 2 * n_found] += self._eq_modal_load.reshape(n, -1)
-        return rows_u, rows_v, rows_a, beyond
-
     def wheelset_ground_map(self, contact: Contact) -> tuple[np.ndarray, np.ndarray]:
         """Wheelset-space motion per unit motion of every ground point, ``W`` (Nv, 12, 2N + 2P)
         (m/m, rad/m; Eq. 11 ``w = T·d``), and the positions (P,) m of the virtual points past
-        the bridge (see :meth:`ground_load_rows`)."""
+        the bridge.
+
+        Ground points: the N foundations (uy, uz each), then one virtual point per wheelset past
+        the bridge: a ground-motion source gives the free field there (for a travelling wave,
+        lagging by x/ve). Wheelsets on the bridge see the quasi-static deck field; wheelsets
+        before it ride the left abutment's motion (lag 0). With rigid ground off the bridge
+        those rows are zero."""
         nv, n_found = self.n_vehicles, self.n_foundations
         points = (nv, N_WHEELSETS, N_DECK_POINT_COORDINATES)
         S = contact.S.reshape(*points, n_found, 2)
@@ -248,40 +225,49 @@ class TrainBridgeSystem:
             rows[block][:, self.bridge_slice] = rows_w[:, block * N_CONTACT:(block + 1) * N_CONTACT] @ TG
         return rows[0], rows[1], rows[2], rows_w
 
-    def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd) -> np.ndarray:
-        """Load (n_dof, k) of wheelset-space irregularities r, ṙ, r̈ (Nv, 12, k; m, rad, rates):
-        ``−Kvw·r − Cvw·ṙ`` on the vehicles, ``Σ G_iᵀ·[Pr1_d Pr2_d Pr3_d]·[r; ṙ; r̈]`` on the bridge."""
+    def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd, contact: Contact | None = None) -> np.ndarray:
+        """Load (n_dof, k) of wheelset-space inputs r, ṙ, r̈ (Nv, 12, k; m, rad, rates), the track
+        irregularities or the ground motion the modal deck does not carry: ``−Kvw·r − Cvw·ṙ`` on the
+        vehicles, ``Σ G_iᵀ·[Pr1_d Pr2_d Pr3_d]·[r; ṙ; r̈]`` on the bridge. With ``contact``, the
+        bridge rows are formed from the vehicles with a wheelset on the bridge only (the others'
+        ``G_i`` vanish)."""
         k = r.shape[-1]
         F = np.zeros((self.n_dof, k), dtype=np.result_type(r, rd, rdd))
         if self.n_vehicles == 0:
             return F
-        F[: self.n_vehicle_dof] = -(np.matmul(self.Kvw, r) + np.matmul(self.Cvw, rd)).reshape(-1, k)
-        stacked = np.concatenate([r, rd, rdd], axis=1).reshape(-1, k)  # (Nv·36, k)
-        Pb = matrices.Pb.transpose(1, 0, 2).reshape(self.n_modes, -1)  # (n, Nv·36)
+        F[: self.n_vehicle_dof] = -(real_times(self.Kvw, r) + real_times(self.Cvw, rd)).reshape(-1, k)
+        vehicles = slice(None) if contact is None else on_bridge_range(contact)
+        if vehicles is None:
+            return F
+        stacked = np.concatenate([r[vehicles], rd[vehicles], rdd[vehicles]], axis=1).reshape(-1, k)  # (Nv·36, k)
+        Pb = matrices.Pb[vehicles].transpose(1, 0, 2).reshape(self.n_modes, -1)  # (n, Nv·36)
         F[self.bridge_slice] = real_times(Pb, stacked)
         return F
+
+    def support_load(self, acceleration: np.ndarray) -> np.ndarray:
+        """(n_modes, k) the Eq. (17) modal load of the foundations' accelerations (2N, k; m/s²,
+        rows foundation-major (uy, uz))."""
+        return real_times(self._eq_modal_load.reshape(self.n_modes, -1), acceleration)
+
+
+def on_bridge_range(contact: Contact) -> slice | None:
+    """The vehicles (a slice of the train, front first) that have a wheelset on the bridge, or
+    None: a train moving along the track has them side by side."""
+    on = np.flatnonzero(contact.on_bridge.any(axis=1))
+    return None if on.size == 0 else slice(int(on[0]), int(on[-1]) + 1)
 
 
 class StepState:
     """The coupled system at one time t (s), as the input sets of a step see it: the contact
-    state, the coupled matrices and, formed once on first use, the ground-point load rows and
-    wheelset map (:meth:`TrainBridgeSystem.ground_load_rows`, :meth:`TrainBridgeSystem.wheelset_ground_map`)."""
+    state, the coupled matrices and, formed once on first use, the wheelset map of the ground
+    points (:meth:`TrainBridgeSystem.wheelset_ground_map`)."""
 
     def __init__(self, system: TrainBridgeSystem, t: float):
         self.system = system
         self.t = float(t)
         self.contact = system.contact(self.t)
         self.matrices = system.matrices(self.contact)
-        self._ground_rows = None
         self._wheelset_map = None
-
-    @property
-    def ground_rows(self):
-        """``rows_u, rows_v, rows_a`` (n_dof, 2N + 2P) and the positions (P,) m of the ground
-        points past the bridge."""
-        if self._ground_rows is None:
-            self._ground_rows = self.system.ground_load_rows(self.contact, self.matrices, self.wheelset_map)
-        return self._ground_rows
 
     @property
     def wheelset_map(self):

@@ -21,9 +21,10 @@ from __future__ import annotations
 from functools import cache
 
 import casadi
+import numpy as np
 
 from tbsym import generated
-from tbsym.vehicle_schema import MATRIX_PARAMETERS, N_CONTACT, generated_name
+from tbsym.vehicle_schema import MATRIX_PARAMETERS, N_CONTACT, N_FREE, generated_name
 
 PROJECTED_OUTPUTS = ("Kvb", "Cvb", "Mbb", "Cbb", "Kbb", "Pb", "fgb")
 SUMMED_OUTPUTS = ("Mbb", "Cbb", "Kbb", "fgb")
@@ -62,38 +63,69 @@ def train_bridge_coupling(n_modes: int, n_vehicles: int) -> casadi.Function:
     )
 
 
+class _MappedBuffer:
+    """:func:`train_bridge_coupling` for ``k`` vehicles bound to numpy buffers (zero copies)."""
+
+    def __init__(self, p_columns: np.ndarray, n_modes: int):
+        k = p_columns.shape[1]
+        self.function = train_bridge_coupling(n_modes, k)
+        self.buffer, self.run = self.function.buffer()
+        self.p = np.asfortranarray(p_columns, dtype=float).ravel(order="F").copy()
+        self.G = np.zeros(N_CONTACT * n_modes * k)
+        self.G_view = self.G.reshape((N_CONTACT, n_modes, k), order="F")
+        self.buffer.set_arg(0, memoryview(self.p))
+        self.buffer.set_arg(1, memoryview(self.G))
+        self.out = []
+        for i in range(self.function.n_out()):
+            rows, cols = self.function.size_out(i)
+            flat = np.zeros(rows * cols)
+            self.buffer.set_res(i, memoryview(flat))
+            self.out.append(flat.reshape((rows, cols), order="F"))
+
+
 class CouplingEvaluator:
     """Evaluates :func:`train_bridge_coupling` for a train without copies through Python objects.
 
     Inputs and outputs live in numpy buffers bound once to a ``casadi.FunctionBuffer``; each
-    :meth:`evaluate` writes ``G`` and runs the compiled graph. Returned arrays are views that the
-    next call overwrites.
+    :meth:`evaluate` writes ``G`` and runs the compiled graph, for the vehicles with a wheelset on
+    the bridge only (the others' blocks are zero: every output is linear in their ``G``, which
+    vanishes off the bridge). Returned arrays are views that the next call overwrites.
     """
 
-    def __init__(self, p: "np.ndarray", n_modes: int):
-        import numpy as np
-
+    def __init__(self, p: np.ndarray, n_modes: int):
         self.n_vehicles = p.shape[1]
         self.n_modes = n_modes
-        self._function = train_bridge_coupling(n_modes, self.n_vehicles)
-        self._buffer, self._eval = self._function.buffer()
-        self._p = np.asfortranarray(p, dtype=float).ravel(order="F").copy()
-        self._G = np.zeros(N_CONTACT * n_modes * self.n_vehicles)
-        self._buffer.set_arg(0, memoryview(self._p))
-        self._buffer.set_arg(1, memoryview(self._G))
-        self._out = []
-        for i in range(self._function.n_out()):
-            rows, cols = self._function.size_out(i)
-            flat = np.zeros(rows * cols)
-            self._buffer.set_res(i, memoryview(flat))
-            self._out.append(flat.reshape((rows, cols), order="F"))
+        self._p_columns = np.asarray(p, dtype=float)
+        self._buffers: dict[tuple, _MappedBuffer] = {}
+        n, nv = n_modes, self.n_vehicles
+        self._full = {"Kvb": np.zeros((N_FREE, n * nv)), "Cvb": np.zeros((N_FREE, n * nv)), "Pb": np.zeros((n, 3 * N_CONTACT * nv))}
 
-    def evaluate(self, G: "np.ndarray") -> dict:
+    def _buffer_for(self, vehicles: tuple) -> _MappedBuffer:
+        # one buffer per set of active vehicles: a run meets about 2·Nv such sets
+        if vehicles not in self._buffers:
+            self._buffers[vehicles] = _MappedBuffer(self._p_columns[:, list(vehicles)], self.n_modes)
+        return self._buffers[vehicles]
+
+    def evaluate(self, G: np.ndarray) -> dict:
         """Outputs of the mapped coupling for ``G`` (Nv, 12, n): dict name -> array (views).
 
         Shapes: Kvb, Cvb (15, n·Nv); Mbb, Cbb, Kbb (n, n); Pb (n, 36·Nv); fgb (n, 1).
         """
-        # column-major (12, n·Nv) with vehicle-major column blocks
-        self._G.reshape((N_CONTACT, self.n_modes, self.n_vehicles), order="F")[:] = G.transpose(1, 2, 0)
-        self._eval()
-        return dict(zip(PROJECTED_OUTPUTS, self._out))
+        active = tuple(int(i) for i in np.flatnonzero(np.any(G != 0.0, axis=(1, 2))))
+        if not active:
+            active = (0,)  # all zero: any one vehicle gives the zero blocks
+        mapped = self._buffer_for(active)
+        # column-major (12, n·k) with vehicle-major column blocks
+        mapped.G_view[:] = G[list(active)].transpose(1, 2, 0)
+        mapped.run()
+        blocks = dict(zip(PROJECTED_OUTPUTS, mapped.out))
+        if len(active) == self.n_vehicles:
+            return blocks
+        n, width = self.n_modes, 3 * N_CONTACT
+        for name, per_vehicle in (("Kvb", n), ("Cvb", n), ("Pb", width)):
+            full = self._full[name]
+            full[:] = 0.0
+            for j, vehicle in enumerate(active):
+                full[:, vehicle * per_vehicle:(vehicle + 1) * per_vehicle] = blocks[name][:, j * per_vehicle:(j + 1) * per_vehicle]
+            blocks[name] = full
+        return blocks

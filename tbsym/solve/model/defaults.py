@@ -95,6 +95,7 @@ CASE = {
     },
     "analysis": {
         "steady_start": True,       # irregularity responses start in their steady state
+        "prewarp": True,            # PEM columns answered by the transfer function at their own ω
         "newmark_gamma": 0.5,       # –, average acceleration
         "newmark_beta": 0.25,       # –
         "allow_negative_numerical_damping": False,  # newmark_gamma < ½ refused

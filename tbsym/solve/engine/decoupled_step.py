@@ -1,0 +1,205 @@
+"""The Newmark step's product over the parts of a system that its matrices do not couple.
+
+Why: the dense step of :func:`~tbsym.solve.engine.engine.newmark` multiplies ``G = A⁻¹[I, −C, −K]``
+with every column, zeros included. A train–bridge system couples a vehicle to the others only
+through the bridge, and a vehicle before or past the bridge to nothing: its rows of ``G`` vanish
+outside its own coordinates. On the paper's case about 4.6 of 11 vehicles are off the bridge on
+average, and the dense product spends about half its operations on zeros.
+
+How: whenever the sparsity pattern of (M, C, K) changes, the DOFs are split into connected
+components (:func:`~tbsym.solve.engine.harmonic.independent_blocks`). The components of the size
+that occurs at least twice, has at least :data:`MIN_BATCHED_SIZE` DOFs and holds the most DOFs
+(the vehicles off the bridge) are *batched*; everything else (the bridge with the vehicles on
+it, lone or tiny parts) forms the *coupled group*. The state is held per DOF with its three rows side by side, in a DOF
+order that puts the coupled group first and each batched component after it, so that each is
+one contiguous block of rows:
+
+    X[i] = [load coefficient; ṽ; ũ] of DOF order[i]          (n, 3, ncr)
+
+and per step
+
+    [a; y; checksum]_coupled = [G_D; H_D; 1ᵀG_D]·X_D          one gemm
+    [a; checksum]_c           = [G_c; 1ᵀG_c]·X_c               one batched matmul over c
+    y                        += H_c·X_c                        components the outputs read
+
+with ``H`` the output rows ``Ca_eff·G + [D, Cv, Cu]`` of the engine (module notes of
+:mod:`tbsym.solve.engine.engine`). The numbers are those of the dense step up to rounding (the
+sums run over fewer zeros; tests/test_engine_decoupled.py).
+
+Plain load blocks only (pattern identity): the load coefficient of DOF i is its load.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbsym.solve.engine.harmonic import independent_blocks
+from tbsym.solve.engine.newmark_kernels import advance_predictors, explicit_inverse
+
+__all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
+
+#: Smallest component batched on its own; smaller ones (a bridge mode with no vehicle on the
+#: bridge is a component of one DOF) join the coupled group, where BLAS runs at its rate.
+MIN_BATCHED_SIZE = 8
+
+
+def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (s, 3s)."""
+    s = inverse.shape[0]
+    product = inverse @ np.hstack([C, K])
+    return np.stack([inverse, -product[:, :s], -product[:, s:]], axis=2).reshape(s, 3 * s)
+
+
+def _output_block(blocks, dofs: np.ndarray, G: np.ndarray, dt: float, gamma: float, beta: float) -> np.ndarray:
+    """The output rows (n_out, 3s) on the interleaved state of the DOFs ``dofs``."""
+    Cu, Cv, Ca, D = blocks
+    Ca_eff = Ca[:, dofs] + (beta * dt * dt) * Cu[:, dofs] + (gamma * dt) * Cv[:, dofs]
+    direct = np.stack([D[:, dofs], Cv[:, dofs], Cu[:, dofs]], axis=2).reshape(Ca.shape[0], 3 * dofs.size)
+    return Ca_eff @ G + direct
+
+
+class DecoupledStep:
+    """The state and the per-step product of :func:`~tbsym.solve.engine.engine.newmark` over the
+    uncoupled parts of its matrices (module notes).
+
+    ``X0`` the stacked predictor block of the dense engine, rows [loads (n); ṽ (n); ũ (n)], real
+    columns in the work precision; ``n_out`` output rows; ``dt`` (s), ``gamma``, ``beta`` the
+    Newmark parameters.
+    """
+
+    def __init__(self, X0: np.ndarray, n: int, n_out: int, dt: float, gamma: float, beta: float):
+        self.n, self.n_out = n, n_out
+        self.ncr = X0.shape[1]
+        self.work = X0.dtype
+        self.dt, self.gamma, self.beta = dt, gamma, beta
+        self.order = np.arange(n)
+        self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
+        self._pattern = None
+        self.n_coupled, self.size, self.count = n, 0, 0
+        self._outputs_seen = None
+
+    # -- layout -----------------------------------------------------------------------------
+    def _plan(self, M, C, K) -> np.ndarray:
+        """The DOF order for the components of (M, C, K): coupled group, then batched ones."""
+        parts = independent_blocks(M, C, K)
+        sizes = np.array([p.size for p in parts])
+        batched_size, batched_dofs = 0, 0  # the size class holding the most DOFs
+        for size in np.unique(sizes):
+            count = int(np.sum(sizes == size))
+            if size >= MIN_BATCHED_SIZE and count >= 2 and count * size > batched_dofs:
+                batched_size, batched_dofs = int(size), int(count * size)
+        batched = [p for p in parts if p.size == batched_size]
+        coupled = np.sort(np.concatenate([np.zeros(0, dtype=int)] + [p for p in parts if p.size != batched_size]))
+        batched.sort(key=lambda p: p[0])
+        self.n_coupled, self.size, self.count = coupled.size, batched_size, len(batched)
+        return np.concatenate([coupled, *batched]).astype(int)
+
+    def follow(self, M, C, K) -> None:
+        """Re-plan when the coupling pattern changed, moving the state to the new DOF order."""
+        pattern = (M != 0.0) | (C != 0.0) | (K != 0.0)
+        if self._pattern is not None and np.array_equal(pattern, self._pattern):
+            return
+        self._pattern = pattern
+        old_position = np.empty(self.n, dtype=int)
+        old_position[self.order] = np.arange(self.n)
+        order = self._plan(M, C, K)
+        if not np.array_equal(order, self.order):
+            self.X = self.X[old_position[order]]
+            self.order = order
+        nc, s, k = self.n_coupled, self.size, self.count
+        self.Z_coupled = np.empty((nc + self.n_out + 1, self.ncr), dtype=self.work)
+        self.Z_batched = np.empty((k, s + 1, self.ncr), dtype=self.work)
+        self._scratch = np.empty((min(max(nc, s, 1), max(1, 32768 // max(self.ncr, 1))), self.ncr), dtype=self.work)
+
+    # -- blocks -----------------------------------------------------------------------------
+    def form(self, M, C, K, output_blocks, t: float) -> None:
+        """The blocks of ``G`` and of the output rows at the matrices of time t (s) (formed in
+        float64, rounded once to the work precision)."""
+        dt, gamma, beta = self.dt, self.gamma, self.beta
+        A = M + (gamma * dt) * C + (beta * dt * dt) * K
+        nc, s, k = self.n_coupled, self.size, self.count
+        coupled = self.order[:nc]
+        grid = np.ix_(coupled, coupled)
+        G = _interleaved(explicit_inverse(A[grid], t), C[grid], K[grid])
+        rows = [G]
+        if self.n_out:
+            rows.append(_output_block(output_blocks, coupled, G, dt, gamma, beta))
+        rows.append(G.sum(axis=0, keepdims=True))
+        self.G_coupled = np.vstack(rows).astype(self.work)
+        self.G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
+        self.H_read = []  # (component index, its output rows) of the components the outputs read
+        if k:
+            dofs = self.order[nc:].reshape(k, s)
+            index = dofs[:, :, None], dofs[:, None, :]
+            try:
+                inverse = np.linalg.inv(A[index])
+            except np.linalg.LinAlgError:  # name the time as the dense step does
+                inverse = np.array([explicit_inverse(block, t) for block in A[index]])
+            product = inverse @ np.concatenate([C[index], K[index]], axis=2)
+            G_all = np.stack([inverse, -product[:, :, :s], -product[:, :, s:]], axis=3).reshape(k, s, 3 * s)
+            self.G_batched[:, :s] = G_all
+            self.G_batched[:, s] = G_all.sum(axis=1)
+            if self.n_out:
+                Cu, Cv, Ca, D = output_blocks
+                reads = np.abs(Cu) + np.abs(Cv) + np.abs(Ca) + np.abs(D)
+                for c in range(k):
+                    if np.any(reads[:, dofs[c]]):
+                        self.H_read.append((c, _output_block(output_blocks, dofs[c], G_all[c], dt, gamma, beta)
+                                            .astype(self.work)))
+
+    # -- the step ---------------------------------------------------------------------------
+    def set_loads(self, coefficients: np.ndarray) -> None:
+        """The load rows (n, ncr) of the step, in the original DOF order."""
+        self.X[:, 0, :] = coefficients[self.order]
+
+    def product(self) -> None:
+        nc, s, k = self.n_coupled, self.size, self.count
+        np.matmul(self.G_coupled, self.X[:nc].reshape(3 * nc, self.ncr), out=self.Z_coupled)
+        if k:
+            batched = self.X[nc:].reshape(k, 3 * s, self.ncr)
+            np.matmul(self.G_batched, batched, out=self.Z_batched)
+            y = self.Z_coupled[nc : nc + self.n_out]
+            for c, H in self.H_read:
+                y += H @ batched[c]
+
+    def finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.Z_coupled[-1])) and np.all(np.isfinite(self.Z_batched[:, -1])))
+
+    @property
+    def outputs(self) -> np.ndarray:
+        return self.Z_coupled[self.n_coupled : self.n_coupled + self.n_out]
+
+    def advance(self, extra_u: float) -> None:
+        """ũ, ṽ of the next step from this step's accelerations."""
+        nc, s, k = self.n_coupled, self.size, self.count
+        advance_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], self.dt, extra_u,
+                           self._scratch[: min(self._scratch.shape[0], max(nc, 1))])
+        for c in range(k):
+            rows = slice(nc + c * s, nc + (c + 1) * s)
+            advance_predictors(self.Z_batched[c, :s], self.X[rows, 1], self.X[rows, 2], self.dt, extra_u,
+                               self._scratch[: min(self._scratch.shape[0], s)])
+
+    # -- the state in the original DOF order ----------------------------------------------
+    def _original(self, permuted: np.ndarray) -> np.ndarray:
+        out = np.empty_like(permuted)
+        out[self.order] = permuted
+        return out
+
+    def acceleration(self) -> np.ndarray:
+        """(n, ncr) this step's accelerations in the original DOF order."""
+        nc, s, k = self.n_coupled, self.size, self.count
+        permuted = np.concatenate([self.Z_coupled[:nc], self.Z_batched[:, :s].reshape(k * s, self.ncr)])
+        return self._original(permuted)
+
+    def loads(self) -> np.ndarray:
+        return self._original(np.ascontiguousarray(self.X[:, 0]))
+
+    def velocity_predictor(self) -> np.ndarray:
+        return self._original(np.ascontiguousarray(self.X[:, 1]))
+
+    def displacement_predictor(self) -> np.ndarray:
+        return self._original(np.ascontiguousarray(self.X[:, 2]))
+
+    def largest_displacement(self) -> float:
+        U = self.X[:, 2]
+        return float(max(U.max(), -U.min()))

@@ -1,0 +1,145 @@
+"""The engine's product over uncoupled parts (tbsym.solve.engine.decoupled_step) against the dense
+product it replaces: the same numbers up to rounding, on systems whose parts couple and uncouple
+in time as vehicles crossing a bridge do, and on the train–bridge PEM with every source and
+output kind."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tbsym.solve.engine.decoupled_step import DecoupledStep
+from tbsym.solve.engine.engine import newmark
+from tbsym.solve.engine.linear_system import CallbackSystem, OutputMatrices
+from tbsym.solve.methods.analysis import pem
+from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, time_axis
+
+N_PARTS, PART, BRIDGE = 4, 9, 6  # "vehicles" of 9 DOFs on a "bridge" of 6
+
+
+def _spd(rng, n, scale):
+    a = rng.standard_normal((n, n))
+    return scale * (a @ a.T / n + np.eye(n))
+
+
+def crossing_system(rng, ncols: int, complex_loads: bool = True):
+    """Parts that couple to the bridge one after another while 'on' it, with loads on every DOF."""
+    n = N_PARTS * PART + BRIDGE
+    M0, C0, K0 = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for i in range(N_PARTS):
+        s = slice(i * PART, (i + 1) * PART)
+        M0[s, s], C0[s, s], K0[s, s] = _spd(rng, PART, 1.0), _spd(rng, PART, 0.05), _spd(rng, PART, 40.0)
+    b = slice(N_PARTS * PART, n)
+    M0[b, b], C0[b, b], K0[b, b] = _spd(rng, BRIDGE, 1.0), _spd(rng, BRIDGE, 0.02), _spd(rng, BRIDGE, 60.0)
+    coupling = [rng.standard_normal((PART, BRIDGE)) for _ in range(N_PARTS)]
+    windows = [(0.15 * i, 0.15 * i + 0.35) for i in range(N_PARTS)]  # part i on the bridge then
+    amplitude = rng.standard_normal((n, ncols)) + (1j * rng.standard_normal((n, ncols)) if complex_loads else 0.0)
+    omega = rng.uniform(1.0, 20.0, ncols)
+
+    def matrices(t):
+        M, C, K = M0.copy(), C0.copy(), K0.copy()
+        for i, (on, off) in enumerate(windows):
+            if on <= t < off:
+                s = slice(i * PART, (i + 1) * PART)
+                k = 5.0 * (1.0 + np.sin(7.0 * t)) * coupling[i]
+                K[s, b] -= k
+                K[b, s] -= k.T
+                K[b, b] += 0.1 * k.T @ k
+                C[s, b] -= 0.01 * k
+                C[b, s] -= 0.01 * k.T
+        return M, C, K
+
+    def loads(t):
+        return amplitude * np.exp(1j * omega * t) if complex_loads else amplitude * np.cos(omega * t)
+
+    return CallbackSystem(matrices, loads, n_dof=n), n
+
+
+def output_rows(rng, n):
+    """Rows reading part 0 (off the bridge at the end), the bridge, part 3, and a load."""
+    rows = np.zeros((3, 4, n))
+    rows[2, 0, 0] = 1.0                                   # acceleration of part 0
+    rows[0, 1, N_PARTS * PART:] = rng.standard_normal(BRIDGE)  # a bridge displacement
+    rows[1, 2, 3 * PART:4 * PART] = rng.standard_normal(PART)  # a velocity of part 3
+    load_rows = np.zeros((4, n))
+    load_rows[3, PART + 2] = 1.0                          # a load of part 1 fed through
+    return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2], load_rows=load_rows)
+
+
+def run(system, t, outputs, structure, precision):
+    history = []
+    result = newmark(system, t, outputs=outputs, structure=structure, precision=precision,
+                     observe_outputs=lambda step, _t, y: history.append(np.array(y, dtype=np.complex128)))
+    return result, np.array(history)
+
+
+@pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 1e-6)])
+def test_decoupled_product_equals_the_dense_one_while_parts_couple_and_uncouple(precision, tolerance):
+    rng = np.random.default_rng(3)
+    system, n = crossing_system(rng, ncols=7)
+    t = np.linspace(0.0, 1.0, 401)
+    outputs = output_rows(rng, n)
+    dense, y_dense = run(system, t, outputs, "dense", precision)
+    fast, y_fast = run(system, t, outputs, "auto", precision)
+    assert fast.n_factorisations == dense.n_factorisations
+    for name in ("u", "v", "a"):
+        reference = getattr(dense, name)
+        assert np.max(np.abs(getattr(fast, name) - reference)) <= tolerance * np.max(np.abs(reference))
+    # every output at every step, each against its own scale
+    scale = np.max(np.abs(y_dense), axis=(0, 2), keepdims=True)
+    assert np.max(np.abs(y_fast - y_dense) / scale) <= tolerance
+
+
+def test_the_layout_batches_the_parts_off_the_bridge_and_follows_them_on():
+    rng = np.random.default_rng(4)
+    system, n = crossing_system(rng, ncols=3, complex_loads=False)
+    X0 = np.zeros((3 * n, 3))
+    state = DecoupledStep(X0, n, 0, 0.01, 0.5, 0.25)
+    state.follow(*system.matrices(0.05))  # part 0 on the bridge, parts 1–3 off
+    assert (state.n_coupled, state.size, state.count) == (PART + BRIDGE, PART, 3)
+    assert set(state.order[: state.n_coupled]) == set(range(PART)) | set(range(N_PARTS * PART, n))
+    state.follow(*system.matrices(0.2))  # parts 0 and 1 on
+    assert (state.n_coupled, state.count) == (2 * PART + BRIDGE, 2)
+    state.follow(*system.matrices(2.0))  # all off: the bridge alone is coupled, the parts batched
+    assert (state.n_coupled, state.size, state.count) == (BRIDGE, PART, N_PARTS)
+
+
+def test_a_real_column_run_and_a_permuted_state_give_back_the_original_order():
+    rng = np.random.default_rng(5)
+    system, n = crossing_system(rng, ncols=5, complex_loads=False)
+    t = np.linspace(0.0, 0.8, 201)
+    dense = newmark(system, t, structure="dense")
+    fast = newmark(system, t, structure="auto")
+    assert np.max(np.abs(fast.u - dense.u)) <= 1e-10 * np.max(np.abs(dense.u))
+
+
+# -- the train–bridge PEM: every source, every kind of output ---------------------------------
+
+OUTPUT_KINDS = [
+    "locomotive.lateral_acceleration",           # a vehicle coordinate
+    "vehicle2.vertical_displacement",            # a vehicle off the bridge at first
+    "bridge_midpoint.vertical_displacement",     # modal deck + quasi-static field
+    "bridge_midpoint.lateral_acceleration",
+    "bridge_midpoint.relative_lateral_displacement",  # deck minus the ground
+    "bridge_midpoint.vertical_moment",           # deck section force
+    "pier1.base_shear_lateral",                  # member force
+    "vehicle1.w11L.vertical_force",              # a wheel–rail force (rows follow the contact)
+]
+
+
+@pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 1e-6)])
+@pytest.mark.parametrize("sources", [["earthquake"], ["irregularity"]])
+def test_pem_fast_path_equals_the_dense_reference_for_every_output_kind(small_case, sources, precision, tolerance):
+    case = small_case("pem", analysis__precision=precision, analysis__duration=1.2,
+                      train__vehicles=["locomotive", "coach", "coach"], train__lead_in=25.0,
+                      excitation__sources=sources, outputs__names=OUTPUT_KINDS, assessment__enabled=False)
+    model = build_model(case)
+    grids = list(frequency_grids(model).values())
+    t = time_axis(model, max(g.omega[-1] for g in grids))
+    runs = {structure: pem(model.system, model.sources, grids, model.outputs, t, psd_times(case, t),
+                           precision=precision, structure=structure) for structure in ("dense", "auto")}
+    dense, fast = runs["dense"], runs["auto"]
+    scale = np.max(dense.variance, axis=-1, keepdims=True)
+    assert np.all(scale > 0.0)
+    assert np.max(np.abs(fast.variance - dense.variance) / scale) <= tolerance
+    assert np.max(np.abs(fast.mean - dense.mean)) <= tolerance * np.max(np.abs(dense.mean))
