@@ -252,10 +252,13 @@ def test_a_seeded_run_is_bit_for_bit_repeatable_and_chunk_independent(case, plan
     reference = run_mc_case(case, 20, seed=7, plan=plan)
     again = run_mc_case(case, 20, seed=7, plan=plan)
     chunked = run_mc_case(case, 20, seed=7, chunk_size=7, plan=plan)
-    for other in (again, chunked):
-        np.testing.assert_array_equal(other.variance, reference.variance)
-        np.testing.assert_array_equal(other.combined_variance, reference.combined_variance)
-        np.testing.assert_array_equal(other.sd_lower, reference.sd_lower)
+    np.testing.assert_array_equal(again.variance, reference.variance)
+    np.testing.assert_array_equal(again.combined_variance, reference.combined_variance)
+    np.testing.assert_array_equal(again.sd_lower, reference.sd_lower)
+    # the same samples (bit for bit), their chunks' sums added in chunk order: rounding only
+    for name in ("variance", "combined_variance", "sd_lower"):
+        np.testing.assert_allclose(getattr(chunked, name), getattr(reference, name), rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(chunked.sample_max, reference.sample_max)
     assert chunked.attrs["n_chunks"] == 3 and reference.attrs["n_chunks"] == 1
     other_seed = run_mc_case(case, 20, seed=8, plan=plan)
     assert not np.allclose(other_seed.variance, reference.variance)

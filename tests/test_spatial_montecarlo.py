@@ -194,8 +194,10 @@ def test_chunk_columns_and_runs_do_not_depend_on_the_chunking(case, plan):
     whole = run_mc_case(case, 10, seed=7, plan=plan)
     chunked = run_mc_case(case, 10, seed=7, chunk_size=4, plan=plan)
     assert chunked.attrs["n_chunks"] == 3
-    np.testing.assert_array_equal(chunked.variance, whole.variance)
-    np.testing.assert_array_equal(chunked.sd_upper, whole.sd_upper)
+    # the same samples bit for bit; their chunks' sums added in chunk order: rounding only
+    np.testing.assert_allclose(chunked.variance, whole.variance, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(chunked.sd_upper, whole.sd_upper, rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(chunked.sample_max, whole.sample_max)
     assert not np.allclose(run_mc_case(case, 10, seed=8, plan=plan).variance, whole.variance)
 
 

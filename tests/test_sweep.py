@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from tbsym.cli import main
 from tbsym.errors import InputError
 from tbsym.solve.study import sweep as sweeps
+from tbsym.solve.methods import task_execution
 from tbsym.solve.study import sweep_execution, sweep_spec, sweep_tasks
 from tbsym.solve.config.case import case_from_dict
 from tbsym.solve.io.results import read_results
@@ -203,7 +204,7 @@ def test_cli_reports_a_bad_axis_on_one_line_with_exit_code_2(tmp_path, capsys):
 def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path):
     # In a subprocess with a hang guard: the error must come from the connection timeout
     # (CONNECT_TIMEOUT_S), well inside the 10 s the issue allows.
-    assert sweep_execution.CONNECT_TIMEOUT_S + sweep_execution.WORKER_WAIT_S < 10.0
+    assert task_execution.CONNECT_TIMEOUT_S + task_execution.WORKER_WAIT_S < 10.0
     path = tmp_path / "s.toml"
     path.write_text(sweep_file_text(f'"{VELOCITY}" = [600, 1800]'))
     started = time.perf_counter()
@@ -225,7 +226,7 @@ def test_unreachable_scheduler_is_a_clear_error_not_a_hang(tmp_path):
 def test_a_scheduler_without_workers_is_a_clear_error(tmp_path, monkeypatch):
     from distributed import LocalCluster
 
-    monkeypatch.setattr(sweep_execution, "WORKER_WAIT_S", 0.5)
+    monkeypatch.setattr(task_execution, "WORKER_WAIT_S", 0.5)
     with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(InputError, match=r"the scheduler has no workers"):
             run_sweep(reduced_sweep({VELOCITY: [600]}), tmp_path / "out", scheduler=cluster.scheduler_address)
@@ -235,7 +236,7 @@ def test_a_scheduler_without_workers_is_a_clear_error(tmp_path, monkeypatch):
 def test_without_dask_the_sweep_runs_serially(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` raises ImportError
     run, executor = sweep_execution.choose_executor(None, None, False, 3)
-    assert run is sweep_execution._run_serial and "Dask not installed" in executor
+    assert run.executor.serial and "Dask not installed" in executor
     with pytest.raises(InputError, match=r"Dask is not installed"):
         sweep_execution.choose_executor("tcp://127.0.0.1:8786", None, False, 3)
 

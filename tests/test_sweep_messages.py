@@ -24,7 +24,7 @@ import xarray as xr
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.study import sweep_execution
+from tbsym.solve.methods import task_execution
 from tbsym.solve.io.results import RandomResponse, read_results, to_dataset
 from tbsym.solve.io.netcdf_files import write_netcdf
 from tbsym.solve.study.sweep import run_sweep
@@ -271,7 +271,7 @@ def test_an_interrupt_while_held_comes_after_the_block_and_threads_keep_it_block
     finished = []
     handler = signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt):
-        with sweep_execution._sigint_held():
+        with task_execution._sigint_held():
             signal.raise_signal(signal.SIGINT)  # pending: blocked in this thread
             thread = threading.Thread(target=lambda: seen_by_thread.append(_blocked_in_this_thread()))
             thread.start()

@@ -1,4 +1,16 @@
-"""``tbsym mc [CASE] --samples N --seed S -o DIR [--chunk-size K]``: Monte Carlo simulation of a case."""
+"""``tbsym mc [CASE] --samples N --seed S -o DIR [--chunk-size K] [--workers K | --scheduler ADDR | --serial]``:
+Monte Carlo simulation of a case, its chunks on the sweeps' executor, resumable.
+
+Serial in-process is the default (no option): it is as fast as Dask for N up to the engine's
+widest run (1024 samples: wider chunks only pad), starts no cluster, and gives the numbers of
+earlier runs bit for bit. ``--workers K`` (a LocalCluster of K single-threaded processes) or
+``--scheduler ADDR`` split the samples into at least as many chunks as workers.
+
+Every finished chunk's sums are kept in ``DIR.partial`` beside DIR
+(:mod:`tbsym.solve.methods.montecarlo_checkpoints`): a killed run, run again with the same
+command, integrates only the chunks it had not finished; the folder is removed once DIR is
+written.
+"""
 
 from tbsym.commands.conventions import add_case, add_json, add_out, add_overwrite, add_quiet
 from tbsym.commands.run import add_assessment_switch
@@ -22,6 +34,12 @@ def add_arguments(parser) -> None:
         metavar="K",
         help="samples integrated together (default: as many as fit in memory); the numbers do not depend on it",
     )
+    parser.add_argument("--workers", type=int, default=None, metavar="K",
+                        help="run the chunks on a Dask LocalCluster of K single-threaded worker processes")
+    parser.add_argument("--scheduler", default=None, metavar="ADDR",
+                        help="run the chunks on the workers of a running Dask scheduler (e.g. tcp://host:8786)")
+    parser.add_argument("--serial", action="store_true",
+                        help="run the chunks one after another in this process (the default)")
     add_assessment_switch(parser)
     add_quiet(parser)
     add_json(parser)
@@ -30,9 +48,12 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from tbsym.solve.io.files import check_output_directory
+    from tbsym.solve.methods.task_execution import check_execution_options
 
-    check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
+    check_execution_options(args.scheduler, args.workers, args.serial)  # before anything else
+    target = check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
 
+    import sys
     import warnings
 
     from tbsym.commands.conventions import print_json, report_written
@@ -40,6 +61,7 @@ def run(args) -> int:
     from tbsym.solve.config.case import load_case
     from tbsym.solve.io.progress import phase_log, step_progress
     from tbsym.solve.methods.montecarlo import run_mc_case
+    from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
     from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
@@ -48,17 +70,24 @@ def run(args) -> int:
     with phase_log("mc", enabled=not args.quiet) as log:
         case = with_assessment_switch(load_case(args.case), args.assess)
         figure_outputs = check_figure_outputs(args.figures, case)  # before computing
+        checkpoints = Checkpoints(checkpoint_folder(target), shown=f"{str(args.out).rstrip('/')}.partial")
+        executor = _executor(args)  # connects to --scheduler now: an unreachable one fails before the model
+        notice = (lambda line: None) if args.quiet else (lambda line: print(f"tbsym mc: {line}", file=sys.stderr))
+        if log is not None and not executor.serial:
+            log.line(f"chunks on {executor.description}")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("always")
                 warnings.formatwarning = lambda message, *rest: f"tbsym mc: warning: {message}\n"
                 with step_progress("Monte Carlo", enabled=not args.quiet, building="building the model") as progress:
-                    response = run_mc_case(case, args.samples, args.seed, args.chunk_size, progress)
+                    response = run_mc_case(case, args.samples, args.seed, args.chunk_size, progress,
+                                           executor=executor, checkpoints=checkpoints, notify=notice)
         finally:
             warnings.formatwarning = previous_format
         directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
                                                    figure_outputs=figure_outputs,
                                                    notify=figure_notice("mc", args.quiet))
+        checkpoints.remove()  # the result is published: its chunks are no longer needed
         if log is not None:
             attrs = response.attrs
             earthquake = f" ({attrs['earthquake_input']} earthquake)" if "earthquake_input" in attrs else ""
@@ -73,6 +102,15 @@ def run(args) -> int:
             print("\n".join(assessment_lines(report)))
     report_written(directory, args)
     return 0
+
+
+def _executor(args):
+    """Serial unless --workers or --scheduler asks for Dask (module notes)."""
+    from tbsym.solve.methods.task_execution import Executor, choose_executor
+
+    if args.workers is None and args.scheduler is None:
+        return Executor("serial, in-process")
+    return choose_executor(args.scheduler, args.workers, False, n_tasks=args.workers or 1 << 30)
 
 
 def _print_table(directory, case, response) -> None:

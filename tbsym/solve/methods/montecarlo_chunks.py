@@ -36,7 +36,7 @@ Starting from rest earlier, on an extended lead-in, would only approach this sta
 Reproducibility and memory
 --------------------------
 Chunks bound memory; their size follows from a memory budget (:data:`MEMORY_BUDGET_BYTES`) or is
-given. The same seed gives bit-for-bit the same numbers whatever the chunk size, on any CPU,
+given. Every sample's response is the same bit for bit whatever the chunk size, on any CPU,
 because a sample meets the same floating-point operations in every chunking:
 
 * every engine run has the same width, :func:`run_width` (a multiple of :data:`COLUMN_QUANTUM`
@@ -50,12 +50,15 @@ because a sample meets the same floating-point operations in every chunking:
   saves memory, not time;
 * inputs are evaluated element-wise (interpolation by ufuncs, profiles by sparse row products),
   never by width-dependent kernels;
-* sums of squares are accumulated sample by sample in sample order; a sample's extremes are
-  exact (max/min of the element-wise ``mean + y``;
+* a sample's extremes are exact (max/min of the element-wise ``mean + y``;
   :class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums`).
 
-Two runs that differ in N (hence in width) agree to rounding only: relative differences of
-order 1e-6 of an output's peak SD in single precision, 1e-13 in double.
+The sums of squares are accumulated sample by sample within a chunk and the chunks' sums added
+in chunk order (each chunk may run on another worker): the same chunk plan gives the same bits,
+another chunk size the same numbers to rounding (a relative 1e-16 per chunk). Two runs that
+differ in N (hence in width), or in the number of workers the width was chosen for
+(:func:`chunk_plan`'s ``slots``), agree to rounding only: relative differences of order 1e-6 of
+an output's peak SD in single precision, 1e-13 in double.
 
 Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances in unit².
 """
@@ -273,18 +276,22 @@ def _available_memory() -> int | None:
 
 
 def chunk_plan(plan: McPlan, n_samples: int, chunk_size: int | None = None,
-               memory_budget: int = MEMORY_BUDGET_BYTES) -> tuple[int, int]:
+               memory_budget: int = MEMORY_BUDGET_BYTES, slots: int = 1) -> tuple[int, int]:
     """``(chunk, width)``: samples per chunk and per engine run (each source).
 
-    Without ``chunk_size`` the chunk is the largest that fits ``memory_budget`` (bytes), at most the
-    run width; a given ``chunk_size`` above the width is lowered to it. InputError if a given chunk
-    needs more memory than is free.
+    Without ``chunk_size`` the chunk is the largest that fits ``memory_budget`` (bytes, per chunk),
+    at most the run width; a given ``chunk_size`` above the width is lowered to it. ``slots``:
+    chunks that run at once (workers); above 1 the width is that of ceil(N / slots) samples and
+    an automatic chunk at most that many, so that the N samples make at least ``slots`` chunks,
+    each no wider than it needs (one worker: the plan of the module notes). InputError if a given
+    chunk needs more memory than is free.
     """
-    width = run_width(n_samples)
+    share = n_samples if slots <= 1 else math.ceil(n_samples / slots)
+    width = run_width(share)
     fixed = plan.bytes_per_run(width)
     per_sample = max(plan.bytes_per_sample(), 1)
     if chunk_size is None:
-        return int(max(1, min(width, n_samples, (memory_budget - fixed) // per_sample))), width
+        return int(max(1, min(width, share, (memory_budget - fixed) // per_sample))), width
     chunk = min(chunk_size, width, n_samples)
     needed = fixed + per_sample * chunk
     available = _available_memory()

@@ -76,10 +76,16 @@ def samples_for_half_width(target: float, level: float = CONFIDENCE_LEVEL) -> in
 class EnsembleSums:
     """Sums over samples of y and y² (n_out, nt) per source and for the combined response, and
     (while ``capacity`` lasts) every sample's extremes over time of the whole output ``mean + y``,
-    accumulated one sample at a time in sample order (bit-for-bit the same for any chunking).
+    accumulated one sample at a time in sample order.
 
     ``maximum``/``minimum`` (len(names), n_out, capacity): row k of ``names`` (the sources, then
     "combined" when there are several), column i sample i; the unit of each output.
+
+    A run's sums are the sums of its segments (consecutive samples, each accumulated from zero
+    where it was integrated, perhaps on another machine) added in sample order
+    (:meth:`merge`): the same segments give the same bits, other segment cuts the same numbers
+    to rounding (a relative 1e-16 per segment). What a segment's sums are on disk:
+    :meth:`arrays` and :meth:`from_arrays`.
     """
 
     def __init__(self, sources: tuple[str, ...], n_out: int, nt: int, capacity: int = 0):
@@ -119,3 +125,53 @@ class EnsembleSums:
         np.add(mean, y, out=self._whole)  # element-wise, and max/min are exact: chunking cannot matter
         np.max(self._whole, axis=1, out=self.maximum[row, :, self.count])
         np.min(self._whole, axis=1, out=self.minimum[row, :, self.count])
+
+    def merge(self, other: "EnsembleSums") -> None:
+        """Add the sums of ``other``, the segment of samples that follows this one's (same
+        sources, outputs and times); its extremes become the next columns while capacity lasts."""
+        if other.names != self.names or other.square[self.names[0]].shape != self.square[self.names[0]].shape:
+            raise ValueError("EnsembleSums.merge: the sums of another run's sources, outputs or times")
+        for name in self.names:
+            self.square[name] += other.square[name]
+            self.linear[name] += other.linear[name]
+        kept = max(0, min(other.count, other.maximum.shape[2], self.maximum.shape[2] - self.count))
+        self.maximum[:, :, self.count : self.count + kept] = other.maximum[:, :, :kept]
+        self.minimum[:, :, self.count : self.count + kept] = other.minimum[:, :, :kept]
+        self.count += other.count
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The sums as named arrays (for :func:`numpy.savez`): ``square``/``linear`` (len(names),
+        n_out, nt; unit² and unit), ``maximum``/``minimum`` (unit), ``count`` and ``names``."""
+        return {"names": np.array(self.names), "count": np.array(self.count),
+                "square": np.stack([self.square[name] for name in self.names]),
+                "linear": np.stack([self.linear[name] for name in self.names]),
+                "maximum": self.maximum[:, :, : self.count], "minimum": self.minimum[:, :, : self.count]}
+
+    @classmethod
+    def from_arrays(cls, sources: tuple[str, ...], arrays) -> "EnsembleSums":
+        """The sums that :meth:`arrays` gave, for ``sources``; ValueError if they are another's."""
+        square, linear = np.asarray(arrays["square"], float), np.asarray(arrays["linear"], float)
+        count = int(arrays["count"])
+        sums = cls(tuple(sources), square.shape[1], square.shape[2], capacity=count)
+        if tuple(str(name) for name in arrays["names"]) != sums.names or square.shape[0] != len(sums.names) \
+                or linear.shape != square.shape or np.shape(arrays["maximum"]) != sums.maximum.shape:
+            raise ValueError("the sums of other sources, outputs or samples")
+        for row, name in enumerate(sums.names):
+            sums.square[name][...] = square[row]
+            sums.linear[name][...] = linear[row]
+        sums.maximum[...] = arrays["maximum"]
+        sums.minimum[...] = arrays["minimum"]
+        sums.count = count
+        return sums
+
+    def __getstate__(self):
+        # the scratch arrays of add_sample are not shipped (a chunk's sums cross to the client)
+        state = self.__dict__.copy()
+        for scratch in ("_square", "_total", "_whole"):
+            state[scratch] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        shape = self.square[self.names[0]].shape
+        self._square, self._total, self._whole = np.empty(shape), np.empty(shape), np.empty(shape)

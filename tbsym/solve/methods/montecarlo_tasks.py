@@ -1,0 +1,103 @@
+"""Monte Carlo chunks as tasks: one chunk integrated and reduced to its ensemble sums, in-process or on a worker.
+
+A task (:class:`ChunkTask`) integrates samples ``first … first + count − 1`` as one engine run
+(:func:`~tbsym.solve.methods.montecarlo_chunks.run_chunk`) and returns, instead of their
+histories (count × n_out × nt numbers, too many to ship), the ensemble sums of
+:class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums` of each of its *segments*: the
+chunk cut at the sample counts a run reports (``run_mc_checkpoints([50, 500, 5000])``), so that
+the statistics of the first n samples are sums of whole segments without an engine run being
+cut there. Each segment's sums start from zero; the run adds them in sample order.
+
+On a worker (:func:`run_chunk_task`) the plan is rebuilt from the case (a plan holds solver
+factorisations that do not pickle) once per worker process and kept for the run's next chunks
+(:data:`_WORKER_PLANS`, keyed by the run's plan token); its warnings were shown by the client.
+
+Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), sums of squares in unit².
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbsym.errors import InputError
+from tbsym.solve.config.case import Case
+from tbsym.solve.engine.newmark_stability import NonFiniteStateError
+from tbsym.solve.methods.montecarlo_chunks import McPlan, chunk_inputs, plan_case, run_chunk
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums
+from tbsym.solve.methods.runner import integration_guard
+
+# The plans a worker process built, by plan token: the last run's only.
+_WORKER_PLANS: dict[str, McPlan] = {}
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Chunk ``index`` of a run: samples ``first … first + count − 1`` of ``seed`` in engine runs
+    ``width`` samples wide, its segments cut before the samples in ``cuts`` (absolute sample
+    indices inside the chunk); ``case`` and ``sources`` (None: the case's) rebuild the plan on a
+    worker, ``token`` names it."""
+
+    index: int
+    first: int
+    count: int
+    width: int
+    seed: int
+    cuts: tuple[int, ...]
+    case: Case
+    sources: list | None
+    token: str
+
+
+@dataclass
+class ChunkResult:
+    """What a chunk returns: the sums of each of its segments, in sample order, and the gravity
+    mean (n_out, nt; the outputs' units)."""
+
+    index: int
+    segments: list[EnsembleSums]
+    mean: np.ndarray
+
+
+def segment_cuts(first: int, count: int, counts) -> tuple[int, ...]:
+    """The sample counts strictly inside chunk ``first … first + count − 1``: where its segments end."""
+    return tuple(n for n in sorted(counts) if first < n < first + count)
+
+
+def chunk_sums(plan: McPlan, task: ChunkTask, progress=None, step_offset: int = 0,
+               total_steps: int | None = None) -> ChunkResult:
+    """Integrate chunk ``task`` on ``plan`` and reduce it to its segments' ensemble sums (each
+    sample's extremes included; ``mean + y`` with the chunk's own gravity mean). ``progress`` as
+    for :func:`run_chunk`. A blow-up is an InputError of one line naming the time and DOF."""
+    inputs = chunk_inputs(plan, task.seed, task.first, task.count, task.width)
+    with integration_guard(plan.model, float(plan.time[1] - plan.time[0])):
+        histories, mean = run_chunk(plan, inputs, progress, step_offset, total_steps)
+    del inputs
+    ends = [cut - task.first for cut in task.cuts] + [task.count]
+    segments, start = [], 0
+    n_out, nt = mean.shape
+    for end in ends:
+        sums = EnsembleSums(plan.sources, n_out, nt, capacity=end - start)
+        for j in range(start, end):
+            sums.add_sample([histories[source][j] for source in plan.sources], mean)
+        segments.append(sums)
+        start = end
+    return ChunkResult(task.index, segments, mean)
+
+
+def run_chunk_task(task: ChunkTask) -> ChunkResult:
+    """:func:`chunk_sums` on a worker: the plan of ``task.token`` built here once. A blow-up
+    comes back as a plain InputError (its message kept), which pickles."""
+    plan = _WORKER_PLANS.get(task.token)
+    if plan is None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the client showed them when it planned the run
+            plan = plan_case(task.case, task.sources)
+        _WORKER_PLANS.clear()
+        _WORKER_PLANS[task.token] = plan
+    try:
+        return chunk_sums(plan, task)
+    except NonFiniteStateError as error:
+        raise InputError(str(error)) from None
