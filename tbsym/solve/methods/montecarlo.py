@@ -116,7 +116,7 @@ def run_mc_checkpoints(case: Case, counts, seed: int, chunk_size: int | None = N
             notify(f"{checkpoints.shown}: chunk(s) {', '.join(map(str, checkpoints.unreadable))} unreadable, "
                    "integrated again")
     token = digest({**identity, "width": width})
-    tasks = [ChunkTask(index, first, count, width, seed, segment_cuts(first, count, counts), case,
+    tasks = [ChunkTask(index, first, count, width, seed, segment_cuts(first, count, counts), plan.case,
                        sources, token)
              for index, (first, count) in enumerate(ranges) if index not in finished]
     total = EnsembleSums(plan.sources, len(plan.model.outputs), plan.time.size, capacity=n_total)

@@ -1,0 +1,273 @@
+"""Monte Carlo chunks as tasks: on a Dask LocalCluster the numbers of a serial run, a killed run
+resumed from its checkpoints with the numbers of an uninterrupted one, and the options of
+`tbsym mc` for where the chunks run.
+
+The small Monte Carlo case of tests/conftest.py (two vehicles, both sources, 2 s at Δt = 0.01 s)
+for the numbers, tests/data/tiny_train.toml for the command.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tbsym.cli import main
+from tbsym.errors import InputError
+from tbsym.solve.methods import montecarlo, montecarlo_tasks
+from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
+from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
+from tbsym.solve.methods.montecarlo_chunks import plan_case
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums
+from tbsym.solve.methods.task_execution import choose_executor
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = REPO / "tests" / "data" / "tiny_train.toml"
+SEED = 7
+# Serial against Dask in double precision: a worker's BLAS is single-threaded and may round a
+# product's sums in another order (the sweeps' tolerance, tests/test_sweep.py).
+DASK_RTOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def case_and_plan(small_case):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the small case's coarse step, on purpose
+        case = small_case("monte_carlo", analysis__precision="double")
+        return case, plan_case(case)
+
+
+def peak_relative(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest |a − b| over the peak |b| of each output (rows of the last-but-one axis)."""
+    peak = np.max(np.abs(b), axis=-1, keepdims=True)
+    return float(np.max(np.abs(a - b) / np.where(peak > 0, peak, 1.0)))
+
+
+class Interrupt(Exception):
+    """The injected failure of a chunk (a kill, as far as the run can tell)."""
+
+
+def counting_chunks(monkeypatch, fail_after: int | None = None, failure=Interrupt) -> list[int]:
+    """Count (and, after ``fail_after`` chunks, raise ``failure`` in) the chunks a serial run integrates."""
+    computed: list[int] = []
+    original = montecarlo_tasks.chunk_sums
+
+    def chunk_sums(plan, task, *args):
+        if fail_after is not None and len(computed) == fail_after:
+            raise failure(f"chunk {task.index}")
+        computed.append(task.index)
+        return original(plan, task, *args)
+
+    monkeypatch.setattr(montecarlo, "chunk_sums", chunk_sums)
+    return computed
+
+
+# ---------------------------------------------------------------- the sums of segments
+
+
+def test_merged_segment_sums_are_the_one_pass_sums_and_keep_every_sample_extreme():
+    rng = np.random.default_rng(3)
+    samples = rng.standard_normal((9, 2, 3, 5))  # sample, source, output, time
+    mean = rng.standard_normal((3, 5))
+    whole = EnsembleSums(("a", "b"), 3, 5, capacity=9)
+    for y in samples:
+        whole.add_sample(list(y), mean)
+    merged = EnsembleSums(("a", "b"), 3, 5, capacity=9)
+    for first, last in ((0, 4), (4, 5), (5, 9)):
+        part = EnsembleSums(("a", "b"), 3, 5, capacity=last - first)
+        for y in samples[first:last]:
+            part.add_sample(list(y), mean)
+        merged.merge(EnsembleSums.from_arrays(("a", "b"), part.arrays()))  # through the checkpoint form
+    assert merged.count == 9
+    for name in ("a", "b", "combined"):
+        np.testing.assert_allclose(merged.square[name], whole.square[name], rtol=1e-14)
+        np.testing.assert_allclose(merged.linear[name], whole.linear[name], rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(merged.square["combined"], np.sum(samples.sum(axis=1) ** 2, axis=0), rtol=1e-14)
+    np.testing.assert_array_equal(merged.maximum, whole.maximum)  # max/min are exact
+    np.testing.assert_array_equal(merged.minimum, whole.minimum)
+    np.testing.assert_array_equal(whole.maximum[2], np.max(mean + samples.sum(axis=1), axis=-1).T)
+
+
+def test_checkpoint_counts_are_segments_of_one_engine_run(case_and_plan, monkeypatch):
+    case, plan = case_and_plan
+    computed = counting_chunks(monkeypatch)
+    runs = run_mc_checkpoints(case, [3, 8], seed=SEED, plan=plan)
+    alone = run_mc_case(case, 3, seed=SEED, plan=plan)
+    assert computed == [0, 0]  # one chunk for the 8-sample run (cut into 3 + 5), one for the 3 alone
+    # the same engine width (64) and column places: the first 3 samples' sums are the same bits
+    np.testing.assert_array_equal(runs[3].variance, alone.variance)
+    np.testing.assert_array_equal(runs[3].sample_max, runs[8].sample_max[..., :3])
+
+
+# ---------------------------------------------------------------- serial against Dask
+
+
+def test_chunks_on_a_two_worker_cluster_give_the_serial_numbers(case_and_plan):
+    pytest.importorskip("distributed")
+    case, plan = case_and_plan
+    started = time.perf_counter()
+    serial = run_mc_case(case, 20, seed=SEED, plan=plan)  # one chunk of 20, 64 wide
+    serial_s = time.perf_counter() - started
+    executor = choose_executor(None, 2, False, 2)
+    assert executor.slots == 2 and not executor.serial
+    started = time.perf_counter()
+    chunks: list[tuple[int, bool]] = []
+    dask = run_mc_checkpoints(case, [20], seed=SEED, plan=plan, executor=executor,
+                              on_chunk=lambda index, computed: chunks.append((index, computed)))[20]
+    dask_s = time.perf_counter() - started
+    print(f"20 samples: serial {serial_s:.2f} s, 2 workers {dask_s:.2f} s (cluster start included)")
+    assert dask.attrs["n_chunks"] == 2 and serial.attrs["n_chunks"] == 1  # at least a chunk per worker
+    assert sorted(index for index, computed in chunks if computed) == [0, 1]
+    for name in ("variance", "combined_variance", "sd_lower", "sd_upper", "mean"):
+        assert peak_relative(getattr(dask, name), getattr(serial, name)) < DASK_RTOL, name
+    assert peak_relative(dask.sample_max, serial.sample_max) < DASK_RTOL
+    assert dask.n_samples == 20 and dask.seed == SEED
+
+
+@pytest.mark.slow  # about 20 s on the shared 2-core machine (a cluster started, 7 chunks)
+def test_a_serial_run_stopped_after_two_chunks_resumes_on_a_two_worker_cluster(case_and_plan, monkeypatch, tmp_path):
+    pytest.importorskip("distributed")
+    case, plan = case_and_plan
+    serial = run_mc_case(case, 20, seed=SEED, plan=plan)
+    executor = choose_executor(None, 2, False, 2)
+    chunks: list[tuple[int, bool]] = []
+    # a serial run of 5 chunks stopped after 2, resumed on the cluster: only 3 chunks computed
+    folder = tmp_path / "out.partial"
+    computed = counting_chunks(monkeypatch, fail_after=2)
+    with pytest.raises(Interrupt):
+        run_mc_case(case, 20, seed=SEED, chunk_size=4, plan=plan, checkpoints=Checkpoints(folder))
+    assert computed == [0, 1] and sorted(p.name for p in folder.glob("chunk-*")) == ["chunk-00000.npz",
+                                                                                     "chunk-00001.npz"]
+    chunks.clear()
+    resumed = run_mc_checkpoints(case, [20], seed=SEED, chunk_size=4, plan=plan, executor=executor,
+                                 checkpoints=Checkpoints(folder),
+                                 on_chunk=lambda index, computed: chunks.append((index, computed)))[20]
+    assert sorted(chunks) == [(0, False), (1, False), (2, True), (3, True), (4, True)]
+    assert resumed.attrs["n_chunks"] == 5  # the serial run's chunk plan, recorded, not the cluster's
+    for name in ("variance", "combined_variance", "sd_upper"):
+        assert peak_relative(getattr(resumed, name), getattr(serial, name)) < DASK_RTOL, name
+
+
+# ---------------------------------------------------------------- resuming
+
+
+def test_a_run_stopped_after_two_chunks_resumes_with_the_numbers_of_an_uninterrupted_run(case_and_plan,
+                                                                                         monkeypatch, tmp_path):
+    case, plan = case_and_plan
+    folder = tmp_path / "out.partial"
+    computed = counting_chunks(monkeypatch)
+    reference = run_mc_case(case, 12, seed=SEED, chunk_size=4, plan=plan)
+    assert computed == [0, 1, 2]
+    computed = counting_chunks(monkeypatch, fail_after=2)
+    with pytest.raises(Interrupt):
+        run_mc_case(case, 12, seed=SEED, chunk_size=4, plan=plan, checkpoints=Checkpoints(folder))
+    assert computed == [0, 1]
+    fingerprint = json.loads((folder / "fingerprint.json").read_text())
+    assert fingerprint["seed"] == SEED and fingerprint["n_samples"] == [12]
+    assert fingerprint["plan"]["ranges"] == [[0, 4], [4, 4], [8, 4]]
+    assert fingerprint["precision"] == "double" and fingerprint["tbsym_version"]
+
+    # another seed, sample count or chunk size is refused, the checkpoints kept
+    for changes, said in (({"seed": SEED + 1}, f"seed {SEED} (here {SEED + 1})"),
+                          ({"n_samples": 24}, "n samples 12 (here 24)"),
+                          ({"chunk_size": 5}, "chunk size 4 (here 5)")):
+        arguments = {"n_samples": 12, "seed": SEED, "chunk_size": 4} | changes
+        with pytest.raises(InputError, match=r"^" + str(folder) + r": checkpoints of another run \(.*"
+                           + said.replace("(", r"\(").replace(")", r"\)")) as refusal:
+            run_mc_case(case, plan=plan, checkpoints=Checkpoints(folder), **arguments)
+        assert "\n" not in str(refusal.value) and f"remove {folder}" in str(refusal.value)
+    louder = dataclasses.replace(case, text=case.text + "# louder\n")
+    with pytest.raises(InputError, match=r"the case file's text differs"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the small case's coarse step
+        run_mc_case(louder, 12, seed=SEED, chunk_size=4, checkpoints=Checkpoints(folder))
+    assert sorted(p.name for p in folder.iterdir()) == ["chunk-00000.npz", "chunk-00001.npz", "fingerprint.json"]
+
+    # a chunk file a power loss truncated is integrated again; the others are read back
+    (folder / "chunk-00001.npz").write_bytes(b"PK\x03\x04 truncated")
+    computed = counting_chunks(monkeypatch)
+    said: list[str] = []
+    resumed = run_mc_case(case, 12, seed=SEED, plan=plan, checkpoints=Checkpoints(folder), notify=said.append)
+    assert computed == [1, 2]  # chunk 0 from its checkpoint; no --chunk-size: the recorded plan
+    assert said == [f"resuming from {folder}: 1 of 3 chunk(s) finished",
+                    f"{folder}: chunk(s) 1 unreadable, integrated again"]
+    # in-process, the same chunk plan: the same sums added in the same order, bit for bit
+    for name in ("variance", "combined_variance", "sd_lower", "sd_upper", "mean", "sample_max", "sample_min"):
+        np.testing.assert_array_equal(getattr(resumed, name), getattr(reference, name), err_msg=name)
+    assert resumed.attrs == reference.attrs
+
+
+def test_a_folder_that_is_not_a_checkpoint_folder_is_refused(case_and_plan, tmp_path):
+    case, plan = case_and_plan
+    folder = tmp_path / "out.partial"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"out.partial: not a tbsym mc checkpoint folder \(it holds notes.txt\)"):
+        run_mc_case(case, 4, seed=SEED, plan=plan, checkpoints=Checkpoints(folder))
+    assert checkpoint_folder(tmp_path / "a" / "b") == (tmp_path / "a" / "b.partial").resolve()
+
+
+# ---------------------------------------------------------------- the command
+
+
+def test_tbsym_mc_killed_after_two_chunks_resumes_with_the_same_command(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "mc"
+    command = ["mc", str(TINY), "--samples", "8", "--seed", "3", "-o", str(out), "--chunk-size", "2", "-q"]
+    computed = counting_chunks(monkeypatch, fail_after=2, failure=lambda text: KeyboardInterrupt())
+    assert main(command) == 130
+    assert capsys.readouterr().err.strip() == "tbsym mc: interrupted"
+    assert not out.exists() and sorted(p.name for p in (tmp_path / "mc.partial").iterdir()) == [
+        "chunk-00000.npz", "chunk-00001.npz", "fingerprint.json"]
+    assert main(command[:5] + ["4"] + command[6:]) == 2  # another seed: refused, one line
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "seed 3 (here 4)" in err and f"{out}.partial" in err
+    assert not out.exists()
+
+    computed = counting_chunks(monkeypatch)
+    assert main(command) == 0
+    assert computed == [2, 3]  # the two finished chunks are not integrated again
+    assert (out / "results.nc").is_file() and not (tmp_path / "mc.partial").exists()
+    again = tmp_path / "again"
+    assert main(command[:7] + [str(again)] + command[8:]) == 0
+    assert computed == [2, 3, 0, 1, 2, 3]
+    from tbsym.solve.io.results import read_results
+
+    first, second = read_results(out), read_results(again)
+    np.testing.assert_array_equal(first["variance"].values, second["variance"].values)
+    np.testing.assert_array_equal(first["sd"].values, second["sd"].values)
+
+
+@pytest.mark.parametrize("options, said", [
+    (["--workers", "0"], "--workers = 0: expected an integer >= 1"),
+    (["--workers", "2", "--serial"], "--workers 2 and --serial exclude each other"),
+    (["--serial", "--scheduler", "tcp://127.0.0.1:9"], "--serial and --scheduler exclude each other"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "--workers sets the size of a LocalCluster"),
+    (["--scheduler", "not an address::"], "--scheduler not an address::: not a scheduler address"),
+])
+def test_bad_execution_options_are_one_line_and_leave_nothing(tmp_path, capsys, options, said):
+    out = tmp_path / "mc"
+    assert main(["mc", str(TINY), "--samples", "4", "--seed", "1", "-o", str(out), *options]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and said in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unreachable_scheduler_is_one_line_within_seconds_and_leaves_nothing(tmp_path):
+    pytest.importorskip("distributed")
+    started = time.perf_counter()
+    completed = subprocess.run(
+        [sys.executable, "-m", "tbsym", "mc", str(TINY), "--samples", "4", "--seed", "1", "-o",
+         str(tmp_path / "mc"), "--scheduler", "tcp://127.0.0.1:9"],
+        capture_output=True, text=True, timeout=60, cwd=REPO,
+    )
+    assert completed.returncode == 2, completed.stderr
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--scheduler tcp://127.0.0.1:9: cannot connect" in lines[0], completed.stderr
+    assert time.perf_counter() - started < 30
+    assert list(tmp_path.iterdir()) == []
