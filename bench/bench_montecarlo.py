@@ -39,6 +39,7 @@ import numpy as np
 
 from tbsym.solve.methods import montecarlo as mc
 from tbsym.solve.methods import montecarlo_chunks as chunks
+from tbsym.solve.methods import montecarlo_tasks as tasks
 from tbsym.solve.methods.montecarlo_statistics import samples_for_half_width
 from tbsym.solve.excitation.inputs import GroundInput
 from tbsym.solve.config.case import load_case
@@ -159,7 +160,7 @@ def main() -> None:
     planned = time.perf_counter()
     chunk, width = chunks.chunk_plan(plan, args.samples)
     generation = [0.0]
-    original = mc.chunk_inputs  # the run looks it up in tbsym.solve.methods.montecarlo, where it is patched
+    original = tasks.chunk_inputs  # a chunk task looks it up in tbsym.solve.methods.montecarlo_tasks, patched there
 
     def timed_inputs(*a, **k):
         begin = time.perf_counter()
@@ -167,11 +168,11 @@ def main() -> None:
         generation[0] += time.perf_counter() - begin
         return result
 
-    mc.chunk_inputs = timed_inputs
+    tasks.chunk_inputs = timed_inputs
     try:
         response = mc.run_mc_case(case, args.samples, args.seed, plan=plan, progress=step_reporter("MC"))
     finally:
-        mc.chunk_inputs = original
+        tasks.chunk_inputs = original
     end = time.perf_counter()
     mc_wall = end - start
     print(f"MC:  {args.samples} samples ({response.attrs['n_chunks']} chunk(s) of {chunk}, run width {width}), "

@@ -176,11 +176,11 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
 
     ``case`` as in :func:`run` (``None``: Sect. 6.1). ``n_samples`` (≥ 2) seeded samples of
     every source; ``seed`` (integer ≥ 0) fixes them: sample i depends on (seed, i) only, and
-    the numbers do not depend on ``chunk_size`` (samples integrated together; default as many
-    as fit in memory). Returns a :class:`RandomResponse` (method ``"monte_carlo"``): the
-    ensemble variance (unit²) per source and combined, the gravity mean (unit), 95 %
-    chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every sample's maximum and
-    minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
+    ``chunk_size`` (samples integrated together; default as many as fit in memory) changes
+    the numbers by rounding only (relative 1e-14). Returns a :class:`RandomResponse` (method
+    ``"monte_carlo"``): the ensemble variance (unit²) per source and combined, the gravity mean
+    (unit), 95 % chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every
+    sample's maximum and minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
     ``progress`` and ``sources`` as in :func:`run` (no PSD figures; the running-safety events of
     ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
 

@@ -32,7 +32,8 @@ def add_arguments(parser) -> None:
         type=int,
         default=None,
         metavar="K",
-        help="samples integrated together (default: as many as fit in memory); the numbers do not depend on it",
+        help="samples integrated together (default: as many as fit in memory); the numbers depend on it by "
+             "rounding only",
     )
     parser.add_argument("--workers", type=int, default=None, metavar="K",
                         help="run the chunks on a Dask LocalCluster of K single-threaded worker processes")
