@@ -271,3 +271,48 @@ def test_an_unreachable_scheduler_is_one_line_within_seconds_and_leaves_nothing(
     assert len(lines) == 1 and "--scheduler tcp://127.0.0.1:9: cannot connect" in lines[0], completed.stderr
     assert time.perf_counter() - started < 30
     assert list(tmp_path.iterdir()) == []
+
+
+def test_tbsym_mc_killed_with_sigkill_resumes_from_the_chunks_on_disk(tmp_path, small_case, monkeypatch):
+    """A real kill -9 between two chunks: the chunk files written so far are whole (temporary
+    name, flushed, renamed), and the same command integrates only the others."""
+    import os
+    import signal
+
+    from tbsym.solve.io.toml_writer import toml_text
+
+    path = tmp_path / "small.toml"
+    path.write_text(toml_text(small_case.table("monte_carlo")), encoding="utf-8")
+    out, partial = tmp_path / "mc", tmp_path / "mc.partial"
+    command = ["mc", str(path), "--samples", "24", "--seed", "5", "--chunk-size", "3", "-o", str(out), "-q"]
+    process = subprocess.Popen([sys.executable, "-m", "tbsym", *command], cwd=REPO, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    try:
+        deadline = time.monotonic() + 120
+        while process.poll() is None and len(list(partial.glob("chunk-*.npz"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    kept = sorted(int(p.stem.split("-")[1]) for p in partial.glob("chunk-*.npz"))
+    assert 2 <= len(kept) < 8 and not out.exists()
+    computed = counting_chunks(monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the small case's coarse step
+        assert main(command) == 0
+    assert sorted(computed) == sorted(set(range(8)) - set(kept))
+    assert (out / "results.nc").is_file() and not partial.exists()
+
+
+def test_tbsym_mc_on_a_running_scheduler_writes_the_result_of_a_serial_run(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    command = ["mc", str(TINY), "--samples", "6", "--seed", "2", "--chunk-size", "2", "-q"]
+    assert main([*command, "-o", str(tmp_path / "serial")]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        assert main([*command, "-o", str(tmp_path / "dask"), "--scheduler", cluster.scheduler_address]) == 0
+    assert not (tmp_path / "dask.partial").exists()
+    from tbsym.solve.io.results import read_results
+
+    serial, dask = read_results(tmp_path / "serial"), read_results(tmp_path / "dask")
+    assert dask.attrs["n_chunks"] == serial.attrs["n_chunks"] == 3
+    assert peak_relative(dask["variance"].values, serial["variance"].values) < DASK_RTOL

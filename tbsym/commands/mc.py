@@ -74,7 +74,9 @@ def run(args) -> int:
         checkpoints = Checkpoints(checkpoint_folder(target), shown=f"{str(args.out).rstrip('/')}.partial")
         executor = _executor(args)  # connects to --scheduler now: an unreachable one fails before the model
         notice = (lambda line: None) if args.quiet else (lambda line: print(f"tbsym mc: {line}", file=sys.stderr))
-        if log is not None and not executor.serial:
+        if args.workers is not None and executor.serial:
+            notice(f"--workers {args.workers}: {executor.description}; pip install -e '.[distributed]' for workers")
+        elif log is not None and not executor.serial:
             log.line(f"chunks on {executor.description}")
         try:
             with warnings.catch_warnings():
@@ -85,6 +87,7 @@ def run(args) -> int:
                                            executor=executor, checkpoints=checkpoints, notify=notice)
         finally:
             warnings.formatwarning = previous_format
+            executor.close()  # a scheduler connection the run did not reach (refused checkpoints)
         directory, report = write_assessed_results(response, case, args.out, overwrite=args.overwrite,
                                                    figure_outputs=figure_outputs,
                                                    notify=figure_notice("mc", args.quiet))

@@ -83,6 +83,13 @@ class Executor:
             return
         _run_on_dask(self, function, tasks, report, prefix, keys, on_error)
 
+    def close(self) -> None:
+        """Close the connection to a scheduler that :meth:`run` did not get to use (it closes it
+        itself when it runs); nothing otherwise."""
+        if self.client is not None:
+            with contextlib.suppress(Exception):
+                self.client.close(timeout=2)
+
 
 def choose_executor(scheduler: str | None, workers: int | None, serial: bool, n_tasks: int) -> Executor:
     """Dask when available and not ``serial``: the scheduler at ``scheduler`` (connected now:
