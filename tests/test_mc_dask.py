@@ -131,7 +131,7 @@ def test_chunks_on_a_two_worker_cluster_give_the_serial_numbers(case_and_plan):
     assert dask.n_samples == 20 and dask.seed == SEED
 
 
-@pytest.mark.slow  # about 20 s on the shared 2-core machine (a cluster started, 7 chunks)
+@pytest.mark.slow  # 11–15 s on the shared 2-core machine: a second cluster start (the default run has one)
 def test_a_serial_run_stopped_after_two_chunks_resumes_on_a_two_worker_cluster(case_and_plan, monkeypatch, tmp_path):
     pytest.importorskip("distributed")
     case, plan = case_and_plan
@@ -146,11 +146,12 @@ def test_a_serial_run_stopped_after_two_chunks_resumes_on_a_two_worker_cluster(c
     assert computed == [0, 1] and sorted(p.name for p in folder.glob("chunk-*")) == ["chunk-00000.npz",
                                                                                      "chunk-00001.npz"]
     chunks.clear()
-    resumed = run_mc_checkpoints(case, [20], seed=SEED, chunk_size=4, plan=plan, executor=executor,
+    # no chunk size given: on its own the cluster would cut 2 chunks of 10; the recorded plan is kept
+    resumed = run_mc_checkpoints(case, [20], seed=SEED, plan=plan, executor=executor,
                                  checkpoints=Checkpoints(folder),
                                  on_chunk=lambda index, computed: chunks.append((index, computed)))[20]
     assert sorted(chunks) == [(0, False), (1, False), (2, True), (3, True), (4, True)]
-    assert resumed.attrs["n_chunks"] == 5  # the serial run's chunk plan, recorded, not the cluster's
+    assert resumed.attrs["n_chunks"] == 5 and resumed.attrs["chunk_size"] == 4
     for name in ("variance", "combined_variance", "sd_upper"):
         assert peak_relative(getattr(resumed, name), getattr(serial, name)) < DASK_RTOL, name
 

@@ -84,7 +84,8 @@ def run_mc_checkpoints(case: Case, counts, seed: int, chunk_size: int | None = N
     The chunks are tasks of ``executor`` (:mod:`tbsym.solve.methods.task_execution`; default
     serial, in-process), each returning its segments' sums (:mod:`montecarlo_tasks`), added in
     chunk order: the numbers of a Dask run equal a serial run's to rounding (a worker's BLAS sums
-    in its own order; relative 1e-12 of a variance in double precision, 1e-5 in single).
+    in its own order, and its chunks may be narrower: measured on the small test case, 128
+    samples, 2 workers, 1e-15 of an output's peak SD in double precision, 1e-7 in single).
     ``checkpoints`` (:class:`~tbsym.solve.methods.montecarlo_checkpoints.Checkpoints`): every
     finished chunk is saved there and a run of the same fingerprint resumes from them (the caller
     removes the folder once the result is kept). ``notify(line)`` hears of resumed chunks;
