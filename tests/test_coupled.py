@@ -454,3 +454,20 @@ def test_an_unstable_coupled_run_stops_naming_the_time_and_the_dof(paper, loco):
     assert 0 < raised.value.time <= t[-1] and raised.value.time == pytest.approx(t[len(reached)])
     assert 0 <= raised.value.dof < problem.n_dof
     assert f"DOF {raised.value.dof}" in str(raised.value)
+
+
+def test_ground_motion_reaches_the_wheelsets_past_the_bridge_as_the_dense_map_says(paper):
+    """ground_to_wheelsets (the points past the bridge applied as 3 × 2 blocks) equals W·ground."""
+    from tbsym.solve.model.coupled import StepState, TrainBridgeSystem
+    from tbsym.solve.model.train import Train
+
+    train = Train.from_names(["locomotive", "coach", "coach"], 50.0, 10.0)
+    system = TrainBridgeSystem(paper, train)
+    t = (paper.length + 10.0 + 30.0) / 50.0  # the front vehicle past the right abutment, the others on
+    step = StepState(system, t)
+    W, beyond = step.wheelset_map
+    assert beyond.size >= 4
+    rng = np.random.default_rng(2)
+    ground = rng.standard_normal((W.shape[-1], 5)) + 1j * rng.standard_normal((W.shape[-1], 5))
+    dense = np.einsum("vrg,gk->vrk", W, ground)
+    np.testing.assert_allclose(system.ground_to_wheelsets(step.contact, W, ground), dense, rtol=0, atol=1e-13)

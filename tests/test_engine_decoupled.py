@@ -100,8 +100,21 @@ def test_the_layout_batches_the_parts_off_the_bridge_and_follows_them_on():
     assert set(state.order[: state.n_coupled]) == set(range(PART)) | set(range(N_PARTS * PART, n))
     state.follow(*system.matrices(0.2))  # parts 0 and 1 on
     assert (state.n_coupled, state.count) == (2 * PART + BRIDGE, 2)
-    state.follow(*system.matrices(2.0))  # all off: the bridge alone is coupled, the parts batched
-    assert (state.n_coupled, state.size, state.count) == (BRIDGE, PART, N_PARTS)
+    state.follow(*system.matrices(2.0))  # all off: the largest part stays with the bridge, the others batched
+    assert (state.n_coupled, state.size, state.count) == (PART + BRIDGE, PART, N_PARTS - 1)
+
+
+def test_parts_are_the_runs_of_dofs_that_no_coupling_joins():
+    # a "vehicle" of two interleaved uncoupled motions (DOFs 0, 2, 4 and 1, 3) is one part; the
+    # largest component (5, 6, 8, 9), which spans DOF 7, comes first; the lone DOF 7 is a part of one
+    from tbsym.solve.engine.decoupled_step import uncoupled_parts
+
+    n = 10
+    K = np.eye(n)
+    for a, b in ((0, 2), (2, 4), (1, 3), (5, 6), (6, 9), (9, 8)):
+        K[a, b] = K[b, a] = 1.0
+    parts = uncoupled_parts(np.eye(n), np.zeros((n, n)), K)
+    assert [p.tolist() for p in parts] == [[5, 6, 8, 9], [0, 1, 2, 3, 4], [7]]
 
 
 def test_a_real_column_run_and_a_permuted_state_give_back_the_original_order():

@@ -166,7 +166,9 @@ def test_time_step_follows_highest_frequency(small_case):
     case = small_case(analysis={"duration": 2.0})
     model = build_model(case)
     t = time_axis(model, omega_max)
-    assert omega_max * (t[1] - t[0]) == pytest.approx(0.5)
+    assert omega_max * (t[1] - t[0]) == pytest.approx(1.5)  # prewarped columns (docs/model.md §11)
+    plain = small_case(analysis={"duration": 2.0, "prewarp": False})
+    assert omega_max * np.diff(time_axis(build_model(plain), omega_max)[:2])[0] == pytest.approx(0.5)
     with pytest.warns(UserWarning, match="coarse"):
         time_axis(build_model(coarse), omega_max)
 

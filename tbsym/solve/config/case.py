@@ -76,6 +76,18 @@ PRECISIONS = ("single", "double")
 POSITIVE = dict(minimum=0.0, include_minimum=False)  # the limits of a quantity > 0
 UNLOADING_LIMITS = dict(minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
 STEP_PER_RADIAN = 0.5  # Δt·ω_max above this draws a warning (Newmark period error ≈ (ωΔt)²/12)
+#: The default Δt·ω_max of a prewarped run (analysis.prewarp with average acceleration): the
+#: recurrence answers every harmonic column with the exact transfer function, so the step is set
+#: by the system's own variation in time, not by the top of the band (docs/model.md §11).
+PREWARPED_STEP_PER_RADIAN = 1.5
+
+
+
+def step_per_radian(case) -> float:
+    """The default (and largest quiet) Δt·ω_max of ``case``'s PEM and Monte Carlo runs."""
+    prewarped = case.prewarp and (float(case.newmark_gamma), float(case.newmark_beta)) == (0.5, 0.25)
+    return PREWARPED_STEP_PER_RADIAN if prewarped else STEP_PER_RADIAN
+
 
 SECTION_KEYS = {
     "case": ("name", "description"),

@@ -6,11 +6,11 @@ through the bridge, and a vehicle before or past the bridge to nothing: its rows
 outside its own coordinates. On the paper's case about 4.6 of 11 vehicles are off the bridge on
 average, and the dense product spends about half its operations on zeros.
 
-How: whenever the sparsity pattern of (M, C, K) changes, the DOFs are split into connected
-components (:func:`~tbsym.solve.engine.harmonic.independent_blocks`). The components of the size
-that occurs at least twice, has at least :data:`MIN_BATCHED_SIZE` DOFs and holds the most DOFs
-(the vehicles off the bridge) are *batched*; everything else (the bridge with the vehicles on
-it, lone or tiny parts) forms the *coupled group*. The state is held per DOF with its three rows side by side, in a DOF
+How: whenever the sparsity pattern of (M, C, K) changes, the DOFs are split into parts that no
+coupling joins (:func:`uncoupled_parts`). The parts of the size that occurs at least twice, has at
+least :data:`MIN_BATCHED_SIZE` DOFs and holds the most DOFs (the vehicles off the bridge) are
+*batched*; everything else (the bridge with the vehicles on it, lone or tiny parts) forms the
+*coupled group*. The state is held per DOF with its three rows side by side, in a DOF
 order that puts the coupled group first and each batched component after it, so that each is
 one contiguous block of rows:
 
@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.engine.harmonic import independent_blocks
 from tbsym.solve.engine.newmark_kernels import advance_predictors, explicit_inverse
 
 __all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
@@ -41,6 +40,34 @@ __all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
 #: Smallest component batched on its own; smaller ones (a bridge mode with no vehicle on the
 #: bridge is a component of one DOF) join the coupled group, where BLAS runs at its rate.
 MIN_BATCHED_SIZE = 8
+
+
+def uncoupled_parts(M, C, K) -> list[np.ndarray]:
+    """The DOFs of (M, C, K) as parts that no coupling joins: the largest connected component of
+    the matrices' pattern first, then the other DOFs in runs, in order.
+
+    A run is the smallest sequence of consecutive DOFs (the largest component's taken out) that
+    holds whole components: a vehicle off the bridge, whose lateral and vertical motions are
+    separate components with their coordinates interleaved, is one run; a bridge mode that
+    nothing couples is a run of one. The largest component (the bridge with the vehicles on it)
+    is taken out first because it spans the DOFs of the vehicles still before it.
+    """
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import connected_components
+
+    _, label = connected_components(csr_array((M != 0.0) | (C != 0.0) | (K != 0.0)), directed=False)
+    core = np.flatnonzero(label == np.argmax(np.bincount(label)))
+    rest = np.setdiff1d(np.arange(M.shape[0]), core)
+    if rest.size == 0:
+        return [core]
+    position = np.arange(rest.size)
+    rest_label = label[rest]
+    last = np.zeros(label.max() + 1, dtype=int)
+    np.maximum.at(last, rest_label, position)
+    reach = np.maximum.accumulate(last[rest_label])  # the furthest position joined to any up to here
+    ends = np.flatnonzero(reach == position)  # a run closes where nothing reaches beyond it
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    return [core] + [rest[a:b + 1] for a, b in zip(starts, ends)]
 
 
 def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -80,17 +107,16 @@ class DecoupledStep:
 
     # -- layout -----------------------------------------------------------------------------
     def _plan(self, M, C, K) -> np.ndarray:
-        """The DOF order for the components of (M, C, K): coupled group, then batched ones."""
-        parts = independent_blocks(M, C, K)
-        sizes = np.array([p.size for p in parts])
+        """The DOF order for the parts of (M, C, K): coupled group, then batched parts."""
+        core, *parts = uncoupled_parts(M, C, K)
+        sizes = np.array([p.size for p in parts], dtype=int)
         batched_size, batched_dofs = 0, 0  # the size class holding the most DOFs
         for size in np.unique(sizes):
             count = int(np.sum(sizes == size))
             if size >= MIN_BATCHED_SIZE and count >= 2 and count * size > batched_dofs:
                 batched_size, batched_dofs = int(size), int(count * size)
         batched = [p for p in parts if p.size == batched_size]
-        coupled = np.sort(np.concatenate([np.zeros(0, dtype=int)] + [p for p in parts if p.size != batched_size]))
-        batched.sort(key=lambda p: p[0])
+        coupled = np.sort(np.concatenate([core] + [p for p in parts if p.size != batched_size]))
         self.n_coupled, self.size, self.count = coupled.size, batched_size, len(batched)
         return np.concatenate([coupled, *batched]).astype(int)
 

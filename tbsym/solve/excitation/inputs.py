@@ -120,11 +120,18 @@ class GroundInput(InputSet):
             if self._wheelset.holds(step):  # the loads of the step formed every vehicle's
                 return self._wheelset.get(step, None)[np.asarray(vehicles, dtype=int)]
             return self.wheelset_motion(step, W[np.asarray(vehicles, dtype=int)])
-        return self._wheelset.get(step, lambda s: self.wheelset_motion(s, W))  # loads and outputs share it
+        return self._wheelset.get(step, lambda s: self.wheelset_motion(s))  # loads and outputs share it
 
-    def wheelset_motion(self, step: StepState, W: np.ndarray) -> np.ndarray:
-        """``[w; ẇ; ẅ]`` (len(W), 36, k) of the wheelset maps ``W`` (·, 12, 2N + 2P) at the step."""
-        return np.concatenate([_wheelset_times(W, part) for part in self.ground_points(step)], axis=1)
+    def wheelset_motion(self, step: StepState, W: np.ndarray | None = None) -> np.ndarray:
+        """``[w; ẇ; ẅ]`` (Nv, 36, k) at the step, or (len(W), 36, k) of the wheelset maps ``W``
+        (·, 12, 2N + 2P) of some vehicles."""
+        return np.concatenate([self._to_wheelsets(step, W, part) for part in self.ground_points(step)], axis=1)
+
+    @staticmethod
+    def _to_wheelsets(step: StepState, W, ground: np.ndarray) -> np.ndarray:
+        if W is None:
+            return step.system.ground_to_wheelsets(step.contact, step.wheelset_map[0], ground)
+        return _wheelset_times(W, ground)
 
 
 def _wheelset_times(W: np.ndarray, ground: np.ndarray) -> np.ndarray:

@@ -93,10 +93,9 @@ class PseudoEarthquake(GroundInput):
         w = self.omega
         return displacement, displacement * (1j * w), displacement * (-(w**2))
 
-    def wheelset_motion(self, step: StepState, W: np.ndarray) -> np.ndarray:
+    def wheelset_motion(self, step: StepState, W: np.ndarray | None = None) -> np.ndarray:
         # one product: rates and accelerations are iω and −ω² times the displacement (Eq. 29)
-        nv, rows, g = W.shape
-        w = real_times(W.reshape(nv * rows, g), self.ground_points(step)[0]).reshape(nv, rows, -1)
+        w = self._to_wheelsets(step, W, self.ground_points(step)[0])
         return np.concatenate([w, w * (1j * self.omega), w * (-(self.omega**2))], axis=1)
 
 

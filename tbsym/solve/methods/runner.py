@@ -30,7 +30,7 @@ from tbsym.solve.config.sources import case_sources
 from tbsym.solve.excitation.sources import RandomSource
 from tbsym.solve.methods.analysis import pem
 from tbsym.solve.model.bridge import BridgeModel, build_bridge
-from tbsym.solve.config.case import STEP_PER_RADIAN, Case
+from tbsym.solve.config.case import Case, step_per_radian
 from tbsym.solve.model.coupled import TrainBridgeSystem
 from tbsym.solve.engine.newmark_stability import (NonFiniteStateError, bounded_displacements,
                                            newmark_spectral_radius, newmark_stability_limit)
@@ -148,7 +148,7 @@ def check_integration(model: Model, dt: float, n_steps: int, step_source: str | 
     omega_dt = omega_max * dt
     if step_source is None:
         step_source = f"analysis.dt = {dt:g} s" if case.dt is not None else \
-            f"the default step Δt = {dt:.4g} s (0.5/ω_max of the excitation bands)"
+            f"the default step Δt = {dt:.4g} s ({step_per_radian(case):g}/ω_max of the excitation bands)"
     if gamma < 0.5:
         growth = _growth_per_step(omega_dt, gamma, beta)
         total = n_steps * math.log10(growth)
@@ -218,9 +218,9 @@ def source_bands(sources: list[RandomSource]) -> dict[str, tuple[float, float]]:
 
 
 def default_step(case: Case) -> float:
-    """The time step (s) a case gets when it sets none: STEP_PER_RADIAN over the highest
-    frequency of its sources' bands."""
-    return STEP_PER_RADIAN / max(high for _, high in source_bands(case_sources(case)).values())
+    """The time step (s) a case gets when it sets none: :func:`~tbsym.solve.config.case.step_per_radian`
+    over the highest frequency of its sources' bands."""
+    return step_per_radian(case) / max(high for _, high in source_bands(case_sources(case)).values())
 
 
 def frequency_grids(model: Model) -> dict[str, FrequencyGrid]:
@@ -243,13 +243,14 @@ MAX_STEPS = 1_000_000
 
 
 def time_axis(model: Model, omega_max: float, step_source: str | None = None) -> np.ndarray:
-    """Uniform times (s) from 0: Δt from the case or ``STEP_PER_RADIAN/ω_max``; duration from the
+    """Uniform times (s) from 0: Δt from the case or ``step_per_radian(case)/ω_max``; duration from the
     case or until the last wheelset leaves the bridge. ``omega_max`` (rad/s) is the top of the
     excitation bands (accuracy). InputError if the step or the Newmark parameters cannot
     integrate the model (:func:`check_integration`; ``step_source`` names the step there)."""
     case = model.case
     duration = case.duration if case.duration is not None else model.train.time_to_clear(model.bridge.length)
-    dt = case.dt if case.dt is not None else STEP_PER_RADIAN / omega_max
+    quiet = step_per_radian(case)
+    dt = case.dt if case.dt is not None else quiet / omega_max
     steps = math.ceil(duration / dt - 1e-9) if math.isfinite(duration / dt) else math.inf
     if steps > MAX_STEPS:
         length = f"analysis.duration = {duration:g} s" if case.duration is not None else \
@@ -260,10 +261,10 @@ def time_axis(model: Model, omega_max: float, step_source: str | None = None) ->
         )
     n_steps = max(int(steps), 1)
     check_integration(model, dt, n_steps, step_source)
-    if omega_max * dt > STEP_PER_RADIAN * (1 + 1e-9):
+    if omega_max * dt > quiet * (1 + 1e-9):
         warnings.warn(
             f"analysis.dt = {dt:g} s is coarse for the highest frequency of the run, "
-            f"{omega_max:.4g} rad/s (ω_max·Δt = {omega_max * dt:.3g} > {STEP_PER_RADIAN})",
+            f"{omega_max:.4g} rad/s (ω_max·Δt = {omega_max * dt:.3g} > {quiet:g})",
             stacklevel=2,
         )
     return np.arange(n_steps + 1) * dt

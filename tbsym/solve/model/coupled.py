@@ -203,6 +203,24 @@ class TrainBridgeSystem:
         W = np.einsum("vab,vlbg->vlag", self.T, deck).reshape(nv, N_CONTACT, deck.shape[-1])
         return W, beyond_x
 
+    def ground_to_wheelsets(self, contact: Contact, W: np.ndarray, ground: np.ndarray) -> np.ndarray:
+        """``W·ground``, (Nv, 12, k): the wheelset-space motion of the ground points' motion
+        ``ground`` (2N + 2P, k; m, m/s or m/s²) through the :meth:`wheelset_ground_map` ``W`` of
+        ``contact``; a point past the bridge moves its own wheelset only, so its columns are
+        applied as the 3 × 2 blocks they are."""
+        nv, nf2 = self.n_vehicles, 2 * self.n_foundations
+        out = real_times(W[:, :, :nf2].reshape(nv * N_CONTACT, nf2), ground[:nf2]).reshape(nv, N_CONTACT, -1)
+        n_beyond = (W.shape[-1] - nf2) // 2
+        if n_beyond:
+            vehicle, wheelset = np.argwhere(contact.x > self.bridge.length).T  # the order of the points
+            rows = N_WHEELSET_COORDINATES * wheelset[:, None] + np.arange(N_WHEELSET_COORDINATES)
+            columns = nf2 + 2 * np.arange(n_beyond)[:, None] + np.arange(2)
+            blocks = W[vehicle[:, None, None], rows[:, :, None], columns[:, None, :]]  # (P, 3, 2)
+            motion = ground[nf2:].reshape(n_beyond, 2, -1)
+            wheelsets = out.reshape(nv, N_WHEELSETS, N_WHEELSET_COORDINATES, -1)
+            wheelsets[vehicle, wheelset] += np.einsum("pab,pbk->pak", blocks, motion)
+        return out
+
     # -- wheel–rail forces ---------------------------------------------------------------
     def wheel_force_rows(self, contact: Contact, vehicle: int, weights: np.ndarray):
         """Rows of the random part of ``weights · f`` (f the 16 wheel forces of ``vehicle``, N;

@@ -119,7 +119,7 @@ CASE = {
 
 #: Keys whose default is no value: what happens without them.
 NO_VALUE = {
-    "analysis.dt": "0.5/ω_max of the run (s)",
+    "analysis.dt": "1.5/ω_max of the run (s); 0.5/ω_max with prewarp = false or other Newmark parameters",
     "analysis.duration": "until the last wheelset leaves the bridge (s)",
     "excitation.earthquake.target_pga": "the intensities as given, unscaled",
     "excitation.earthquake.peak_factor": "Davenport's, from the strong phase (with target_pga)",
