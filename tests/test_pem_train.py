@@ -166,9 +166,11 @@ def test_time_step_follows_highest_frequency(small_case):
     case = small_case(analysis={"duration": 2.0})
     model = build_model(case)
     t = time_axis(model, omega_max)
-    assert omega_max * (t[1] - t[0]) == pytest.approx(1.5)  # prewarped columns (docs/model.md §11)
+    # prewarped columns (docs/model.md §11): 1.5/ω_max, shortened to end at the duration
+    assert omega_max * (t[1] - t[0]) <= 1.5 and omega_max * (t[1] - t[0]) == pytest.approx(1.5, rel=0.02)
+    assert t[-1] == pytest.approx(2.0, rel=1e-12)
     plain = small_case(analysis={"duration": 2.0, "prewarp": False})
-    assert omega_max * np.diff(time_axis(build_model(plain), omega_max)[:2])[0] == pytest.approx(0.5)
+    assert omega_max * np.diff(time_axis(build_model(plain), omega_max)[:2])[0] == pytest.approx(0.5, rel=0.01)
     with pytest.warns(UserWarning, match="coarse"):
         time_axis(build_model(coarse), omega_max)
 

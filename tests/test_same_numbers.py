@@ -27,7 +27,7 @@ CASE = {
     "train": {"vehicles": ["locomotive", "coach"], "speed_kmh": 200.0, "lead_in": 10.0},
     "excitation": {"earthquake": {"apparent_velocity": 800.0, "band": [1.0, 40.0], "coherence": 0.3},
                    "irregularity": {"band": [0.1, 0.9]}},
-    "analysis": {"dt": 0.01, "duration": 1.5, "psd_times": [0.75]},
+    "analysis": {"dt": 0.01, "duration": 1.5, "psd_times": [0.75], "psd_decimation": 50},
     "grid": {"n_base": 8, "points_per_halfwidth": 0.5},
     "outputs": {"names": ["locomotive.lateral_acceleration", "locomotive.vertical_acceleration",
                           "vehicle2.roll_displacement", "bridge_midpoint.lateral_displacement",

@@ -219,8 +219,16 @@ def source_bands(sources: list[RandomSource]) -> dict[str, tuple[float, float]]:
 
 def default_step(case: Case) -> float:
     """The time step (s) a case gets when it sets none: :func:`~tbsym.solve.config.case.step_per_radian`
-    over the highest frequency of its sources' bands."""
-    return step_per_radian(case) / max(high for _, high in source_bands(case_sources(case)).values())
+    over the highest frequency of its sources' bands (:func:`fitted_step`)."""
+    return fitted_step(case, step_per_radian(case) / max(high for _, high in source_bands(case_sources(case)).values()))
+
+
+def fitted_step(case: Case, step: float) -> float:
+    """A default ``step`` (s) shortened so that ``analysis.duration``, when the case gives one, is a
+    whole number of steps: the run ends at the duration asked for."""
+    if case.duration is None or not math.isfinite(case.duration / step):
+        return step
+    return case.duration / max(math.ceil(case.duration / step - 1e-9), 1)
 
 
 def frequency_grids(model: Model) -> dict[str, FrequencyGrid]:
@@ -250,7 +258,7 @@ def time_axis(model: Model, omega_max: float, step_source: str | None = None) ->
     case = model.case
     duration = case.duration if case.duration is not None else model.train.time_to_clear(model.bridge.length)
     quiet = step_per_radian(case)
-    dt = case.dt if case.dt is not None else quiet / omega_max
+    dt = case.dt if case.dt is not None else fitted_step(case, quiet / omega_max)
     steps = math.ceil(duration / dt - 1e-9) if math.isfinite(duration / dt) else math.inf
     if steps > MAX_STEPS:
         length = f"analysis.duration = {duration:g} s" if case.duration is not None else \

@@ -101,7 +101,7 @@ CASE = {
         "allow_negative_numerical_damping": False,  # newmark_gamma < ½ refused
         "precision": "single",      # the engine's per-step product in float32 ("double")
         "psd_times": (),            # s, PSDs kept at these times (besides every psd_decimation steps)
-        "psd_decimation": 50,       # steps between kept PSDs
+        "psd_decimation": 16,       # steps between kept PSDs (0.19 s on the default step)
     },
     "grid": {
         "n_base": 30,               # frequency nodes spread over each band
