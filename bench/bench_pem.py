@@ -18,10 +18,12 @@ Prints, each as seconds and as a multiple of T_g:
   the set-up (model, grids, steady start).
 
     python bench/bench_pem.py [--skip-mc] [--skip-commands] [--samples 500] [--gemm-sample 200]
-                              [--convergence]
+                              [--convergence] [--paper-subset 3]
 
 ``--convergence`` also runs the case on a grid twice as dense and prints the change of every
-output's max SD (the grid-convergence check of the full case).
+output's max SD (the grid-convergence check of the full case). ``--paper-subset K`` also times
+the paper's way, one Newmark run per frequency and pseudo excitation, on K frequencies per source,
+extrapolated to all of them.
 """
 
 from __future__ import annotations
@@ -39,7 +41,9 @@ import time
 import numpy as np
 
 from tbsym.solve.config.case import case_from_dict, load_case
-from tbsym.solve.methods.runner import run_pem_case
+from tbsym.solve.engine.frequency import FrequencyGrid
+from tbsym.solve.methods.analysis import pem
+from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
 
 T_G_SHAPE = (258, 600, 3410)  # rows × inner × columns of the reference product
 T_G_STEPS = 3613
@@ -131,6 +135,26 @@ def account(case) -> tuple[list[tuple[str, float]], float, object]:
     return rows, wall, response
 
 
+def paper_way(case, n_subset: int) -> tuple[float, int]:
+    """Seconds for all columns of the case run one frequency at a time, extrapolated from
+    ``n_subset`` frequencies of each source; and the number of runs that would take."""
+    model = build_model(case)
+    grids = frequency_grids(model)
+    t = time_axis(model, max(g.omega[-1] for g in grids.values()))
+    total_runs, seconds = 0, 0.0
+    for source, grid in zip(model.sources, grids.values()):
+        pick = np.linspace(0, grid.size - 1, n_subset).astype(int)
+        elapsed = 0.0
+        for k in pick:
+            single = FrequencyGrid(grid.omega[k : k + 1], grid.weights[k : k + 1])
+            start = time.perf_counter()
+            pem(model.system, [source], [single], model.outputs, t, psd_times(case, t)[:1])
+            elapsed += time.perf_counter() - start
+        seconds += elapsed / n_subset * grid.size
+        total_runs += grid.size
+    return seconds, total_runs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-mc", action="store_true", help="leave out tbsym mc")
@@ -138,6 +162,8 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=500, help="Monte Carlo samples (default 500)")
     parser.add_argument("--gemm-sample", type=int, default=200, help="products timed for T_g")
     parser.add_argument("--convergence", action="store_true", help="also run a grid twice as dense")
+    parser.add_argument("--paper-subset", type=int, default=0, metavar="K",
+                        help="also time the paper's one-run-per-frequency way on K frequencies per source")
     args = parser.parse_args()
 
     print(f"machine: {machine()}")
@@ -168,6 +194,11 @@ def main() -> None:
     print(f"  {'phase':<66} {'s':>7} {'share':>6}")
     for name, seconds in rows:
         print(f"  {name:<66} {seconds:7.1f} {seconds / wall:6.1%}")
+
+    if args.paper_subset > 0:
+        seconds, runs = paper_way(case, args.paper_subset)
+        print(f"paper's way (one Newmark run per frequency, {runs} runs, extrapolated from {args.paper_subset} "
+              f"per source): {seconds:.0f} s = {seconds / t_g:.1f} T_g; batched PEM {seconds / wall:.0f}x faster")
 
     if args.convergence:
         import tomllib

@@ -177,6 +177,13 @@ def _pattern_of(load_t: FactoredLoad, t_now: float, n: int, m: int, pattern_is_i
     return load_t.pattern
 
 
+def _step_loads(system, t_now: float, n: int, m: int, ncols: int, is_complex: bool, identity: bool):
+    """``(coefficients, pattern)`` of the system's loads at ``t_now`` (s), checked against the
+    first step's: real columns (m × ncr) and the (n × m) pattern (None: identity)."""
+    load = as_factored_load(system.loads(t_now), n, t_now, ncols)
+    return _load_coefficients(load, t_now, m, ncols, is_complex), _pattern_of(load, t_now, n, m, identity)
+
+
 def _output_blocks(outputs, t_now: float, n: int, m: int) -> tuple | None:
     """The output blocks ``(Cu, Cv, Ca, D)`` at ``t_now`` (s), or None without outputs."""
     if outputs is None:
@@ -344,9 +351,8 @@ def newmark(
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, t.size):
             t_now = t[step]
-            load = as_factored_load(system.loads(t_now), n, t_now, ncols)
-            np.copyto(P_rows, _load_coefficients(load, t_now, m, ncols, is_complex))
-            B = _pattern_of(load, t_now, n, m, pattern_is_identity)
+            coefficients, B = _step_loads(system, t_now, n, m, ncols, is_complex, pattern_is_identity)
+            np.copyto(P_rows, coefficients)
 
             matrices_changed = inverse is None
             if not (time_invariant and inverse is not None):
@@ -448,9 +454,7 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ga
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, t.size):
             t_now = t[step]
-            load = as_factored_load(system.loads(t_now), n, t_now, ncols)
-            _pattern_of(load, t_now, n, n, True)
-            state.set_loads(_load_coefficients(load, t_now, n, ncols, is_complex))
+            state.set_loads(_step_loads(system, t_now, n, n, ncols, is_complex, True)[0])
 
             matrices_changed = not formed
             if not (time_invariant and formed):
