@@ -71,10 +71,11 @@ def uncoupled_parts(M, C, K) -> list[np.ndarray]:
 
 
 def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (s, 3s)."""
-    s = inverse.shape[0]
-    product = inverse @ np.hstack([C, K])
-    return np.stack([inverse, -product[:, :s], -product[:, s:]], axis=2).reshape(s, 3 * s)
+    """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (…, s, 3s), for one block or
+    a stack of them."""
+    s = inverse.shape[-1]
+    product = inverse @ np.concatenate([C, K], axis=-1)
+    return np.stack([inverse, -product[..., :s], -product[..., s:]], axis=-1).reshape(*inverse.shape[:-1], 3 * s)
 
 
 def _output_block(blocks, dofs: np.ndarray, G: np.ndarray, dt: float, gamma: float, beta: float) -> np.ndarray:
@@ -103,7 +104,6 @@ class DecoupledStep:
         self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
         self._pattern = None
         self.n_coupled, self.size, self.count = n, 0, 0
-        self._outputs_seen = None
 
     # -- layout -----------------------------------------------------------------------------
     def _plan(self, M, C, K) -> np.ndarray:
@@ -161,8 +161,7 @@ class DecoupledStep:
                 inverse = np.linalg.inv(A[index])
             except np.linalg.LinAlgError:  # name the time as the dense step does
                 inverse = np.array([explicit_inverse(block, t) for block in A[index]])
-            product = inverse @ np.concatenate([C[index], K[index]], axis=2)
-            G_all = np.stack([inverse, -product[:, :, :s], -product[:, :, s:]], axis=3).reshape(k, s, 3 * s)
+            G_all = _interleaved(inverse, C[index], K[index])
             self.G_batched[:, :s] = G_all
             self.G_batched[:, s] = G_all.sum(axis=1)
             if self.n_out:
