@@ -70,6 +70,14 @@ def uncoupled_parts(M, C, K) -> list[np.ndarray]:
     return [core] + [rest[a:b + 1] for a, b in zip(starts, ends)]
 
 
+def _runs(order: np.ndarray) -> list[tuple[int, int, int]]:
+    """``order`` as runs of consecutive DOFs: (first position, first DOF, length)."""
+    breaks = np.flatnonzero(np.diff(order) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [order.size]])
+    return [(int(a), int(order[a]), int(b - a)) for a, b in zip(starts, ends)]
+
+
 def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
     """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (…, s, 3s), for one block or
     a stack of them."""
@@ -101,6 +109,7 @@ class DecoupledStep:
         self.work = X0.dtype
         self.dt, self.gamma, self.beta = dt, gamma, beta
         self.order = np.arange(n)
+        self._runs = _runs(self.order)
         self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
         self._pattern = None
         self.n_coupled, self.size, self.count = n, 0, 0
@@ -132,6 +141,7 @@ class DecoupledStep:
         if not np.array_equal(order, self.order):
             self.X = self.X[old_position[order]]
             self.order = order
+            self._runs = _runs(order)
         nc, s, k = self.n_coupled, self.size, self.count
         self.Z_coupled = np.empty((nc + self.n_out + 1, self.ncr), dtype=self.work)
         self.Z_batched = np.empty((k, s + 1, self.ncr), dtype=self.work)
@@ -175,7 +185,8 @@ class DecoupledStep:
     # -- the step ---------------------------------------------------------------------------
     def set_loads(self, coefficients: np.ndarray) -> None:
         """The load rows (n, ncr) of the step, in the original DOF order."""
-        self.X[:, 0, :] = coefficients[self.order]
+        for first, source, length in self._runs:  # slices: no gathered temporary
+            self.X[first:first + length, 0, :] = coefficients[source:source + length]
 
     def product(self) -> None:
         nc, s, k = self.n_coupled, self.size, self.count

@@ -143,9 +143,13 @@ def _initial_block(value, n_dof: int, ncols: int, name: str) -> np.ndarray:
 
 
 def _real_columns(block: np.ndarray, is_complex: bool) -> np.ndarray:
-    """(rows × ncols) real/complex -> (rows × ncr) float64 (re/im interleaved)."""
-    block = np.ascontiguousarray(block, dtype=np.complex128 if is_complex else np.float64)
-    return block.view(np.float64) if is_complex else block
+    """(rows × ncols) real/complex -> (rows × ncr) real (re/im interleaved): float32 for a block
+    in single precision (complex64, float32), else float64; the caller rounds to its precision."""
+    single = np.asarray(block).dtype in (np.complex64, np.float32)
+    if is_complex:
+        block = np.ascontiguousarray(block, dtype=np.complex64 if single else np.complex128)
+        return block.view(np.float32 if single else np.float64)
+    return np.ascontiguousarray(block, dtype=np.float32 if single else np.float64)
 
 
 def _load_coefficients(load_t: FactoredLoad, t_now: float, m: int, ncols: int, is_complex: bool) -> np.ndarray:

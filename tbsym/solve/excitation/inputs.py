@@ -46,6 +46,11 @@ class InputSet:
     def loads(self, step: StepState) -> np.ndarray:
         raise NotImplementedError
 
+    def loads_into(self, step: StepState, out: np.ndarray) -> None:
+        """:meth:`loads` written into ``out`` (n_dof, n_columns), a view of the problem's load
+        block, possibly of lower precision; input sets with large loads form them in place."""
+        out[...] = self.loads(step)
+
     def support_motion(self, step: StepState):
         return None
 
@@ -97,16 +102,10 @@ class GroundInput(InputSet):
 
     def loads(self, step: StepState) -> np.ndarray:
         # the wheelset-space input the modal deck does not carry, plus the foundations' Eq. (17) load
-        system = step.system
-        if system.n_vehicles == 0:
-            F = np.zeros((system.n_dof, self.n_columns), dtype=self.dtype)
-            F[system.bridge_slice] = system.support_load(self.support_motion(step)[2])
-            return F
-        w = self.wheelset_input(step)
-        F = step.system.irregularity_load(step.matrices, w[:, :N_CONTACT], w[:, N_CONTACT:2 * N_CONTACT],
-                                          w[:, 2 * N_CONTACT:], contact=step.contact)
-        F[step.system.bridge_slice] += step.system.support_load(self.support_motion(step)[2])
-        return F
+        return step.system.ground_load(step.matrices, step.contact, step.wheelset_map[0], self.ground_points(step))
+
+    def loads_into(self, step: StepState, out: np.ndarray) -> None:
+        step.system.ground_load(step.matrices, step.contact, step.wheelset_map[0], self.ground_points(step), out=out)
 
     def support_motion(self, step: StepState):
         rows = 2 * step.system.n_foundations

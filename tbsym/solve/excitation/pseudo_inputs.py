@@ -169,11 +169,15 @@ class PseudoIrregularity(TrackInput):
         return r, r * (1j * self.omega), r * (-(self.omega**2))
 
     def loads(self, step: StepState) -> np.ndarray:
+        F = np.empty((step.system.n_dof, self.n_columns), dtype=complex)
+        self.loads_into(step, F)
+        return F
+
+    def loads_into(self, step: StepState, F: np.ndarray) -> None:
         system = step.system
-        F = np.empty((system.n_dof, self.n_columns), dtype=complex)
         if system.n_vehicles == 0:
             F[:] = 0.0
-            return F
+            return
         self._prepare(system)
         phase = np.exp(1j * _sampled(self) * step.t)
         np.multiply(self._vehicle_load, phase, out=F[: system.n_vehicle_dof])
@@ -182,10 +186,9 @@ class PseudoIrregularity(TrackInput):
         on = np.flatnonzero(step.contact.on_bridge.any(axis=1))
         if on.size == 0:
             F[system.bridge_slice] = 0.0
-            return F
+            return
         first, last = int(on[0]), int(on[-1]) + 1
         for columns, rows, stack in self._groups:
             Pb = step.matrices.Pb[first:last, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)
             part = stack[first * rows.size:last * rows.size]  # rows vehicle-major, 12 per vehicle
             F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]
-        return F

@@ -83,7 +83,7 @@ def pem(
             inputs.carrier = carrier_frequency(omega, dt, gamma, beta)
             omega = inputs.carrier
         sampled.append(omega)
-    problem = TrainBridgeProblem(system, [inputs for inputs, _ in columns], gravity=True)
+    problem = TrainBridgeProblem(system, [inputs for inputs, _ in columns], gravity=True, precision=precision)
     evaluator = OutputEvaluator(system, outputs)
     keep_steps = np.unique(psd_steps_for(t_grid, psd_times)) if np.size(psd_times) else np.zeros(0, dtype=int)
     n_pseudo = problem.n_input_columns

@@ -238,7 +238,8 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     """Integrate one chunk with the gravity column: per source the outputs (count, n_out, nt) of
     its samples, and the gravity mean (n_out, nt), in the outputs' units."""
     case, t, outputs = plan.case, plan.time, plan.model.outputs
-    problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True)
+    problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True,
+                                 precision=case.precision)
     evaluator = OutputEvaluator(plan.model.system, outputs)
     problem.start(float(t[0]))
     histories = {source: np.empty((inputs.count, len(outputs), t.size)) for source in inputs.columns}

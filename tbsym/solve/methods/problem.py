@@ -31,9 +31,10 @@ def static_state(system: TrainBridgeSystem, step: StepState) -> np.ndarray:
 
 class TrainBridgeProblem:
     """Engine problem: ``system`` driven by the concatenated columns of ``input_sets``, then
-    (``gravity``) the gravity column (module notes). Loads are complex when an input set is."""
+    (``gravity``) the gravity column (module notes). Loads are complex when an input set is, and
+    formed in single precision for an engine run in ``precision`` "single"."""
 
-    def __init__(self, system: TrainBridgeSystem, input_sets, gravity: bool = False):
+    def __init__(self, system: TrainBridgeSystem, input_sets, gravity: bool = False, precision: str = "double"):
         self.system = system
         self.n_dof = system.n_dof
         self.input_sets = list(input_sets)
@@ -44,6 +45,9 @@ class TrainBridgeProblem:
         self.gravity_column = self.n_input_columns if gravity else None
         self.n_columns = self.n_input_columns + int(gravity)
         self.dtype = np.result_type(float, *(getattr(s, "dtype", float) for s in self.input_sets))
+        # the engine rounds the loads to its precision: form them there (half the memory traffic)
+        self.load_dtype = self.dtype if precision == "double" else np.result_type(np.float32, *(
+            np.complex64 if np.dtype(getattr(s, "dtype", float)).kind == "c" else np.float32 for s in self.input_sets))
         self.reference = np.zeros(self.n_dof)  # u_s, set by start()
         self._step: StepState | None = None
         self._F = None
@@ -69,10 +73,10 @@ class TrainBridgeProblem:
         """Load columns (n_dof, n_columns) at t (s); the array is reused by the next call."""
         step = self.at(t)
         if self._F is None:
-            self._F = np.zeros((self.n_dof, self.n_columns), dtype=self.dtype)
+            self._F = np.zeros((self.n_dof, self.n_columns), dtype=self.load_dtype)
         F = self._F
         for columns, inputs in zip(self.column_slices, self.input_sets):
-            F[:, columns] = inputs.loads(step)
+            inputs.loads_into(step, F[:, columns])
         if self.gravity_column is not None:
             m = step.matrices
             F[:, self.gravity_column] = self.system.gravity_load(m) - m.K @ self.reference

@@ -243,6 +243,43 @@ class TrainBridgeSystem:
             rows[block][:, self.bridge_slice] = rows_w[:, block * N_CONTACT:(block + 1) * N_CONTACT] @ TG
         return rows[0], rows[1], rows[2], rows_w
 
+    def ground_load(self, matrices: CoupledMatrices, contact: Contact, W: np.ndarray, motion,
+                    out: np.ndarray | None = None) -> np.ndarray:
+        """Load (n_dof, k) of the ground points' motion ``motion`` = (disp, vel, acc), each
+        (2N + 2P, k; m, m/s, m/s²), through their :meth:`wheelset_ground_map` ``W`` at ``contact``:
+        the wheelset-space loads of :meth:`irregularity_load` plus the Eq. (17) support load.
+
+        Formed as one product of the foundations' load rows (n_dof × 3·2N, small matrices of the
+        step) with their stacked motion, where going through wheelset space would pass over
+        (Nv × 36 × k) arrays; a point past the bridge loads its own vehicle only, through the
+        3 × 2 block of its wheelset. ``out``: the (n_dof, k) block to write into (returned)."""
+        nv, nvd, nf2, n = self.n_vehicles, self.n_vehicle_dof, 2 * self.n_foundations, self.n_modes
+        rows = np.zeros((self.n_dof, 3, nf2))
+        rows[self.bridge_slice, 2] = self._eq_modal_load.reshape(n, nf2)
+        if nv:
+            at_foundations = W[:, :, :nf2]
+            rows[:nvd, 0] = -np.matmul(self.Kvw, at_foundations).reshape(nvd, nf2)
+            rows[:nvd, 1] = -np.matmul(self.Cvw, at_foundations).reshape(nvd, nf2)
+            on = on_bridge_range(contact)
+            if on is not None:  # Pb's 36 columns per vehicle: [w; ẇ; ẅ]
+                Pb = matrices.Pb[on].reshape(-1, n, 3, N_CONTACT)
+                rows[self.bridge_slice] += np.einsum("vnjc,vcg->njg", Pb, at_foundations[on])
+        stacked = np.concatenate([part[:nf2] for part in motion])
+        F = real_times(rows.reshape(self.n_dof, 3 * nf2), stacked, out=out)
+        n_beyond = (W.shape[-1] - nf2) // 2
+        if n_beyond:
+            vehicle, wheelset = np.argwhere(contact.x > self.bridge.length).T  # the order of the points
+            for i in np.unique(vehicle):
+                points = np.flatnonzero(vehicle == i)
+                coordinates = (N_WHEELSET_COORDINATES * wheelset[points, None]
+                               + np.arange(N_WHEELSET_COORDINATES)).ravel()
+                columns = (nf2 + 2 * points[:, None] + np.arange(2)).ravel()
+                block = W[i][np.ix_(coordinates, columns)]  # block-diagonal, 3 × 2 per point
+                load_rows = -np.hstack([self.Kvw[i][:, coordinates] @ block, self.Cvw[i][:, coordinates] @ block])
+                ground = np.concatenate([motion[0][columns], motion[1][columns]])
+                F[self.vehicle_slice(i)] += real_times(load_rows, ground)
+        return F
+
     def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd, contact: Contact | None = None) -> np.ndarray:
         """Load (n_dof, k) of wheelset-space inputs r, ṙ, r̈ (Nv, 12, k; m, rad, rates), the track
         irregularities or the ground motion the modal deck does not carry: ``−Kvw·r − Cvw·ṙ`` on the
@@ -300,10 +337,17 @@ class StepState:
         return self.wheelset_map[1]
 
 
-def real_times(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``A @ B`` for real A and real or complex B, as one real gemm (complex B viewed as floats)."""
+def real_times(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``A @ B`` for real A and real or complex B, as one real gemm (complex B viewed as floats);
+    ``out`` an array (or view) of the result's shape to write into, of any float or complex
+    precision (returned)."""
     A = np.ascontiguousarray(A, dtype=float)
     if not np.iscomplexobj(B):
-        return A @ B
-    B = np.ascontiguousarray(B, dtype=np.complex128)
-    return (A @ B.view(np.float64)).view(np.complex128)
+        product = A @ B
+    else:
+        B = np.ascontiguousarray(B, dtype=np.complex128)
+        product = (A @ B.view(np.float64)).view(np.complex128)
+    if out is None:
+        return product
+    out[...] = product
+    return out
