@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.engine.newmark_kernels import advance_predictors, explicit_inverse
+from tbsym.solve.engine.newmark_kernels import advance_predictors, chunk_scratch, explicit_inverse
 
 __all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
 
@@ -145,7 +145,8 @@ class DecoupledStep:
         nc, s, k = self.n_coupled, self.size, self.count
         self.Z_coupled = np.empty((nc + self.n_out + 1, self.ncr), dtype=self.work)
         self.Z_batched = np.empty((k, s + 1, self.ncr), dtype=self.work)
-        self._scratch = np.empty((min(max(nc, s, 1), max(1, 32768 // max(self.ncr, 1))), self.ncr), dtype=self.work)
+        self._scratch = chunk_scratch(max(nc, 1), self.ncr, self.work)
+        self._batched_scratch = np.empty((k, s, self.ncr), dtype=self.work)
 
     # -- blocks -----------------------------------------------------------------------------
     def form(self, M, C, K, output_blocks, t: float) -> None:
@@ -206,14 +207,14 @@ class DecoupledStep:
         return self.Z_coupled[self.n_coupled : self.n_coupled + self.n_out]
 
     def advance(self, extra_u: float) -> None:
-        """ũ, ṽ of the next step from this step's accelerations."""
+        """ũ, ṽ of the next step from this step's accelerations (``extra_u`` = (γ − ½)Δt², the
+        coefficient of a in ũ): the coupled group, then every batched part in one pass."""
         nc, s, k = self.n_coupled, self.size, self.count
-        advance_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], self.dt, extra_u,
-                           self._scratch[: min(self._scratch.shape[0], max(nc, 1))])
-        for c in range(k):
-            rows = slice(nc + c * s, nc + (c + 1) * s)
-            advance_predictors(self.Z_batched[c, :s], self.X[rows, 1], self.X[rows, 2], self.dt, extra_u,
-                               self._scratch[: min(self._scratch.shape[0], s)])
+        advance_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], self.dt, extra_u, self._scratch)
+        if k:
+            batched = self.X[nc:].reshape(k, s, 3, self.ncr)
+            advance_predictors(self.Z_batched[:, :s], batched[:, :, 1], batched[:, :, 2], self.dt, extra_u,
+                               self._batched_scratch)
 
     # -- the state in the original DOF order ----------------------------------------------
     def _original(self, permuted: np.ndarray) -> np.ndarray:

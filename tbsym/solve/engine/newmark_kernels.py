@@ -35,7 +35,8 @@ def gemm(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     np.matmul(a, b, out=out)
 
 
-_CHUNK_ELEMENTS = 32768  # per chunk of the element-wise updates: the temporary (256 KB) stays in cache
+_CHUNK_ELEMENTS = 131072  # per chunk of the element-wise updates: the temporary (512 KB in float32) stays in
+# a core's L2 cache, in few enough chunks that the calls cost little (measured best at n = 225)
 
 
 def chunk_scratch(n_rows: int, n_columns: int, dtype) -> np.ndarray:
