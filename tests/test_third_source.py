@@ -176,3 +176,22 @@ def test_on_the_bridge_alone_pem_equals_the_frequency_domain_solution(quantity, 
                                       LEVEL, BAND)
     # PEM's quadrature on its refined grid and Newmark's period error (ωΔt ≤ 0.1) against exact
     assert variance[0] == pytest.approx(exact, rel=0.01)
+
+
+
+def test_a_source_not_sampled_prewarped_gets_the_plain_default_step():
+    # its pseudo inputs take no carrier, so the prewarped step (three times longer) would leave its
+    # columns with the trapezoidal rule's frequency error at ω_max·Δt = 1.5
+    from tbsym.solve.config.case import PREWARPED_STEP_PER_RADIAN, STEP_PER_RADIAN
+    from tbsym.solve.methods.runner import time_axis
+
+    no_step = case_from_dict({"case": {"name": "deck force"}, "bridge": {"n_modes": 10},
+                              "train": {"vehicles": ["locomotive"], "speed_kmh": 180.0, "lead_in": 10.0},
+                              "analysis": {"duration": 1.0}, "outputs": {"names": ["bridge_midpoint.lateral_displacement"]},
+                              "assessment": {"enabled": False}}, "deck_force.toml")
+    omega_max = BAND[1]
+    own = time_axis(build_model(no_step, sources=[DeckWhiteNoise()]), omega_max)
+    built_in = time_axis(build_model(no_step), omega_max)
+    # the default step is shortened to end at the duration (by under 10 % here)
+    assert STEP_PER_RADIAN / omega_max * 0.9 < own[1] <= STEP_PER_RADIAN / omega_max
+    assert PREWARPED_STEP_PER_RADIAN / omega_max * 0.9 < built_in[1] <= PREWARPED_STEP_PER_RADIAN / omega_max

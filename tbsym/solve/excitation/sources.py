@@ -77,6 +77,10 @@ class RandomSource(ABC):
 
     name: str = ""
     steady_start: bool = False
+    #: True when the input sets of :meth:`pseudo_inputs` take a ``carrier`` (rad/s per column,
+    #: as :class:`~tbsym.solve.excitation.pseudo_inputs.PseudoEarthquake` does): the PEM then
+    #: samples them prewarped, and only then may a case's default step be the prewarped one.
+    prewarped: bool = False
 
     @abstractmethod
     def band(self) -> tuple[float, float]:
@@ -113,6 +117,7 @@ class EarthquakeSource(RandomSource):
 
     name = "earthquake"
     steady_start = False  # g_e(0) = 0: switched on by the modulation
+    prewarped = True
 
     def band(self) -> tuple[float, float]:
         return tuple(self.motion.band)
@@ -205,6 +210,7 @@ class IrregularitySource(RandomSource):
     steady_start: bool = True
 
     name = "irregularity"
+    prewarped = True
 
     def band(self) -> tuple[float, float]:
         return tuple(self.irregularity.time_band(self.speed))

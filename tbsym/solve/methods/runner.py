@@ -30,7 +30,7 @@ from tbsym.solve.config.sources import case_sources
 from tbsym.solve.excitation.sources import RandomSource
 from tbsym.solve.methods.analysis import pem
 from tbsym.solve.model.bridge import BridgeModel, build_bridge
-from tbsym.solve.config.case import Case, step_per_radian
+from tbsym.solve.config.case import STEP_PER_RADIAN, Case, step_per_radian
 from tbsym.solve.model.coupled import TrainBridgeSystem
 from tbsym.solve.engine.newmark_stability import (NonFiniteStateError, bounded_displacements,
                                            newmark_spectral_radius, newmark_stability_limit)
@@ -147,8 +147,9 @@ def check_integration(model: Model, dt: float, n_steps: int, step_source: str | 
     omega_max, what = frequency_bound(model)
     omega_dt = omega_max * dt
     if step_source is None:
+        quiet = quiet_step_per_radian(case, model.sources)
         step_source = f"analysis.dt = {dt:g} s" if case.dt is not None else \
-            f"the default step Δt = {dt:.4g} s ({step_per_radian(case):g}/ω_max of the excitation bands)"
+            f"the default step Δt = {dt:.4g} s ({quiet:g}/ω_max of the excitation bands)"
     if gamma < 0.5:
         growth = _growth_per_step(omega_dt, gamma, beta)
         total = n_steps * math.log10(growth)
@@ -218,9 +219,18 @@ def source_bands(sources: list[RandomSource]) -> dict[str, tuple[float, float]]:
 
 
 def default_step(case: Case) -> float:
-    """The time step (s) a case gets when it sets none: :func:`~tbsym.solve.config.case.step_per_radian`
-    over the highest frequency of its sources' bands (:func:`fitted_step`)."""
-    return fitted_step(case, step_per_radian(case) / max(high for _, high in source_bands(case_sources(case)).values()))
+    """The time step (s) a case gets when it sets none: :func:`quiet_step_per_radian` over the
+    highest frequency of its sources' bands (:func:`fitted_step`)."""
+    sources = case_sources(case)
+    highest = max(high for _, high in source_bands(sources).values())
+    return fitted_step(case, quiet_step_per_radian(case, sources) / highest)
+
+
+def quiet_step_per_radian(case: Case, sources: list[RandomSource]) -> float:
+    """The default (and largest quiet) Δt·ω_max of ``case`` driven by ``sources``:
+    :func:`~tbsym.solve.config.case.step_per_radian`, the prewarped one only when every source
+    is sampled prewarped (:attr:`~tbsym.solve.excitation.sources.RandomSource.prewarped`)."""
+    return step_per_radian(case) if all(source.prewarped for source in sources) else STEP_PER_RADIAN
 
 
 def fitted_step(case: Case, step: float) -> float:
@@ -251,13 +261,13 @@ MAX_STEPS = 1_000_000
 
 
 def time_axis(model: Model, omega_max: float, step_source: str | None = None) -> np.ndarray:
-    """Uniform times (s) from 0: Δt from the case or ``step_per_radian(case)/ω_max``; duration from the
-    case or until the last wheelset leaves the bridge. ``omega_max`` (rad/s) is the top of the
+    """Uniform times (s) from 0: Δt from the case or :func:`quiet_step_per_radian` over ω_max;
+    duration from the case or until the last wheelset leaves the bridge. ``omega_max`` (rad/s) is the top of the
     excitation bands (accuracy). InputError if the step or the Newmark parameters cannot
     integrate the model (:func:`check_integration`; ``step_source`` names the step there)."""
     case = model.case
     duration = case.duration if case.duration is not None else model.train.time_to_clear(model.bridge.length)
-    quiet = step_per_radian(case)
+    quiet = quiet_step_per_radian(case, model.sources)
     dt = case.dt if case.dt is not None else fitted_step(case, quiet / omega_max)
     steps = math.ceil(duration / dt - 1e-9) if math.isfinite(duration / dt) else math.inf
     if steps > MAX_STEPS:
