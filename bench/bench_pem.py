@@ -99,7 +99,7 @@ PHASES = [
     ("contact and coupled matrices (CasADi coupling)", [("methods/problem.py", "at")]),
     ("pseudo loads", [("methods/problem.py", "loads")]),
     ("outputs, PSDs and variances", [("methods/analysis.py", "observe")]),
-    ("predictors", [("engine/decoupled_step.py", "advance"), ("engine/newmark_kernels.py", "advance_predictors")]),
+    ("predictors", [("engine/newmark_kernels.py", "advance_predictors")]),  # the kernel of both engines
 ]
 
 

@@ -111,15 +111,16 @@ class HarmonicSeries:
     (iω_n)^|k| (velocity −1 and displacement −2 from an acceleration).
 
     :meth:`interpolate` evaluates from tables at the nodes x_j = j·h of one global grid,
-    built by FFT over the range asked (and kept), by quintic Hermite interpolation: six weights per point on the
-    tables' rows of its two bracketing nodes. Node values do not depend on the range
+    built by FFT over the range asked (and kept), by quintic Hermite interpolation — a
+    sparse matrix of 6 weights per point. Node values do not depend on the range
     tabulated, so the interpolant is one fixed function per row. Error bound (Bernstein's
     inequality for a series band-limited to ω_max): ``|error| ≤ error_bound · sup_x |f^(k)|``
     with ``error_bound = (ω_max·h)⁶/46080 ≤ tolerance``. :meth:`exact` sums the lines
     directly. The series repeats with period ``2π/Δω`` up to a phase.
     """
 
-    _ROW_BLOCK = 96  # rows per FFT block of the tables
+    _ROW_BLOCK = 96  # rows per table block: keeps the table rows a point reads in cache (tuned)
+    _POINT_BLOCK = 1024
 
     def __init__(self, frequencies, cos_amplitude, sin_amplitude, tolerance: float = 1e-6):
         from scipy.fft import next_fast_len
@@ -140,7 +141,7 @@ class HarmonicSeries:
         self._orders = (0, -1)  # tabulated orders lowest … highest (empty)
         self._first_node = 0
         self._n_nodes = 0
-        self._table = np.zeros((0, 0, self.rows))  # (tabulated orders, nodes, rows)
+        self._blocks: list[np.ndarray] = []  # per row block: (n_orders, n_nodes, block rows)
 
     @property
     def rows(self) -> int:
@@ -183,27 +184,33 @@ class HarmonicSeries:
 
         ``out``: optional list of such arrays (C-contiguous) to write into.
         """
+        from scipy.sparse import csr_array
+
         orders = list(orders)
         flat = np.asarray(x, dtype=float).ravel()
         if flat.size == 0:
             return [np.zeros((self.rows, 0)) for _ in orders]
         self.prepare(flat.min(), flat.max(), orders)
-        h, table = self.grid_step, self._table
+        h, m = self.grid_step, self._n_nodes
         if out is None:
             out = [np.empty((self.rows, flat.size)) for _ in orders]
-        # points in blocks whose gathered table rows stay within the working-array budget
-        point_block = max(1, BYTES_PER_BLOCK // (8 * 2 * table.shape[0] * max(self.rows, 1)))
-        for p0 in range(0, flat.size, point_block):
-            s = flat[p0 : p0 + point_block] / h
+        # points in chunks so that each (points × block rows) product is transposed in cache
+        for p0 in range(0, flat.size, self._POINT_BLOCK):
+            s = flat[p0 : p0 + self._POINT_BLOCK] / h
             node = np.floor(s)
             w = _quintic_hermite_weights(s - node)
             left = node.astype(np.int64) - self._first_node
-            # weights (derivative level f, h·f', h²·f''; point; left or right node)
-            weights = np.array([[w[0], w[3]], [h * w[1], h * w[4]], [h * h * w[2], h * h * w[5]]]).transpose(0, 2, 1)
-            bracket = table[:, np.stack([left, left + 1], axis=1)]  # (tabulated orders, points, 2, rows)
-            for values, k in zip(out, orders):
-                j = k - self._orders[0]
-                values[:, p0 : p0 + s.size] = np.einsum("dpe,dper->rp", weights, bracket[j : j + 3])
+            # columns in the stacked table [f; h·f'; h²·f''], two bracketing nodes each
+            columns = np.stack([left, left + 1, m + left, m + left + 1, 2 * m + left, 2 * m + left + 1], axis=1)
+            data = np.stack([w[0], w[3], h * w[1], h * w[4], h * h * w[2], h * h * w[5]], axis=1)
+            weights = csr_array((data.ravel(), columns.ravel(), np.arange(0, 6 * s.size + 1, 6)), shape=(s.size, 3 * m))
+            p1 = p0 + s.size
+            for b, stack in enumerate(self._blocks):
+                r0 = b * self._ROW_BLOCK
+                r1 = r0 + stack.shape[2]
+                for values, k in zip(out, orders):
+                    j = k - self._orders[0]
+                    values[r0:r1, p0:p1] = (weights @ stack[j : j + 3].reshape(3 * m, r1 - r0)).T
         return out
 
     def _build(self) -> None:
@@ -222,10 +229,10 @@ class HarmonicSeries:
         orders = range(self._orders[0], self._orders[1] + 1)
         factors = [(1j * self.frequencies) ** k for k in orders]
         fft_rows = max(1, min(self._ROW_BLOCK, BYTES_PER_BLOCK // (16 * length)))
-        self._table = np.empty((len(factors), self._n_nodes, self.rows))
+        self._blocks = []
         for r0 in range(0, self.rows, self._ROW_BLOCK):
             r1 = min(r0 + self._ROW_BLOCK, self.rows)
-            stack = self._table[:, :, r0:r1]
+            stack = np.empty((len(factors), self._n_nodes, r1 - r0))
             for f0 in range(r0, r1, fft_rows):
                 f1 = min(f0 + fft_rows, r1)
                 base = self.cos_amplitude[f0:f1] - 1j * self.sin_amplitude[f0:f1]
@@ -233,3 +240,4 @@ class HarmonicSeries:
                     g = ifft(base * factor, n=length, axis=-1, workers=-1)
                     g = g[:, columns[0] : columns[0] + self._n_nodes] if contiguous else g[:, columns]
                     stack[j, :, f0 - r0 : f1 - r0] = (g * (carrier * length)).real.T
+            self._blocks.append(stack)
