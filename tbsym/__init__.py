@@ -171,7 +171,8 @@ def run(case: "Case | str | os.PathLike | None" = None, out: str | os.PathLike |
 
 def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, seed: int,
                     out: str | os.PathLike | None = None, *, chunk_size: int | None = None,
-                    overwrite: bool = False, progress: bool = False, sources=None) -> "RandomResponse":
+                    overwrite: bool = False, progress: bool = False, sources=None,
+                    workers: int | None = None, scheduler: str | None = None) -> "RandomResponse":
     """The Monte Carlo analysis of ``case`` on the same engine, as ``tbsym mc`` makes it.
 
     ``case`` as in :func:`run` (``None``: Sect. 6.1). ``n_samples`` (≥ 2) seeded samples of
@@ -182,7 +183,13 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     (unit), 95 % chi-square bands ``sd_lower``/``sd_upper`` of the SDs (unit) and every
     sample's maximum and minimum over time (unit; ``sample_max``/``sample_min``); no PSD. ``out``, ``overwrite``,
     ``progress`` and ``sources`` as in :func:`run` (no PSD figures; the running-safety events of
-    ``assessment.json`` are counted over the samples). Raises :class:`InputError` on bad input.
+    ``assessment.json`` are counted over the samples). ``workers`` (integer ≥ 1) runs the chunks
+    on a Dask LocalCluster of that many single-threaded processes, ``scheduler`` (an address
+    such as ``"tcp://host:8786"``) on the workers of a running scheduler, as ``tbsym mc
+    --workers``/``--scheduler`` do (default: serial, in this process); the numbers equal a
+    serial run's to rounding. With ``out``, every finished chunk is kept in ``OUT.partial``
+    until the result is written: a run stopped part-way, called again with the same arguments,
+    integrates only the chunks it had not finished. Raises :class:`InputError` on bad input.
 
     >>> import tbsym
     >>> from tbsym.solve.config.case import case_from_dict
@@ -199,17 +206,38 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     """
     from tbsym.solve.io.files import check_output_directory
     from tbsym.solve.methods.montecarlo import run_mc_case
+    from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
+    from tbsym.solve.methods.task_execution import Executor, choose_executor
     from tbsym.solve.io.progress import step_progress
+    from tbsym.validation import check_integer
 
+    if workers is not None:
+        workers = check_integer("workers", workers, 1)
+        if scheduler is not None:
+            raise InputError("workers sets the size of a LocalCluster; with scheduler the cluster has its own")
+    checkpoints = None
     if out is not None:
-        check_output_directory(out, overwrite, field="out")
+        target = check_output_directory(out, overwrite, field="out")
+        checkpoints = Checkpoints(checkpoint_folder(target), shown=f"{str(out).rstrip('/')}.partial")
     case = _as_case(case)
-    with step_progress("Monte Carlo", enabled=progress) as bar:
-        response = run_mc_case(case, n_samples, seed, chunk_size, bar, sources=sources)
+    executor = Executor("serial, in-process") if workers is None and scheduler is None else \
+        choose_executor(scheduler, workers, False, n_tasks=workers or 1 << 30)
+    if workers is not None and executor.serial:
+        import warnings
+
+        warnings.warn(f"workers = {workers}: {executor.description}; pip install -e '.[distributed]' for workers",
+                      stacklevel=2)
+    try:
+        with step_progress("Monte Carlo", enabled=progress) as bar:
+            response = run_mc_case(case, n_samples, seed, chunk_size, bar, sources=sources, executor=executor,
+                                   checkpoints=checkpoints)
+    finally:
+        executor.close()
     if out is not None:
         from tbsym.solve.post.assessment_files import write_assessed_results
 
         write_assessed_results(response, case, out, overwrite=overwrite)
+        checkpoints.remove()  # the result is published: its chunks are no longer needed
     return response
 
 

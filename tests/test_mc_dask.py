@@ -317,3 +317,27 @@ def test_tbsym_mc_on_a_running_scheduler_writes_the_result_of_a_serial_run(tmp_p
     serial, dask = read_results(tmp_path / "serial"), read_results(tmp_path / "dask")
     assert dask.attrs["n_chunks"] == serial.attrs["n_chunks"] == 3
     assert peak_relative(dask["variance"].values, serial["variance"].values) < DASK_RTOL
+
+
+def test_the_python_api_runs_the_chunks_on_a_scheduler_with_the_serial_numbers(case_and_plan, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import tbsym
+
+    case, plan = case_and_plan
+    serial = run_mc_case(case, 20, seed=SEED, plan=plan)
+    out = tmp_path / "api"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        dask = tbsym.run_monte_carlo(case, 20, SEED, out, scheduler=cluster.scheduler_address)
+    for name in ("variance", "combined_variance", "sd_lower", "sd_upper", "mean"):
+        assert peak_relative(getattr(dask, name), getattr(serial, name)) < DASK_RTOL, name
+    assert (out / "results.nc").is_file() and not (tmp_path / "api.partial").exists()  # chunks kept until written
+
+
+@pytest.mark.parametrize("options, said", [({"workers": 0}, "workers = 0"),
+                                           ({"workers": 2, "scheduler": "tcp://127.0.0.1:9"}, "with scheduler")])
+def test_bad_execution_options_of_the_python_api_are_one_line_naming_them(case_and_plan, tmp_path, options, said):
+    import tbsym
+
+    with pytest.raises(InputError, match=said) as raised:
+        tbsym.run_monte_carlo(case_and_plan[0], 20, SEED, tmp_path / "out", **options)
+    assert "\n" not in str(raised.value) and not (tmp_path / "out").exists()
