@@ -3,8 +3,9 @@
 T_g is the time this machine takes for 3613 single-precision GEMMs of (258 × 600) by (600 × 3410):
 the per-step product of the engine on the default case as it stood when the account was first
 made (issue 14: 1705 complex pseudo-excitation columns, 3613 steps, 225 DOF). It is measured in
-the same run, before and after the analyses (a virtual machine's rate drifts; both are printed,
-their mean is used), from a sample of products scaled to 3613.
+the same run, from a sample of products scaled to 3613, before and after every timed part (a
+virtual machine's rate drifts within minutes); each part's ratio is against the mean of the two
+T_g around it.
 
 Prints, each as seconds and as a multiple of T_g:
 
@@ -167,26 +168,30 @@ def main() -> None:
     args = parser.parse_args()
 
     print(f"machine: {machine()}")
-    t_g_before = gemm_time(args.gemm_sample)
-    print(f"T_g (3613 × sgemm {T_G_SHAPE[0]}×{T_G_SHAPE[1]} by {T_G_SHAPE[1]}×{T_G_SHAPE[2]}): {t_g_before:.1f} s "
-          f"({2 * np.prod(T_G_SHAPE) * T_G_STEPS / t_g_before / 1e9:.0f} GFLOP/s)")
+    rate = lambda seconds: f"{2 * np.prod(T_G_SHAPE) * T_G_STEPS / seconds / 1e9:.0f} GFLOP/s"
+    t_g = [gemm_time(args.gemm_sample)]  # before and after every timed part: the rate drifts
+    print(f"T_g (3613 × sgemm {T_G_SHAPE[0]}×{T_G_SHAPE[1]} by {T_G_SHAPE[1]}×{T_G_SHAPE[2]}): {t_g[0]:.1f} s "
+          f"({rate(t_g[0])})")
 
-    walls = {}
-    if not args.skip_commands:
-        walls["tbsym run"] = command_time(["run"])
-        print(f"tbsym run (whole command): {walls['tbsym run']:.1f} s")
-        if not args.skip_mc:
-            name = f"tbsym mc --samples {args.samples}"
-            walls[name] = command_time(["mc", "--samples", str(args.samples), "--seed", "1"])
-            print(f"{name} (whole command): {walls[name]:.1f} s")
+    walls = {}  # name -> (seconds, T_g around it)
+    commands = [] if args.skip_commands else [("tbsym run", ["run"])]
+    if commands and not args.skip_mc:
+        commands.append((f"tbsym mc --samples {args.samples}", ["mc", "--samples", str(args.samples), "--seed", "1"]))
+    for name, arguments in commands:
+        seconds = command_time(arguments)
+        t_g.append(gemm_time(args.gemm_sample))
+        walls[name] = (seconds, 0.5 * (t_g[-2] + t_g[-1]))
+        print(f"{name} (whole command): {seconds:.1f} s; T_g after it {t_g[-1]:.1f} s ({rate(t_g[-1])})")
 
     case = load_case()
     rows, wall, response = account(case)
-    t_g_after = gemm_time(args.gemm_sample)
-    t_g = 0.5 * (t_g_before + t_g_after)
-    print(f"T_g again after the runs: {t_g_after:.1f} s; used: {t_g:.1f} s")
-    for name, seconds in walls.items():
-        print(f"  {name}: {seconds:.1f} s = {seconds / t_g:.2f} T_g")
+    t_g.append(gemm_time(args.gemm_sample))
+    t_g_account = 0.5 * (t_g[-2] + t_g[-1])
+    print(f"T_g after the account: {t_g[-1]:.1f} s. Each ratio below is against the mean T_g just before "
+          "and just after the part it times:")
+    for name, (seconds, around) in walls.items():
+        print(f"  {name}: {seconds:.1f} s = {seconds / around:.2f} T_g (T_g {around:.1f} s)")
+    t_g = t_g_account
 
     attrs = response.attrs
     print(f"\nPEM account (cProfile, {attrs['n_columns']} columns, {attrs['n_steps']} steps of {attrs['dt_s'] * 1e3:.3g} ms; "
