@@ -19,10 +19,13 @@ Prints, each as seconds and as a multiple of T_g:
   the set-up (model, grids, steady start).
 
     python bench/bench_pem.py [--skip-mc] [--skip-commands] [--samples 500] [--gemm-sample 200]
-                              [--convergence] [--paper-subset 3]
+                              [--convergence] [--step-convergence] [--paper-subset 3]
 
 ``--convergence`` also runs the case on a grid twice as dense and prints the change of every
-output's max SD (the grid-convergence check of the full case). ``--paper-subset K`` also times
+output's max SD (the grid-convergence check of the full case). ``--step-convergence`` also runs
+it at half the default step, and with the plain (not prewarped) scheme at half the plain
+default (0.25/ω_max, 7225 steps: minutes), and prints the largest change of any output's max SD and of its SD history where
+the SD exceeds half its peak (the step check of docs/model.md §11). ``--paper-subset K`` also times
 the paper's way, one Newmark run per frequency and pseudo excitation, on K frequencies per source,
 extrapolated to all of them.
 """
@@ -156,6 +159,33 @@ def paper_way(case, n_subset: int) -> tuple[float, int]:
     return seconds, total_runs
 
 
+def step_convergence(case, response) -> None:
+    """The default run's max SDs and SD histories against a run at half its step and against the
+    plain scheme at 0.25/ω_max (half the plain default), the largest change of each."""
+    import dataclasses
+
+    from tbsym.solve.config.case import STEP_PER_RADIAN
+    from tbsym.solve.methods.runner import default_step
+
+    dt = float(response.attrs["dt_s"])
+    plain_dt = default_step(dataclasses.replace(case, prewarp=False)) / 2
+    print(f"step convergence (default Δt = {dt * 1e3:.3g} ms; plain reference at {STEP_PER_RADIAN / 2:g}/ω_max "
+          f"= {plain_dt * 1e3:.3g} ms):")
+    default_sd = np.sqrt(response.total_variance())
+    for label, other in (("half the default step", dataclasses.replace(case, dt=dt / 2)),
+                         ("plain Newmark at half its default step", dataclasses.replace(case, dt=plain_dt, prewarp=False))):
+        finer = run_pem_case(other)
+        finer_sd = np.sqrt(finer.total_variance())
+        on_default = np.array([np.interp(response.time, finer.time, row) for row in finer_sd])
+        peak = on_default.max(axis=1)
+        max_change = np.abs(default_sd.max(axis=1) / np.sqrt(finer.total_variance().max(axis=1)) - 1)
+        large = on_default > 0.5 * peak[:, None]
+        history = np.where(large, np.abs(default_sd / np.where(large, on_default, 1.0) - 1), 0.0).max(axis=1)
+        worst, worst_history = int(np.argmax(max_change)), int(np.argmax(history))
+        print(f"  against {label} ({finer.attrs['n_steps']} steps): max SD {max_change[worst]:.3%} "
+              f"({response.outputs[worst]}), SD history {history[worst_history]:.2%} ({response.outputs[worst_history]})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-mc", action="store_true", help="leave out tbsym mc")
@@ -163,6 +193,8 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=500, help="Monte Carlo samples (default 500)")
     parser.add_argument("--gemm-sample", type=int, default=200, help="products timed for T_g")
     parser.add_argument("--convergence", action="store_true", help="also run a grid twice as dense")
+    parser.add_argument("--step-convergence", action="store_true",
+                        help="also run half the default step, and the plain scheme at half its step")
     parser.add_argument("--paper-subset", type=int, default=0, metavar="K",
                         help="also time the paper's one-run-per-frequency way on K frequencies per source")
     args = parser.parse_args()
@@ -204,6 +236,9 @@ def main() -> None:
         seconds, runs = paper_way(case, args.paper_subset)
         print(f"paper's way (one Newmark run per frequency, {runs} runs, extrapolated from {args.paper_subset} "
               f"per source): {seconds:.0f} s = {seconds / t_g:.1f} T_g; batched PEM {seconds / wall:.0f}x faster")
+
+    if args.step_convergence:
+        step_convergence(case, response)
 
     if args.convergence:
         import tomllib
