@@ -206,8 +206,8 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     """
     from tbsym.solve.io.files import check_output_directory
     from tbsym.solve.methods.montecarlo import run_mc_case
-    from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
-    from tbsym.solve.methods.task_execution import Executor, choose_executor
+    from tbsym.solve.methods.montecarlo_checkpoints import checkpoints_beside
+    from tbsym.solve.methods.task_execution import requested_executor
     from tbsym.solve.io.progress import step_progress
     from tbsym.validation import check_integer
 
@@ -218,10 +218,9 @@ def run_monte_carlo(case: "Case | str | os.PathLike | None", n_samples: int, see
     checkpoints = None
     if out is not None:
         target = check_output_directory(out, overwrite, field="out")
-        checkpoints = Checkpoints(checkpoint_folder(target), shown=f"{str(out).rstrip('/')}.partial")
+        checkpoints = checkpoints_beside(target, out)
     case = _as_case(case)
-    executor = Executor("serial, in-process") if workers is None and scheduler is None else \
-        choose_executor(scheduler, workers, False, n_tasks=workers or 1 << 30)
+    executor = requested_executor(scheduler, workers)
     if workers is not None and executor.serial:
         import warnings
 

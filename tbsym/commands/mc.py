@@ -49,7 +49,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from tbsym.solve.io.files import check_output_directory
-    from tbsym.solve.methods.task_execution import check_execution_options
+    from tbsym.solve.methods.task_execution import check_execution_options, requested_executor
 
     check_execution_options(args.scheduler, args.workers, args.serial)  # before anything else
     target = check_output_directory(args.out, args.overwrite, field="--out")  # fails now, not after computing
@@ -62,7 +62,7 @@ def run(args) -> int:
     from tbsym.solve.config.case import load_case
     from tbsym.solve.io.progress import phase_log, step_progress
     from tbsym.solve.methods.montecarlo import run_mc_case
-    from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
+    from tbsym.solve.methods.montecarlo_checkpoints import checkpoints_beside
     from tbsym.commands.figure_options import check_figure_outputs, figure_notice
     from tbsym.solve.post.assessment_files import write_assessed_results
     from tbsym.solve.post.assessment_text import assessment_lines
@@ -71,8 +71,9 @@ def run(args) -> int:
     with phase_log("mc", enabled=not args.quiet) as log:
         case = with_assessment_switch(load_case(args.case), args.assess)
         figure_outputs = check_figure_outputs(args.figures, case)  # before computing
-        checkpoints = Checkpoints(checkpoint_folder(target), shown=f"{str(args.out).rstrip('/')}.partial")
-        executor = _executor(args)  # connects to --scheduler now: an unreachable one fails before the model
+        checkpoints = checkpoints_beside(target, args.out)
+        executor = requested_executor(args.scheduler, args.workers)  # connects to --scheduler now: an
+        # unreachable one fails before the model
         notice = (lambda line: None) if args.quiet else (lambda line: print(f"tbsym mc: {line}", file=sys.stderr))
         if args.workers is not None and executor.serial:
             notice(f"--workers {args.workers}: {executor.description}; pip install -e '.[distributed]' for workers")
@@ -106,15 +107,6 @@ def run(args) -> int:
             print("\n".join(assessment_lines(report)))
     report_written(directory, args)
     return 0
-
-
-def _executor(args):
-    """Serial unless --workers or --scheduler asks for Dask (module notes)."""
-    from tbsym.solve.methods.task_execution import Executor, choose_executor
-
-    if args.workers is None and args.scheduler is None:
-        return Executor("serial, in-process")
-    return choose_executor(args.scheduler, args.workers, False, n_tasks=args.workers or 1 << 30)
 
 
 def _print_table(directory, case, response) -> None:

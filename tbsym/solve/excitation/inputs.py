@@ -116,10 +116,10 @@ class GroundInput(InputSet):
         if not hasattr(self, "_wheelset"):
             self._wheelset = _StepCache()
         if vehicles is not None:
-            if self._wheelset.holds(step):  # the loads of the step formed every vehicle's
+            if self._wheelset.holds(step):  # an all-vehicle call of the step formed every vehicle's
                 return self._wheelset.get(step, None)[np.asarray(vehicles, dtype=int)]
             return self.wheelset_motion(step, W[np.asarray(vehicles, dtype=int)])
-        return self._wheelset.get(step, lambda s: self.wheelset_motion(s))  # loads and outputs share it
+        return self._wheelset.get(step, lambda s: self.wheelset_motion(s))
 
     def wheelset_motion(self, step: StepState, W: np.ndarray | None = None) -> np.ndarray:
         """``[w; ẇ; ẅ]`` (Nv, 36, k) at the step, or (len(W), 36, k) of the wheelset maps ``W``

@@ -54,6 +54,12 @@ def checkpoint_folder(directory) -> Path:
     return target.with_name(target.name + ".partial")
 
 
+def checkpoints_beside(target, out) -> "Checkpoints":
+    """The :class:`Checkpoints` of the result directory ``target`` (checked, resolved), shown to
+    the user as ``OUT.partial`` with ``out`` as they gave it."""
+    return Checkpoints(checkpoint_folder(target), shown=f"{str(out).rstrip('/')}.partial")
+
+
 def run_identity(plan, counts, seed: int) -> dict:
     """The fingerprint's identity part of a run of ``plan`` (a McPlan) reporting ``counts``."""
     case = plan.case

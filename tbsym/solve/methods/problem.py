@@ -46,8 +46,8 @@ class TrainBridgeProblem:
         self.n_columns = self.n_input_columns + int(gravity)
         self.dtype = np.result_type(float, *(getattr(s, "dtype", float) for s in self.input_sets))
         # the engine rounds the loads to its precision: form them there (half the memory traffic)
-        self.load_dtype = self.dtype if precision == "double" else np.result_type(np.float32, *(
-            np.complex64 if np.dtype(getattr(s, "dtype", float)).kind == "c" else np.float32 for s in self.input_sets))
+        self.load_dtype = self.dtype if precision == "double" else \
+            np.dtype(np.complex64 if self.dtype.kind == "c" else np.float32)
         self.reference = np.zeros(self.n_dof)  # u_s, set by start()
         self._step: StepState | None = None
         self._F = None

@@ -91,6 +91,15 @@ class Executor:
                 self.client.close(timeout=2)
 
 
+def requested_executor(scheduler: str | None, workers: int | None) -> Executor:
+    """Serial in-process unless ``workers`` or ``scheduler`` asks for Dask (then
+    :func:`choose_executor`, a chunk per worker at most): the rule of Monte Carlo runs, whose
+    serial run is as fast as Dask up to the engine's widest chunk."""
+    if workers is None and scheduler is None:
+        return Executor("serial, in-process")
+    return choose_executor(scheduler, workers, False, n_tasks=workers or 1 << 30)
+
+
 def choose_executor(scheduler: str | None, workers: int | None, serial: bool, n_tasks: int) -> Executor:
     """Dask when available and not ``serial``: the scheduler at ``scheduler`` (connected now:
     InputError within about 10 s when it cannot be reached or has no workers), else a LocalCluster
