@@ -79,7 +79,7 @@ def test_the_defaults_are_the_sect61_values():
     assert case.vehicles == defaults.CHINA_STAR and len(case.vehicles) == 11
     assert case.vehicles.count("coach") == 9 and case.vehicles[0] == case.vehicles[-1] == "locomotive"
     assert (case.speed, case.lead_in, case.earthquake.apparent_velocity) == (50.0, 50.0, 1000.0)
-    assert (case.n_base, case.points_per_halfwidth) == (30, 0.75)
+    assert (case.n_base, case.points_per_halfwidth) == (30, 0.5)
     assert load_case(CASES_DIR / "sect62.toml").earthquake.coherence == 0.6  # states its own
     # a GroundMotion built in code keeps Eq. (9)'s factor of Sects. 6.2-6.3; a case sets its own
     assert GroundMotion.from_dict({}).coherence == defaults.EQ9_COHERENCE == 0.6

@@ -46,8 +46,9 @@ def test_moments_of_the_sdof_white_noise_response_match_the_closed_forms():
     lambda2 = math.pi / (2.0 * zeta * natural)
     root = math.sqrt(1.0 - zeta**2)
     lambda1 = lambda0 * natural / root * (1.0 - 2.0 / math.pi * math.atan(zeta / root))
-    np.testing.assert_allclose(moments.lambda0, lambda0, rtol=1e-6)
-    np.testing.assert_allclose(moments.lambda1, lambda1, rtol=1e-6)
+    # the quadrature's own error (at the band's ends), 1.5e-6 here and falling as the grid is refined
+    np.testing.assert_allclose(moments.lambda0, lambda0, rtol=3e-6)
+    np.testing.assert_allclose(moments.lambda1, lambda1, rtol=3e-6)
     np.testing.assert_allclose(moments.lambda2, lambda2, rtol=2e-4)  # the ω⁻² tail beyond 3e4 rad/s
     q = math.sqrt(1.0 - lambda1**2 / (lambda0 * lambda2))
     np.testing.assert_allclose(moments.bandwidth, q, rtol=2e-3)

@@ -50,6 +50,35 @@ def test_refined_grid_integrates_lightly_damped_peaks_with_few_nodes():
         assert abs(uniform.variance(peak(uniform.omega)) / exact - 1.0) > 0.05
 
 
+def test_gregory_weights_integrate_cubics_exactly_and_fall_back_to_simpson_on_few_nodes():
+    from tbsym.solve.engine.frequency import gregory_weights
+
+    for n in (6, 7, 12, 51):
+        x = np.arange(n, dtype=float)
+        for degree in range(4):  # quadratic at each end, and symmetric: cubics too
+            assert gregory_weights(n) @ x**degree == pytest.approx((n - 1) ** (degree + 1) / (degree + 1), rel=1e-13)
+        assert gregory_weights(n) @ x**4 != pytest.approx((n - 1) ** 5 / 5, rel=1e-9)
+    for n in (3, 4, 5):
+        x = np.arange(n, dtype=float)
+        assert gregory_weights(n) @ x**3 == pytest.approx((n - 1) ** 4 / 4, rel=1e-13)  # Simpson / 3/8
+
+
+def test_refined_grid_error_on_a_peak_falls_geometrically_as_exp_of_minus_pi_squared_p():
+    # A lone peak is sech(s/p) in the grid's coordinate s: the trapezoid's error is about
+    # exp(−π²·p); Simpson's alternate weights would keep that of every second node, exp(−π²·p/2).
+    omega0, band = 10.0, (0.0, 200.0)
+    for zeta in (0.002, 0.01, 0.05):
+        def peak(w):
+            return 1.0 / ((omega0**2 - w**2) ** 2 + (2.0 * zeta * omega0 * w) ** 2)
+
+        exact = 2.0 * quad(peak, *band, points=[omega0], limit=500, epsabs=0.0, epsrel=1e-13)[0]
+        errors = []
+        for p in (0.5, 1.0):
+            grid = refined_grid(band, [omega0], [zeta], n_base=40, points_per_halfwidth=p)
+            errors.append(abs(grid.variance(peak(grid.omega)) / exact - 1.0))
+        assert errors[0] / errors[1] > 0.4 * np.exp(np.pi**2 * 0.5)  # ≈ 55; Simpson's rate: ≈ 12
+
+
 def test_overlapping_refinements_merge_into_one_increasing_grid():
     band = (0.5, 50.0)
     single = refined_grid(band, [10.0], [0.02], n_base=50, points_per_halfwidth=3.0)

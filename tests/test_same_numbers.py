@@ -7,7 +7,9 @@ product to 5e-5: its rounding depends on the CPU's BLAS kernels and on the order
 which the product over uncoupled parts (tbsym.solve.engine.decoupled_step) changes; the worst
 output is the gravity mean of a lateral wheel force, small against the float32 rounding of the
 vertical forces it is computed beside (1.2e-5 from double with the dense product, 3.0e-5 with
-the new one). The scheme is that of then: no prewarping (``analysis.prewarp = false``)."""
+the new one). The scheme is that of then: no prewarping (``analysis.prewarp = false``), and the
+refined grids' quadrature of then, composite Simpson in the grid's coordinate (the same nodes;
+the rule became the end-corrected trapezoid in issue 14, tested in tests/test_pem_generic.py)."""
 
 from __future__ import annotations
 
@@ -46,7 +48,10 @@ def relative_to_peak(actual: np.ndarray, expected: np.ndarray, output_axis: int)
 
 
 @pytest.mark.parametrize("precision, tolerance", [("double", 1e-9), ("single", 5e-5)])
-def test_pem_numbers_are_those_before_the_restructuring(precision, tolerance):
+def test_pem_numbers_are_those_before_the_restructuring(precision, tolerance, monkeypatch):
+    from tbsym.solve.engine import frequency
+
+    monkeypatch.setattr(frequency, "gregory_weights", frequency._unit_weights)  # the rule of then
     stored = np.load(DATA / f"pem_1736d9f_{precision}.npz")
     data = {**CASE, "analysis": {**CASE["analysis"], "precision": precision, "prewarp": False}}
     with warnings.catch_warnings():

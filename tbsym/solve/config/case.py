@@ -141,7 +141,7 @@ class Case:
 
 
 #: Upper limits of the frequency-grid keys: a grid of more nodes would only cost memory and time
-#: (the paper's case converges with 30 and 0.75).
+#: (the paper's case converges with 30 and 0.5).
 MAX_GRID_NODES = 100_000
 MAX_POINTS_PER_HALFWIDTH = 100.0
 

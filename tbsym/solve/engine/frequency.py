@@ -9,23 +9,32 @@ holds nodes ``ω_k`` (rad/s) in ``[ω_lo, ω_hi]`` and weights ``w_k`` (rad/s) w
 Quadrature
 ----------
 Every grid is the image of a *uniform* grid in an auxiliary coordinate ``s``
-under a smooth increasing map ``ω(s)``; the weights are those of composite
-Simpson in ``s`` (a 3/8 panel closes an odd number of intervals) times
-``dω/ds``. For :func:`uniform_grid` the map is linear (plain composite
-Simpson). For :func:`refined_grid` the node density ``ρ = ds/dω`` is a
-constant plus, per resonance ω_j with half-power half-width ``b_j = ζ_jω_j``,
+under a smooth increasing map ``ω(s)``; the weights are those of a rule on the
+unit-spaced nodes in ``s`` times ``dω/ds``. For :func:`uniform_grid` the map is
+linear and the rule composite Simpson (a 3/8 panel closes an odd number of
+intervals): exact for cubics. For :func:`refined_grid` the node density
+``ρ = ds/dω`` is a constant plus, per resonance ω_j with half-power
+half-width ``b_j = ζ_jω_j``,
 
     ρ_j(ω) = p / sqrt((ω − ω_j)² + b_j²),
 
 i.e. node spacing ``b_j/p`` on the peak growing linearly (geometrically
 graded nodes) with the distance from it. A resonance peak
 ``|H|² ∝ 1/((ω − ω_j)² + b_j²)`` is then smooth in ``s`` both on the peak and
-in its algebraic tails, so Simpson keeps its fourth-order accuracy with a few
-nodes per half-width (p = 2 already integrates an SDOF |H|² to 1e-4 with
-about 45 nodes; a Cauchy-shaped density, which thins out as 1/(ω − ω_j)²,
-leaves the tails under-resolved and is ~100 times less accurate). Densities
-of refinements that overlap add, so close or repeated modes merge into one
-smooth refinement.
+in its algebraic tails (a single peak becomes ``sech`` of ``s/p``), and the
+rule is the trapezoidal one with Gregory's end corrections
+(:func:`gregory_weights`: 3/8, 7/6, 23/24 at each end, 1 inside). The
+trapezoidal rule converges geometrically for such integrands, about as
+``exp(−π²p)`` in the interior, where Simpson's alternating 2/3, 4/3 weights
+carry the error of the trapezoid on every second node (``exp(−π²p/2)``); the
+end corrections remove the trapezoid's h² error where the band cuts an
+integrand that has not decayed. Measured on the Sect. 6.1 case against a grid
+2.6 times as dense (docs/model.md §11): at p = 0.5 every max SD within
+0.05 %, where Simpson at p = 0.75, with 43 % more nodes, was 0.6 % off.
+(An SDOF |H|² is integrated to 1e-4 with p = 2, about 45 nodes; a
+Cauchy-shaped density, which thins out as 1/(ω − ω_j)², leaves the tails
+under-resolved and is ~100 times less accurate.) Densities of refinements
+that overlap add, so close or repeated modes merge into one smooth refinement.
 
 Transients need more nodes than stationary responses. After a sudden start
 the pseudo response of a mode keeps a free-vibration part for a few decay
@@ -40,7 +49,7 @@ are much milder than a sudden start. :func:`grid_convergence` checks a case.
 
 Defaults: those of :func:`refined_grid` (:data:`GENERIC_N_BASE`, :data:`GENERIC_POINTS_PER_HALFWIDTH`)
 are generic, for a system of a few well separated resonances such as the tests' SDOF. A case
-file's ``[grid]`` has its own, coarser defaults (n_base = 30, points_per_halfwidth = 0.75:
+file's ``[grid]`` has its own, coarser defaults (n_base = 30, points_per_halfwidth = 0.5:
 ``tbsym.solve.model.defaults.CASE["grid"]``, the one home of the case defaults): with the 60 close
 modes of the paper's bridge the refinements overlap and add, and the Sect. 6.1 case converges
 with them (docs/model.md §11). The runner always passes the case's values.
@@ -59,6 +68,7 @@ __all__ = [
     "FrequencyGrid",
     "uniform_grid",
     "refined_grid",
+    "gregory_weights",
     "grid_convergence",
     "GridConvergence",
     "GENERIC_N_BASE",
@@ -138,6 +148,21 @@ def uniform_grid(band, n: int) -> FrequencyGrid:
     return FrequencyGrid(omega, _unit_weights(n) * (hi - lo) / (n - 1))
 
 
+#: Gregory's end weights of the trapezoidal rule on unit spacing (with the rule's symmetry: exact for cubics).
+_GREGORY_END = (3.0 / 8.0, 7.0 / 6.0, 23.0 / 24.0)
+
+
+def gregory_weights(n_nodes: int) -> np.ndarray:
+    """Trapezoidal weights for unit spacing with Gregory's end corrections (3/8, 7/6, 23/24 at
+    each end, 1 inside); composite Simpson below 6 nodes, where the ends would overlap."""
+    if n_nodes < 2 * len(_GREGORY_END):
+        return _unit_weights(n_nodes)
+    weights = np.ones(n_nodes)
+    weights[: len(_GREGORY_END)] = _GREGORY_END
+    weights[-len(_GREGORY_END):] = _GREGORY_END[::-1]
+    return weights
+
+
 def refined_grid(
     band,
     natural_frequencies: Sequence[float],
@@ -157,8 +182,8 @@ def refined_grid(
         so each resonance adds about ``2·p·asinh(band/(2ζω))`` nodes.
 
     Node density ``ρ(ω) = n_base/(ω_hi − ω_lo) + Σ_j p/sqrt((ω − ω_j)² + (ζ_jω_j)²)``;
-    nodes at equal steps of its integral, Simpson weights in that coordinate
-    (module docstring).
+    nodes at equal steps of its integral, end-corrected trapezoidal weights in that coordinate
+    (:func:`gregory_weights`, module docstring).
     """
     lo, hi = check_band(band, "band", "refined_grid")
     centres = np.atleast_1d(np.asarray(natural_frequencies, dtype=float))
@@ -201,7 +226,7 @@ def refined_grid(
     omega = 0.5 * (left + right)
     omega[0], omega[-1] = lo, hi
     step = total / n_intervals
-    weights = _unit_weights(omega.size) * step / density(omega)
+    weights = gregory_weights(omega.size) * step / density(omega)
     return FrequencyGrid(omega, weights)
 
 

@@ -105,7 +105,7 @@ CASE = {
     },
     "grid": {
         "n_base": 30,               # frequency nodes spread over each band
-        "points_per_halfwidth": 0.75,  # nodes per half-power half-width ζω at each resonance
+        "points_per_halfwidth": 0.5,   # nodes per half-power half-width ζω at each resonance
     },
     "outputs": {
         "names": OUTPUTS,
