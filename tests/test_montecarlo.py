@@ -164,6 +164,28 @@ def test_chunk_columns_do_not_depend_on_the_run_width_or_on_their_neighbours(pla
     np.testing.assert_array_equal(narrow.v0[:, irr], wide.v0[:, 128 + 3 : 128 + 7])
 
 
+def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, monkeypatch):
+    from tbsym.solve.excitation import samples
+
+    monkeypatch.setattr(samples, "READ_AHEAD_BYTES", 40_000)  # blocks of a few steps: many block edges
+    inputs = chunk_inputs(plan, seed=5, first=3, count=4, width=64)
+    ground, track = inputs.input_sets
+    assert ground._blocks.block_steps < plan.time.size and track._blocks.block_steps < plan.time.size
+    lags = plan.case.earthquake.lags(plan.model.bridge.foundation_x)
+    positions = plan.model.train.wheelset_x(plan.time)
+    for index in list(range(plan.time.size)) + [5, 5, 2]:  # the march, then steps out of order
+        t = plan.time[index]
+        for ahead, alone in zip(ground.foundation_motion(t), ground.at_lags(t, lags)):
+            np.testing.assert_array_equal(ahead, alone)
+        alone = IrregularityProfiles(track.profiles, plan.case.speed).at(positions[index])
+        for ahead, one in zip(track.at(positions[index]), alone):
+            np.testing.assert_array_equal(ahead[..., 3:7], one)
+    # a time or positions that are not a step of the run are read alone
+    for ahead, alone in zip(ground.foundation_motion(0.0123), ground.at_lags(0.0123, lags)):
+        np.testing.assert_array_equal(ahead, alone)
+    assert track._blocks.values(positions[3] + 0.01) is None
+
+
 # ---------------------------------------------------------------- the steady start
 
 

@@ -49,6 +49,53 @@ import numpy as np
 from tbsym.solve.excitation.inputs import GroundInput, TrackInput, cubic_weights, lags_of
 from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
+#: Values a sample input reads ahead in one pass (bytes): about 20 steps of 500 irregularity
+#: samples, enough to spread a read's set-up; a fixed amount beside a chunk's memory.
+READ_AHEAD_BYTES = 32 * 2**20
+
+
+class StepBlocks:
+    """Values of a run's steps read a block of steps at a time.
+
+    ``keys`` (nt, …): what identifies each step of the run (its time, or its wheelset
+    positions); ``read(first, stop)``: the values of steps first … stop − 1, a list of arrays
+    whose axis ``axis`` runs over those steps; ``bytes_per_step``: their size for one step.
+    A key equal to the step a marching run asks for next (or the last one again) is served from
+    the block; any other key gets None (the caller reads it alone). The values are read point by
+    point, so a block gives a step the values of a read of that step alone, bit for bit.
+    """
+
+    def __init__(self, keys: np.ndarray, read, bytes_per_step: int, axis: int = 0):
+        self.keys = keys
+        self.read = read
+        self.block_steps = int(max(1, READ_AHEAD_BYTES // max(int(bytes_per_step), 1)))
+        self.axis = axis
+        self._held = range(0)
+        self._values: list[np.ndarray] = []
+        self._expected = 0
+
+    def values(self, key) -> list[np.ndarray] | None:
+        """The values of the run's step whose key is exactly ``key``, or None."""
+        index = self._step_of(np.asarray(key))
+        if index is None:
+            return None
+        if index not in self._held:
+            self._held = range(index, min(index + self.block_steps, self.keys.shape[0]))
+            self._values = self.read(self._held.start, self._held.stop)
+            for values in self._values:
+                values.flags.writeable = False  # the steps get views of the block
+        self._expected = index + 1
+        at = (slice(None),) * self.axis + (index - self._held.start,)
+        return [values[at] for values in self._values]
+
+    def _step_of(self, key: np.ndarray) -> int | None:
+        if key.shape != self.keys.shape[1:]:
+            return None
+        for index in (self._expected, self._expected - 1):
+            if 0 <= index < self.keys.shape[0] and np.array_equal(self.keys[index], key):
+                return index
+        return None
+
 
 class LaggedGroundSamples(GroundInput):
     """Earthquake samples of the left abutment read at any wave-passage lag, ``width`` columns.
@@ -65,7 +112,7 @@ class LaggedGroundSamples(GroundInput):
     """
 
     def __init__(self, t_first: float, dt: float, stationary, modulation, width: int, offset: int = 0, *,
-                 foundation_x, apparent_velocity: float):
+                 foundation_x, apparent_velocity: float, run_times=None):
         self.foundation_x = np.asarray(foundation_x, dtype=float)
         self.apparent_velocity = float(apparent_velocity)
         self.t_first = float(t_first)
@@ -76,6 +123,7 @@ class LaggedGroundSamples(GroundInput):
         self.n_steps = self.histories[0].shape[0]
         self.n_columns = int(width)
         self.offset = int(offset)
+        self._blocks = _foundation_blocks(self, run_times, lags_of(self.foundation_x, self.apparent_velocity))
 
     def at_lags(self, t: float, lags):
         """(disp, vel, acc) at ground points lagging by ``lags`` (s, any shape): (*lags.shape, 2, width)."""
@@ -85,10 +133,34 @@ class LaggedGroundSamples(GroundInput):
         return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
 
     def foundation_motion(self, t: float):
+        values = None if self._blocks is None else self._blocks.values(t)
+        if values is not None:
+            return tuple(values)
         return self.at_lags(t, lags_of(self.foundation_x, self.apparent_velocity))
 
     def beyond_motion(self, t: float, x: np.ndarray):
         return self.at_lags(t, lags_of(x, self.apparent_velocity))
+
+    def read_times(self, times: np.ndarray, processes: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(disp, vel, acc) of the one process at the times (s), (n, 2, width) each (``processes``
+        is for the spatial samples' interface: there is one process here)."""
+        return _modulated_reads(self, times, lambda history, index: history[index])
+
+
+def _foundation_blocks(samples, run_times, lags: np.ndarray) -> StepBlocks | None:
+    """The foundations' motion of ``samples`` (its ``read_times``) read a block of the run's steps
+    (``run_times``, s) at a time, foundation f lagging by ``lags[f]`` (s); None without the steps."""
+    if run_times is None or np.size(run_times) == 0:
+        return None
+    run_times = np.asarray(run_times, dtype=float)
+    n = lags.size
+
+    def read(first: int, stop: int) -> list[np.ndarray]:
+        times = run_times[first:stop, None] - lags[None, :]
+        motion = samples.read_times(times.ravel(), np.tile(np.arange(n), stop - first))
+        return [part.reshape(stop - first, n, 2, samples.n_columns) for part in motion]
+
+    return StepBlocks(run_times, read, 3 * n * 2 * samples.n_columns * 8)
 
 
 def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]:
@@ -126,7 +198,7 @@ class SpatialGroundSamples(GroundInput):
     """
 
     def __init__(self, t_first: float, dt: float, stationary, foundation_lags, modulation, width: int,
-                 offset: int = 0, *, apparent_velocity: float):
+                 offset: int = 0, *, apparent_velocity: float, run_times=None):
         self.apparent_velocity = float(apparent_velocity)
         self.t_first = float(t_first)
         self.dt = float(dt)
@@ -138,20 +210,23 @@ class SpatialGroundSamples(GroundInput):
         self.n_steps = self.histories[0].shape[1]
         self.n_columns = int(width)
         self.offset = int(offset)
+        self._blocks = _foundation_blocks(self, run_times, self.foundation_lags)
 
-    def _read(self, t: float, series: np.ndarray, lags: np.ndarray):
-        """(disp, vel, acc) at ground points reading process ``series[p]`` at lag ``lags[p]`` (s):
-        (P, 2, width) each."""
-        return _modulated_reads(self, t - lags, lambda history, index: history[series, index])
+    def read_times(self, times: np.ndarray, processes: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(disp, vel, acc) of process ``processes[p]`` at ``times[p]`` (s), (P, 2, width) each."""
+        return _modulated_reads(self, times, lambda history, index: history[processes, index])
 
     def foundation_motion(self, t: float):
         """Foundation (disp, vel, acc) at t (s), (N, 2, width) each (m, m/s, m/s²)."""
-        return self._read(t, np.arange(self.n_foundations), self.foundation_lags)
+        values = None if self._blocks is None else self._blocks.values(t)
+        if values is not None:
+            return tuple(values)
+        return self.read_times(t - self.foundation_lags, np.arange(self.n_foundations))
 
     def beyond_motion(self, t: float, x: np.ndarray):
         """Free field past the right abutment at positions x (P,) m: (P, 2, width) each."""
         lags = lags_of(x, self.apparent_velocity)
-        return self._read(t, np.full(lags.size, self.n_foundations - 1), lags)
+        return self.read_times(t - lags, np.full(lags.size, self.n_foundations - 1))
 
 
 class SampledIrregularity(TrackInput):
@@ -162,13 +237,23 @@ class SampledIrregularity(TrackInput):
     per s, per s²) with ṙ = V·r′, r̈ = V²·r″, columns c … width − 1 zero (padding). The same values,
     bit for bit, as :class:`~tbsym.solve.excitation.inputs.IrregularityProfiles`, in one interpolation pass
     for the three orders instead of three (half the cost per step).
+
+    ``positions`` (nt, Nv, 4) m, optional: the wheelsets' positions at the run's steps. A step
+    whose positions are those of a run's step is then served from a block of the next steps read
+    in one pass (:class:`StepBlocks`; a third of the cost per step on the Sect. 6.1 case), with
+    the values of a read of that step alone, bit for bit.
     """
 
-    def __init__(self, profiles, speed: float, width: int, offset: int = 0):
+    def __init__(self, profiles, speed: float, width: int, offset: int = 0, positions=None):
         self.profiles = profiles
         self.speed = float(speed)
         self.n_columns = int(width)
         self.offset = int(offset)
+        self._blocks = None
+        if positions is not None and np.size(positions):
+            positions = np.asarray(positions, dtype=float)
+            points = positions[0].size
+            self._blocks = StepBlocks(positions, self._read_steps, points * profiles.series.rows * 3 * 8, axis=1)
 
     def track(self, step):
         return self.at(step.contact.x)
@@ -176,7 +261,9 @@ class SampledIrregularity(TrackInput):
     def at(self, x: np.ndarray):
         """(r, ṙ, r̈) (Nv, 12, width) under wheelsets at positions ``x`` (Nv, 4) m."""
         nv, count = x.shape[0], self.profiles.n_samples
-        values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
+        values = None if self._blocks is None else self._blocks.values(x)
+        if values is None:
+            values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
         out = []
         for order, part in enumerate(values):
             padded = np.zeros((nv, N_CONTACT, self.n_columns))
@@ -185,6 +272,12 @@ class SampledIrregularity(TrackInput):
             np.multiply(lined, self.speed**order, out=padded[:, :, self.offset : self.offset + count])
             out.append(padded)
         return tuple(out)
+
+    def _read_steps(self, first: int, stop: int) -> list[np.ndarray]:
+        """The three orders at the wheelsets of steps first … stop − 1: (rows, steps, points) each."""
+        positions = self._blocks.keys[first:stop]
+        values = self.profiles.series.interpolate(positions.ravel(), (0, 1, 2))
+        return [v.reshape(v.shape[0], stop - first, -1) for v in values]
 
 
 class HarmonicLines(TrackInput):

@@ -170,6 +170,7 @@ class EarthquakeSampler(SourceSampler):
         self.lead_steps = int(math.ceil(largest_lag / dt)) + 2
         self.dt = dt
         self.times = time[0] + dt * np.arange(-self.lead_steps, time.size)
+        self.run_times = time  # s, the run's steps (the samples read ahead along them)
 
     def inputs(self, seed, first, count, width, offset):
         ve = self.motion.apparent_velocity
@@ -178,13 +179,14 @@ class EarthquakeSampler(SourceSampler):
             histories = [np.ascontiguousarray(samples[q].transpose(1, 3, 2, 0))  # (N, nt, 2, count)
                          for q in ("displacement", "velocity", "acceleration")]
             return SpatialGroundSamples(self.times[0], self.dt, histories, self.spatial.lags(),
-                                        self.spatial.modulation, width, offset, apparent_velocity=ve)
+                                        self.spatial.modulation, width, offset, apparent_velocity=ve,
+                                        run_times=self.run_times)
         stationary = replace(self.motion, modulation=Unmodulated())
         samples = stationary.sample(self.times, [0.0], count, seed, first, self.n_lines)
         histories = [np.ascontiguousarray(samples[q][:, 0].transpose(2, 1, 0))  # (nt, 2, count)
                      for q in ("displacement", "velocity", "acceleration")]
         return LaggedGroundSamples(self.times[0], self.dt, histories, self.motion.modulation, width, offset,
-                                   foundation_x=self.foundation_x, apparent_velocity=ve)
+                                   foundation_x=self.foundation_x, apparent_velocity=ve, run_times=self.run_times)
 
     def bytes_per_sample(self) -> int:
         processes = 1 if self.spatial is None else self.spatial.n_foundations
@@ -237,6 +239,7 @@ class IrregularitySampler(SourceSampler):
         self.speed = float(source.speed)
         self.n_lines = int(n_lines)
         x = system.train.wheelset_x(time)
+        self.positions = x  # (nt, Nv, 4) m: the wheelsets' positions at the run's steps
         self.x_range = (float(x.min()), float(x.max())) if x.size else (0.0, 0.0)
         if source.steady_start and system.n_vehicles:
             self.steady_lines = HarmonicLines(self.irregularity.spectral_lines(self.n_lines)[0], self.speed)
@@ -244,7 +247,7 @@ class IrregularitySampler(SourceSampler):
     def inputs(self, seed, first, count, width, offset):
         profiles = self.irregularity.sample(count, seed, first, self.n_lines)
         profiles.prepare(*self.x_range)
-        return SampledIrregularity(profiles, self.speed, width, offset)
+        return SampledIrregularity(profiles, self.speed, width, offset, positions=self.positions)
 
     def line_coefficients(self, inputs: SampledIrregularity, width: int) -> np.ndarray:
         series = inputs.profiles.series  # rows 3s + c: sample s, component c; columns: lines

@@ -76,6 +76,7 @@ from tbsym.solve.config.case import Case
 from tbsym.solve.config.sources import case_sources
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
+from tbsym.solve.excitation.samples import READ_AHEAD_BYTES
 from tbsym.solve.excitation.sources import RandomSource, SourceSampler
 from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import Model, build_model, frequency_grids, time_axis
@@ -83,6 +84,8 @@ from tbsym.solve.model.output_evaluator import OutputEvaluator
 
 #: Working memory a chunk may use by default (bytes): sets the automatic chunk size.
 MEMORY_BUDGET_BYTES = 2 << 30
+#: Steps of output histories gathered before they are written to the per-sample histories.
+HISTORY_BLOCK_STEPS = 64
 #: Engine runs are a multiple of this many samples wide (all BLAS tiles full, see module notes).
 COLUMN_QUANTUM = 64
 #: Widest engine run (samples per source): wider runs amortise the per-step cost of the coupled
@@ -127,8 +130,9 @@ class McPlan:
         return self.time.size - 1
 
     def bytes_per_sample(self) -> int:
-        """Estimated memory (bytes) of one sample of a chunk: its inputs and output histories."""
-        histories = len(self.samplers) * len(self.model.outputs) * self.time.size * 8
+        """Estimated memory (bytes) of one sample of a chunk: its inputs and output histories (and
+        the block of recent steps they are gathered in)."""
+        histories = len(self.samplers) * len(self.model.outputs) * (self.time.size + HISTORY_BLOCK_STEPS) * 8
         return int(histories + sum(sampler.bytes_per_sample() for sampler in self.samplers))
 
     def with_case(self, case: Case) -> "McPlan":
@@ -137,11 +141,12 @@ class McPlan:
         return _plan(case, replace(self.model, case=case, sources=case_sources(case)), self.time)
 
     def bytes_per_run(self, width: int) -> int:
-        """Estimated memory (bytes) of an engine run ``width`` samples wide, besides the samples."""
+        """Estimated memory (bytes) of an engine run ``width`` samples wide, besides the samples
+        (with each sampler's read-ahead block, :data:`~tbsym.solve.excitation.samples.READ_AHEAD_BYTES`)."""
         columns = len(self.samplers) * width
         n = self.model.system.n_dof
         gains = sum(g.nbytes for g in self.steady_gains if g is not None)
-        return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains)
+        return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains + len(self.samplers) * READ_AHEAD_BYTES)
 
 
 def plan_case(case: Case, sources: list[RandomSource] | None = None) -> McPlan:
@@ -246,13 +251,30 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     mean = np.empty((len(outputs), t.size))
     total = t.size if total_steps is None else total_steps
     gravity = problem.gravity_column
+    # steps gathered time-major and written sample-major in blocks: a step's values scattered one
+    # by one across the (count, n_out, nt) histories would miss the cache at every value
+    recent = {source: np.empty((HISTORY_BLOCK_STEPS, len(outputs), inputs.count)) for source in inputs.columns}
+    held = []  # the steps in ``recent``, in order
+
+    def write_recent():
+        if held:
+            steps = slice(held[0], held[-1] + 1)
+            for source, block in recent.items():
+                histories[source][:, :, steps] = block[: len(held)].transpose(2, 1, 0)
+            held.clear()
 
     def observe(step, time, y):
         extra = problem.input_outputs(evaluator, time)
         mean[:, step] = y[:, gravity] + problem.mean_offset(evaluator, time)
+        if held and (step != held[-1] + 1 or len(held) == HISTORY_BLOCK_STEPS):
+            write_recent()
+        slot = len(held)
         for source, columns in inputs.columns.items():
-            values = y[:, columns] if extra is None else y[:, columns] + extra[:, columns]
-            histories[source][:, :, step] = values.T
+            if extra is None:
+                recent[source][slot] = y[:, columns]
+            else:
+                np.add(y[:, columns], extra[:, columns], out=recent[source][slot])
+        held.append(step)
         if progress is not None:
             progress(step_offset + step, total)
 
@@ -261,6 +283,7 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
     newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
             gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision)
+    write_recent()
     return histories, mean
 
 
