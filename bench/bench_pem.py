@@ -19,7 +19,14 @@ Prints, each as seconds and as a multiple of T_g:
   the set-up (model, grids, steady start).
 
     python bench/bench_pem.py [--skip-mc] [--skip-commands] [--samples 500] [--gemm-sample 200]
+                              [--against CHECKOUT [--rounds 3]]
                               [--convergence] [--step-convergence] [--paper-subset 3]
+
+``--against CHECKOUT`` also runs the commands alternately with those of another source tree
+(``git worktree add /tmp/before REV``), each between two T_g, for ``--rounds`` rounds, and prints
+the median ratio of each: the before/after comparison on a machine whose rate drifts. (A
+command runs in its fresh output folder, so that a checkout's own ``tbsym`` in the working
+directory cannot shadow the one PYTHONPATH names.)
 
 ``--convergence`` also runs the case on a grid twice as dense and prints the change of every
 output's max SD (the grid-convergence check of the full case). ``--step-convergence`` also runs
@@ -84,12 +91,18 @@ def gemm_time(sample: int) -> float:
     return (time.perf_counter() - start) / sample * T_G_STEPS
 
 
-def command_time(arguments: list[str]) -> float:
-    """Wall time (s) of ``tbsym ARGUMENTS -o DIR -q`` in a child process, DIR a fresh folder."""
+def command_time(arguments: list[str], checkout: str | None = None) -> float:
+    """Wall time (s) of ``tbsym ARGUMENTS -o DIR -q`` in a child process, DIR a fresh folder;
+    with ``checkout``, the tbsym of that source tree (a worktree of another commit)."""
+    env = dict(os.environ)
+    if checkout is not None:
+        env["PYTHONPATH"] = os.path.abspath(checkout)
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
+        # run in the fresh folder: ``-m`` puts the working directory first on sys.path, where a
+        # checkout's own tbsym would shadow the one PYTHONPATH names (a before/after comparison)
         subprocess.run([sys.executable, "-m", "tbsym", *arguments, "-o", os.path.join(folder, "out"), "-q"],
-                       check=True)
+                       check=True, cwd=folder, env=env, stdout=subprocess.DEVNULL)
         return time.perf_counter() - start
 
 
@@ -186,6 +199,24 @@ def step_convergence(case, response) -> None:
               f"({response.outputs[worst]}), SD history {history[worst_history]:.2%} ({response.outputs[worst_history]})")
 
 
+def against(checkout: str, rounds: int, commands, sample: int) -> None:
+    """This tree's commands and ``checkout``'s, alternated for ``rounds`` rounds, each between two
+    T_g: the before/after comparison of one session (the machine's drift falls on both alike)."""
+    print(f"this tree against {checkout}, {rounds} rounds, alternated:")
+    ratios = {}
+    t_g = gemm_time(sample)
+    for _ in range(rounds):
+        for name, arguments in commands:
+            for label, tree in (("this tree", None), (checkout, checkout)):
+                seconds = command_time(arguments, tree)
+                after = gemm_time(sample)
+                ratios.setdefault((name, label), []).append((seconds, seconds / (0.5 * (t_g + after))))
+                t_g = after
+    for (name, label), values in ratios.items():
+        walls = ", ".join(f"{seconds:.1f} s = {ratio:.3f}" for seconds, ratio in values)
+        print(f"  {name}, {label}: median {np.median([r for _, r in values]):.3f} T_g ({walls})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-mc", action="store_true", help="leave out tbsym mc")
@@ -197,6 +228,9 @@ def main() -> None:
                         help="also run half the default step, and the plain scheme at half its step")
     parser.add_argument("--paper-subset", type=int, default=0, metavar="K",
                         help="also time the paper's one-run-per-frequency way on K frequencies per source")
+    parser.add_argument("--against", metavar="CHECKOUT",
+                        help="also alternate the commands with those of another source tree (a worktree)")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of --against (default 3)")
     args = parser.parse_args()
 
     print(f"machine: {machine()}")
@@ -214,6 +248,9 @@ def main() -> None:
         t_g.append(gemm_time(args.gemm_sample))
         walls[name] = (seconds, 0.5 * (t_g[-2] + t_g[-1]))
         print(f"{name} (whole command): {seconds:.1f} s; T_g after it {t_g[-1]:.1f} s ({rate(t_g[-1])})")
+
+    if args.against:
+        against(args.against, args.rounds, commands, args.gemm_sample)
 
     case = load_case()
     rows, wall, response = account(case)
