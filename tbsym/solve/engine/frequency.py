@@ -31,9 +31,10 @@ end corrections remove the trapezoid's h² error where the band cuts an
 integrand that has not decayed. Measured on the Sect. 6.1 case against a grid
 2.6 times as dense (docs/model.md §11): at p = 0.5 every max SD within
 0.05 %, where Simpson at p = 0.75, with 43 % more nodes, was 0.6 % off.
-(An SDOF |H|² is integrated to 1e-4 with p = 2, about 45 nodes; a
-Cauchy-shaped density, which thins out as 1/(ω − ω_j)², leaves the tails
-under-resolved and is ~100 times less accurate.) Densities of refinements
+(An SDOF |H|² with ζ = 0.002 … 0.05 is integrated to 2e-5 with p = 2 and
+n_base = 40, 60–75 nodes over (0, 200) rad/s; a Cauchy-shaped density, which
+thins out as 1/(ω − ω_j)², leaves the tails under-resolved and is ~100 times
+less accurate.) Densities of refinements
 that overlap add, so close or repeated modes merge into one smooth refinement.
 
 Transients need more nodes than stationary responses. After a sudden start
