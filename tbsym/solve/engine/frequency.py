@@ -34,8 +34,8 @@ integrand that has not decayed. Measured on the Sect. 6.1 case against a grid
 (An SDOF |H|² with ζ = 0.002 … 0.05 is integrated to 2e-5 with p = 2 and
 n_base = 40, 60–75 nodes over (0, 200) rad/s; a Cauchy-shaped density, which
 thins out as 1/(ω − ω_j)², leaves the tails under-resolved and is ~100 times
-less accurate.) Densities of refinements
-that overlap add, so close or repeated modes merge into one smooth refinement.
+less accurate.) Densities of refinements that overlap add, so close or
+repeated modes merge into one smooth refinement.
 
 Transients need more nodes than stationary responses. After a sudden start
 the pseudo response of a mode keeps a free-vibration part for a few decay

@@ -81,6 +81,7 @@ class StepBlocks:
             return None
         if index not in self._held:
             self._held = range(index, min(index + self.block_steps, self.keys.shape[0]))
+            self._values = []  # one block in memory at a time, as the chunk plan counts
             self._values = self.read(self._held.start, self._held.stop)
             for values in self._values:
                 values.flags.writeable = False  # the steps get views of the block
@@ -97,7 +98,42 @@ class StepBlocks:
         return None
 
 
-class LaggedGroundSamples(GroundInput):
+class _SampledGround(GroundInput):
+    """What the earthquake sample inputs share: the foundations read at their lags
+    ``foundation_lags`` (N,) s through :meth:`read_times`, a block of the run's steps at a time
+    when the run's times are known (:class:`StepBlocks`)."""
+
+    foundation_lags: np.ndarray
+    _blocks: "StepBlocks | None" = None
+
+    def read_times(self, times: np.ndarray, processes: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(disp, vel, acc) of process ``processes[p]`` at ``times[p]`` (s), (P, 2, width) each."""
+        raise NotImplementedError
+
+    def foundation_motion(self, t: float):
+        """Foundation (disp, vel, acc) at t (s), (N, 2, width) each (m, m/s, m/s²)."""
+        values = None if self._blocks is None else self._blocks.values(t)
+        if values is not None:
+            return tuple(values)
+        return self.read_times(t - self.foundation_lags, np.arange(self.foundation_lags.size))
+
+    def _read_ahead(self, run_times) -> None:
+        """Serve the foundations of the run's steps ``run_times`` (s; None: no run) from blocks."""
+        if run_times is None or np.size(run_times) == 0:
+            return
+        run_times = np.asarray(run_times, dtype=float)
+        lags = self.foundation_lags
+        n = lags.size
+
+        def read(first: int, stop: int) -> list[np.ndarray]:
+            times = run_times[first:stop, None] - lags[None, :]
+            motion = self.read_times(times.ravel(), np.tile(np.arange(n), stop - first))
+            return [part.reshape(stop - first, n, 2, self.n_columns) for part in motion]
+
+        self._blocks = StepBlocks(run_times, read, 3 * n * 2 * self.n_columns * 8)
+
+
+class LaggedGroundSamples(_SampledGround):
     """Earthquake samples of the left abutment read at any wave-passage lag, ``width`` columns.
 
     ``stationary``: the unmodulated displacement, velocity and acceleration x (m, m/s, m/s²) of c
@@ -123,7 +159,8 @@ class LaggedGroundSamples(GroundInput):
         self.n_steps = self.histories[0].shape[0]
         self.n_columns = int(width)
         self.offset = int(offset)
-        self._blocks = _foundation_blocks(self, run_times, lags_of(self.foundation_x, self.apparent_velocity))
+        self.foundation_lags = lags_of(self.foundation_x, self.apparent_velocity)
+        self._read_ahead(run_times)
 
     def at_lags(self, t: float, lags):
         """(disp, vel, acc) at ground points lagging by ``lags`` (s, any shape): (*lags.shape, 2, width)."""
@@ -132,12 +169,6 @@ class LaggedGroundSamples(GroundInput):
         values = _modulated_reads(self, times, lambda history, index: history[index])
         return tuple(v.reshape(*lags.shape, 2, self.n_columns) for v in values)
 
-    def foundation_motion(self, t: float):
-        values = None if self._blocks is None else self._blocks.values(t)
-        if values is not None:
-            return tuple(values)
-        return self.at_lags(t, lags_of(self.foundation_x, self.apparent_velocity))
-
     def beyond_motion(self, t: float, x: np.ndarray):
         return self.at_lags(t, lags_of(x, self.apparent_velocity))
 
@@ -145,22 +176,6 @@ class LaggedGroundSamples(GroundInput):
         """(disp, vel, acc) of the one process at the times (s), (n, 2, width) each (``processes``
         is for the spatial samples' interface: there is one process here)."""
         return _modulated_reads(self, times, lambda history, index: history[index])
-
-
-def _foundation_blocks(samples, run_times, lags: np.ndarray) -> StepBlocks | None:
-    """The foundations' motion of ``samples`` (its ``read_times``) read a block of the run's steps
-    (``run_times``, s) at a time, foundation f lagging by ``lags[f]`` (s); None without the steps."""
-    if run_times is None or np.size(run_times) == 0:
-        return None
-    run_times = np.asarray(run_times, dtype=float)
-    n = lags.size
-
-    def read(first: int, stop: int) -> list[np.ndarray]:
-        times = run_times[first:stop, None] - lags[None, :]
-        motion = samples.read_times(times.ravel(), np.tile(np.arange(n), stop - first))
-        return [part.reshape(stop - first, n, 2, samples.n_columns) for part in motion]
-
-    return StepBlocks(run_times, read, 3 * n * 2 * samples.n_columns * 8)
 
 
 def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]:
@@ -185,7 +200,7 @@ def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]
     return tuple(out)
 
 
-class SpatialGroundSamples(GroundInput):
+class SpatialGroundSamples(_SampledGround):
     """Spatially varying earthquake samples: each foundation reads its own process, ``width`` columns.
 
     ``stationary``: the un-delayed unmodulated displacement, velocity and acceleration x_f (m,
@@ -210,18 +225,11 @@ class SpatialGroundSamples(GroundInput):
         self.n_steps = self.histories[0].shape[1]
         self.n_columns = int(width)
         self.offset = int(offset)
-        self._blocks = _foundation_blocks(self, run_times, self.foundation_lags)
+        self._read_ahead(run_times)
 
     def read_times(self, times: np.ndarray, processes: np.ndarray) -> tuple[np.ndarray, ...]:
         """(disp, vel, acc) of process ``processes[p]`` at ``times[p]`` (s), (P, 2, width) each."""
         return _modulated_reads(self, times, lambda history, index: history[processes, index])
-
-    def foundation_motion(self, t: float):
-        """Foundation (disp, vel, acc) at t (s), (N, 2, width) each (m, m/s, m/s²)."""
-        values = None if self._blocks is None else self._blocks.values(t)
-        if values is not None:
-            return tuple(values)
-        return self.read_times(t - self.foundation_lags, np.arange(self.n_foundations))
 
     def beyond_motion(self, t: float, x: np.ndarray):
         """Free field past the right abutment at positions x (P,) m: (P, 2, width) each."""
