@@ -58,9 +58,11 @@ def test_pem_numbers_are_those_before_the_restructuring(precision, tolerance, mo
         warnings.simplefilter("ignore")
         response = run_pem_case(case_from_dict(data, "regression.toml"))
     assert list(response.outputs) == list(stored["outputs"]) and list(response.sources) == list(stored["sources"])
-    np.testing.assert_array_equal(response.time, stored["time"])
-    np.testing.assert_array_equal(response.omega, stored["omega"])
-    np.testing.assert_array_equal(response.psd_time, stored["psd_time"])
+    # the axes to rounding: the grid's nodes pass through numpy's vectorised transcendentals,
+    # whose last bits differ between CPUs (AVX2 against AVX-512 kernels)
+    np.testing.assert_allclose(response.time, stored["time"], rtol=1e-13, atol=0.0)
+    np.testing.assert_allclose(response.omega, stored["omega"], rtol=1e-13, atol=0.0)
+    np.testing.assert_allclose(response.psd_time, stored["psd_time"], rtol=1e-13, atol=0.0)
     assert relative_to_peak(response.variance, stored["variance"], 1) <= tolerance
     assert relative_to_peak(response.psd, stored["psd"], 1) <= tolerance
     assert relative_to_peak(response.mean, stored["mean"], 0) <= tolerance
