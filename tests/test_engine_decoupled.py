@@ -140,7 +140,10 @@ OUTPUT_KINDS = [
 ]
 
 
-@pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 1e-6)])
+# In single precision each run carries its own float32 rounding, about 1e-6 of the peaks against a
+# double-precision run on this case (the dense product: 0.8e-6 in the variances, 1.6e-6 in the
+# gravity mean); the two products round differently, so they agree to twice that.
+@pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 2e-6)])
 @pytest.mark.parametrize("sources", [["earthquake"], ["irregularity"]])
 def test_pem_fast_path_equals_the_dense_reference_for_every_output_kind(small_case, sources, precision, tolerance):
     case = small_case("pem", analysis__precision=precision, analysis__duration=1.2,

@@ -26,6 +26,12 @@ with ``H`` the output rows ``Ca_eff·G + [D, Cv, Cu]`` of the engine (module not
 :mod:`tbsym.solve.engine.engine`). The numbers are those of the dense step up to rounding (the
 sums run over fewer zeros; tests/test_engine_decoupled.py).
 
+The velocity predictor is held as ``Δt·ṽ`` and the product gives ``Δt²·a`` (the columns of ``G``
+and ``H`` scaled once per formation), so that the predictors of the next step are two additions,
+``Δt·ṽ += Δt²·a`` and ``ũ += Δt·ṽ``, with no multiplication pass over the state. The vehicles
+off the bridge keep their matrices from step to step: their blocks are formed again only when
+those matrices (or the output rows that read them) change.
+
 Plain load blocks only (pattern identity): the load coefficient of DOF i is its load.
 """
 
@@ -33,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.engine.newmark_kernels import advance_predictors, chunk_scratch, explicit_inverse
+from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
 __all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
 
@@ -94,6 +100,19 @@ def _output_block(blocks, dofs: np.ndarray, G: np.ndarray, dt: float, gamma: flo
     return Ca_eff @ G + direct
 
 
+def _on_held_state(rows: np.ndarray, dt: float) -> np.ndarray:
+    """Rows on the interleaved state [load; ṽ; ũ] made rows on the held state [load; Δt·ṽ; ũ], in
+    place (returned)."""
+    rows[..., 1::3] *= 1.0 / dt
+    return rows
+
+
+def _acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
+    """``Δt²·G`` on the held state, in place (returned): the rows whose product is ``Δt²·a``."""
+    G *= dt * dt
+    return _on_held_state(G, dt)
+
+
 class DecoupledStep:
     """The state and the per-step product of :func:`~tbsym.solve.engine.engine.newmark` over the
     uncoupled parts of its matrices (module notes).
@@ -111,7 +130,10 @@ class DecoupledStep:
         self.order = np.arange(n)
         self._runs = _runs(self.order)
         self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
+        self.X[:, 1] *= dt  # held as Δt·ṽ (module notes)
         self._pattern = None
+        self._batched_inputs = None  # what the batched blocks were formed from
+        self.H_read = []
         self.n_coupled, self.size, self.count = n, 0, 0
 
     # -- layout -----------------------------------------------------------------------------
@@ -145,43 +167,59 @@ class DecoupledStep:
         nc, s, k = self.n_coupled, self.size, self.count
         self.Z_coupled = np.empty((nc + self.n_out + 1, self.ncr), dtype=self.work)
         self.Z_batched = np.empty((k, s + 1, self.ncr), dtype=self.work)
-        self._scratch = chunk_scratch(max(nc, 1), self.ncr, self.work)
-        self._batched_scratch = np.empty((k, s, self.ncr), dtype=self.work)
+        self.G_coupled = np.empty((nc + self.n_out + 1, 3 * nc), dtype=self.work)
+        self._batched_inputs = None
 
     # -- blocks -----------------------------------------------------------------------------
     def form(self, M, C, K, output_blocks, t: float) -> None:
         """The blocks of ``G`` and of the output rows at the matrices of time t (s) (formed in
         float64, rounded once to the work precision)."""
         dt, gamma, beta = self.dt, self.gamma, self.beta
-        A = M + (gamma * dt) * C + (beta * dt * dt) * K
-        nc, s, k = self.n_coupled, self.size, self.count
+        nc, n_out = self.n_coupled, self.n_out
         coupled = self.order[:nc]
         grid = np.ix_(coupled, coupled)
-        G = _interleaved(explicit_inverse(A[grid], t), C[grid], K[grid])
-        rows = [G]
+        C_c, K_c = C[grid], K[grid]
+        A = M[grid] + (gamma * dt) * C_c + (beta * dt * dt) * K_c
+        G = _interleaved(explicit_inverse(A, t), C_c, K_c)
+        if n_out:
+            self.G_coupled[nc:nc + n_out] = _on_held_state(_output_block(output_blocks, coupled, G, dt, gamma, beta), dt)
+        _acceleration_rows(G, dt)
+        self.G_coupled[:nc] = G
+        self.G_coupled[-1] = G.sum(axis=0)
+        if self.count:
+            self._form_batched(M, C, K, output_blocks, t)
+
+    def _form_batched(self, M, C, K, output_blocks, t: float) -> None:
+        """The blocks of the batched parts, formed again only when their matrices or the output
+        rows on them changed (the vehicles off the bridge keep theirs)."""
+        dt, gamma, beta = self.dt, self.gamma, self.beta
+        nc, s, k = self.n_coupled, self.size, self.count
+        dofs = self.order[nc:].reshape(k, s)
+        index = dofs[:, :, None], dofs[:, None, :]
+        inputs = [M[index], C[index], K[index]]
         if self.n_out:
-            rows.append(_output_block(output_blocks, coupled, G, dt, gamma, beta))
-        rows.append(G.sum(axis=0, keepdims=True))
-        self.G_coupled = np.vstack(rows).astype(self.work)
-        self.G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
+            inputs += [block[:, dofs] for block in output_blocks]
+        if self._batched_inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._batched_inputs)):
+            return
+        self._batched_inputs = inputs
+        A = inputs[0] + (gamma * dt) * inputs[1] + (beta * dt * dt) * inputs[2]
+        try:
+            inverse = np.linalg.inv(A)
+        except np.linalg.LinAlgError:  # name the time as the dense step does
+            inverse = np.array([explicit_inverse(block, t) for block in A])
+        G_all = _interleaved(inverse, inputs[1], inputs[2])
         self.H_read = []  # (component index, its output rows) of the components the outputs read
-        if k:
-            dofs = self.order[nc:].reshape(k, s)
-            index = dofs[:, :, None], dofs[:, None, :]
-            try:
-                inverse = np.linalg.inv(A[index])
-            except np.linalg.LinAlgError:  # name the time as the dense step does
-                inverse = np.array([explicit_inverse(block, t) for block in A[index]])
-            G_all = _interleaved(inverse, C[index], K[index])
-            self.G_batched[:, :s] = G_all
-            self.G_batched[:, s] = G_all.sum(axis=1)
-            if self.n_out:
-                Cu, Cv, Ca, D = output_blocks
-                reads = np.abs(Cu) + np.abs(Cv) + np.abs(Ca) + np.abs(D)
-                for c in range(k):
-                    if np.any(reads[:, dofs[c]]):
-                        self.H_read.append((c, _output_block(output_blocks, dofs[c], G_all[c], dt, gamma, beta)
-                                            .astype(self.work)))
+        if self.n_out:
+            Cu, Cv, Ca, D = output_blocks
+            reads = np.abs(Cu) + np.abs(Cv) + np.abs(Ca) + np.abs(D)
+            for c in range(k):
+                if np.any(reads[:, dofs[c]]):
+                    H = _output_block(output_blocks, dofs[c], G_all[c], dt, gamma, beta)
+                    self.H_read.append((c, _on_held_state(H, dt).astype(self.work)))
+        _acceleration_rows(G_all, dt)
+        self.G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
+        self.G_batched[:, :s] = G_all
+        self.G_batched[:, s] = G_all.sum(axis=1)
 
     # -- the step ---------------------------------------------------------------------------
     def set_loads(self, coefficients: np.ndarray) -> None:
@@ -210,11 +248,11 @@ class DecoupledStep:
         """ũ, ṽ of the next step from this step's accelerations (``extra_u`` = (γ − ½)Δt², the
         coefficient of a in ũ): the coupled group, then every batched part in one pass."""
         nc, s, k = self.n_coupled, self.size, self.count
-        advance_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], self.dt, extra_u, self._scratch)
+        held_extra = extra_u / (self.dt * self.dt)  # the coefficient of the product's Δt²·a
+        advance_held_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], held_extra)
         if k:
             batched = self.X[nc:].reshape(k, s, 3, self.ncr)
-            advance_predictors(self.Z_batched[:, :s], batched[:, :, 1], batched[:, :, 2], self.dt, extra_u,
-                               self._batched_scratch)
+            advance_held_predictors(self.Z_batched[:, :s], batched[:, :, 1], batched[:, :, 2], held_extra)
 
     # -- the state in the original DOF order ----------------------------------------------
     def _original(self, permuted: np.ndarray) -> np.ndarray:
@@ -226,13 +264,13 @@ class DecoupledStep:
         """(n, ncr) this step's accelerations in the original DOF order."""
         nc, s, k = self.n_coupled, self.size, self.count
         permuted = np.concatenate([self.Z_coupled[:nc], self.Z_batched[:, :s].reshape(k * s, self.ncr)])
-        return self._original(permuted)
+        return self._original(permuted) * (1.0 / (self.dt * self.dt))
 
     def loads(self) -> np.ndarray:
         return self._original(np.ascontiguousarray(self.X[:, 0]))
 
     def velocity_predictor(self) -> np.ndarray:
-        return self._original(np.ascontiguousarray(self.X[:, 1]))
+        return self._original(np.ascontiguousarray(self.X[:, 1])) * (1.0 / self.dt)
 
     def displacement_predictor(self) -> np.ndarray:
         return self._original(np.ascontiguousarray(self.X[:, 2]))

@@ -17,6 +17,7 @@ __all__ = [
     "chunk_scratch",
     "axpy",
     "advance_predictors",
+    "advance_held_predictors",
     "COMPLEX_OF",
     "state_view",
 ]
@@ -70,6 +71,23 @@ def advance_predictors(a: np.ndarray, V: np.ndarray, U: np.ndarray, dt: float, e
         if extra_u != 0.0:
             np.multiply(a[rows], extra_u, out=part)
             np.add(U[rows], part, out=U[rows])
+
+
+def advance_held_predictors(a_held: np.ndarray, V_held: np.ndarray, U: np.ndarray, extra_u: float) -> None:
+    """``V_held += a_held; U += V_held + extra_u·a_held`` in place, row chunk by row chunk (each
+    chunk of ``V_held`` still in cache when ``U`` reads it): the predictors of the next step when
+    the velocity predictor is held as ``Δt·ṽ`` and the product gives ``Δt²·a``
+    (:mod:`~tbsym.solve.engine.decoupled_step`); ``extra_u`` = γ − ½."""
+    rows_per_chunk = max(1, _HELD_CHUNK_ELEMENTS // max(V_held.shape[-1], 1))
+    for first in range(0, V_held.shape[0], rows_per_chunk):
+        rows = slice(first, first + rows_per_chunk)
+        np.add(V_held[rows], a_held[rows], out=V_held[rows])
+        np.add(U[rows], V_held[rows], out=U[rows])
+        if extra_u != 0.0:
+            U[rows] += extra_u * a_held[rows]
+
+
+_HELD_CHUNK_ELEMENTS = 32768  # the three chunks of an addition pass stay in a core's L2 cache
 
 
 COMPLEX_OF = {np.float32: np.complex64, np.float64: np.complex128}

@@ -74,21 +74,32 @@ class PseudoEarthquake(GroundInput):
         acceleration = envelope[..., None, None] * amplitude * np.exp(1j * _sampled(self) * t)
         return acceleration / (-(self.omega**2)), acceleration / (1j * self.omega), acceleration
 
+    def _displacement(self, t: float, envelope, amplitude):
+        """The displacement of :meth:`_motion` alone (m): the rates follow from it (Eq. 29)."""
+        return (envelope[..., None, None] / (-(self.omega**2))) * amplitude * np.exp(1j * _sampled(self) * t)
+
     def foundation_motion(self, t: float):
         return self._motion(t, self.modulation(t - self.foundation_lag), self.foundation_amplitude)
 
     def beyond_motion(self, t: float, x: np.ndarray):
+        return self._motion(t, *self._beyond(t, x))
+
+    def _beyond(self, t: float, x: np.ndarray):
+        """The envelope (P,) and the amplitudes (P, 2, k) of the free field at x (P,) m past the
+        bridge: the last foundation's, delayed by the wave's further travel."""
         lags = lags_of(x, self.apparent_velocity)
-        delay = (lags - self.foundation_lag[-1])[..., None, None]
-        amplitude = self.foundation_amplitude[-1] * np.exp(-1j * self.omega * delay)
-        return self._motion(t, self.modulation(t - lags), amplitude)
+        delay = lags - self.foundation_lag[-1]
+        amplitude = self.foundation_amplitude[-1][None] * np.exp(-1j * self.omega * delay[:, None])[:, None, :]
+        return self.modulation(t - lags), amplitude
 
     def _ground_points(self, step: StepState):
         # the displacement once; velocity and acceleration are iω and −ω² times it (Eq. 29)
-        displacement = self.foundation_motion(step.t)[0].reshape(-1, self.n_columns)
+        t = step.t
+        displacement = self._displacement(t, self.modulation(t - self.foundation_lag),
+                                          self.foundation_amplitude).reshape(-1, self.n_columns)
         beyond = step.beyond_x
         if beyond.size:
-            free = self.beyond_motion(step.t, beyond)[0].reshape(-1, self.n_columns)
+            free = self._displacement(t, *self._beyond(t, beyond)).reshape(-1, self.n_columns)
             displacement = np.vstack([displacement, free])
         w = self.omega
         return displacement, displacement * (1j * w), displacement * (-(w**2))
@@ -155,7 +166,10 @@ class PseudoIrregularity(TrackInput):
             r = self._r_hat[:, N_WHEELSET_COORDINATES * np.arange(N_WHEELSETS) + m][:, :, columns]  # (Nv, 4, k_m)
             wm = w[columns]
             stack = np.concatenate([r, r * (1j * wm), r * (-(wm**2))], axis=1)  # (Nv, 12, k_m)
-            self._groups.append((columns, rows, np.ascontiguousarray(stack.reshape(-1, columns.size))))
+            contiguous = columns[-1] - columns[0] == columns.size - 1  # the sources' order: one run per component
+            self._groups.append((slice(int(columns[0]), int(columns[-1]) + 1) if contiguous else columns, rows,
+                                 np.ascontiguousarray(stack.reshape(-1, columns.size))))
+        self._vehicle_load_as = {}  # the vehicle rows in the precision of the load block
 
     def track(self, step: StepState):
         self._prepare(step.system)
@@ -180,7 +194,10 @@ class PseudoIrregularity(TrackInput):
             return
         self._prepare(system)
         phase = np.exp(1j * _sampled(self) * step.t)
-        np.multiply(self._vehicle_load, phase, out=F[: system.n_vehicle_dof])
+        vehicle_load = self._vehicle_load_as.get(F.dtype)
+        if vehicle_load is None:  # single precision: one product of complex64, no cast per element
+            vehicle_load = self._vehicle_load_as[F.dtype] = self._vehicle_load.astype(F.dtype)
+        np.multiply(vehicle_load, phase.astype(F.dtype), out=F[: system.n_vehicle_dof])
         # the bridge rows of the vehicles with a wheelset on the bridge (a contiguous range of the
         # train): the others' Pb vanish
         on = np.flatnonzero(step.contact.on_bridge.any(axis=1))
@@ -191,4 +208,7 @@ class PseudoIrregularity(TrackInput):
         for columns, rows, stack in self._groups:
             Pb = step.matrices.Pb[first:last, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)
             part = stack[first * rows.size:last * rows.size]  # rows vehicle-major, 12 per vehicle
-            F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]
+            if isinstance(columns, slice):
+                np.multiply(real_times(Pb, part), phase[columns], out=F[system.bridge_slice, columns])
+            else:
+                F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]

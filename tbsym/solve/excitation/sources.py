@@ -218,9 +218,10 @@ class IrregularitySource(RandomSource):
         return tuple(self.irregularity.time_band(self.speed))
 
     def pseudo_inputs(self, system, omega):
-        """One column per component per ω node (Eqs. 32–33)."""
+        """One column per component per ω node (Eqs. 32–33), component by component (each
+        component's columns one run: its loads are one block)."""
         psd = self.irregularity.psd_time(omega, self.speed)  # (nω, 3)
-        node, component = np.nonzero(psd > 0.0)
+        component, node = np.nonzero(psd.T > 0.0)
         columns = PseudoIrregularity(omega=omega[node], component=component,
                                      amplitude=np.sqrt(psd[node, component]),
                                      wheelset_lag=system.train.wheelset_lag)

@@ -262,8 +262,8 @@ class TrainBridgeSystem:
             rows[:nvd, 1] = -np.matmul(self.Cvw, at_foundations).reshape(nvd, nf2)
             on = on_bridge_range(contact)
             if on is not None:  # Pb's 36 columns per vehicle: [w; ẇ; ẅ]
-                Pb = matrices.Pb[on].reshape(-1, n, 3, N_CONTACT)
-                rows[self.bridge_slice] += np.einsum("vnjc,vcg->njg", Pb, at_foundations[on])
+                Pb = matrices.Pb[on].reshape(-1, 3 * n, N_CONTACT)  # rows (mode, block) per vehicle
+                rows[self.bridge_slice] += np.matmul(Pb, at_foundations[on]).sum(axis=0).reshape(n, 3, nf2)
         stacked = np.concatenate([part[:nf2] for part in motion])
         F = real_times(rows.reshape(self.n_dof, 3 * nf2), stacked, out=out)
         n_beyond = (W.shape[-1] - nf2) // 2
