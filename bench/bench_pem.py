@@ -116,7 +116,8 @@ PHASES = [
     ("contact and coupled matrices (CasADi coupling)", [("methods/problem.py", "at")]),
     ("pseudo loads", [("methods/problem.py", "loads")]),
     ("outputs, PSDs and variances", [("methods/analysis.py", "observe")]),
-    ("predictors", [("engine/newmark_kernels.py", "advance_predictors")]),  # the kernel of both engines
+    ("predictors", [("engine/newmark_kernels.py", "advance_predictors"),  # the dense engine's kernel
+                    ("engine/newmark_kernels.py", "advance_held_predictors")]),  # the decoupled step's
 ]
 
 

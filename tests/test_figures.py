@@ -13,7 +13,7 @@ import pytest
 
 from tbsym.cli import main
 from tbsym.errors import InputError
-from tbsym.solve.io import figure_style, figures, psd_figures
+from tbsym.solve.io import figure_style, figures, forked, psd_figures
 from tbsym.solve.io.compare import compare_datasets, write_comparison
 from tbsym.solve.io.figure_style import content_limit, grouped, output_title, psd_unit_text, unit_text
 from tbsym.solve.io.results import RandomResponse, to_dataset, write_result_files
@@ -71,6 +71,7 @@ def drawn(monkeypatch):
         return original(figure, path, fmt)
 
     monkeypatch.setattr(figure_style, "save", keep)
+    monkeypatch.setattr(forked, "can_fork", lambda: False)  # the figures kept must be drawn in this process
     return saved
 
 
@@ -205,6 +206,21 @@ def test_the_format_follows_the_file_name_and_the_bytes_are_the_same_twice(tmp_p
     content = first.read_bytes()
     assert content.startswith(start) and content == second.read_bytes()
     assert b"CreationDate" not in content and b"<dc:date>" not in content
+
+
+@pytest.mark.skipif(not forked.can_fork(), reason="needs os.fork and two cores")
+def test_figures_drawn_in_two_processes_are_the_bytes_of_figures_drawn_in_one(tmp_path, pem, monkeypatch):
+    two, one = tmp_path / "two", tmp_path / "one"
+    two.mkdir()
+    one.mkdir()
+    alongside = []
+    figures.draw_result_figures(pem, two, alongside=lambda: alongside.append("written"))
+    monkeypatch.setattr(forked, "can_fork", lambda: False)
+    figures.draw_result_figures(pem, one, alongside=lambda: None)
+    names = sorted(path.name for path in one.iterdir())
+    assert alongside == ["written"] and len(names) == 7 and sorted(path.name for path in two.iterdir()) == names
+    for name in names:
+        assert (two / name).read_bytes() == (one / name).read_bytes(), name
 
 
 def test_monte_carlo_bands_are_one_hatched_legend_entry_per_source(tmp_path, monte_carlo, drawn):

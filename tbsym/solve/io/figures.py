@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     import xarray
 
 __all__ = ["plot_sd", "plot_wheel_force_sd", "plot_psd", "plot_psd_map", "draw_result_figures",
-           "result_figure_names"]
+           "result_figure_jobs", "result_figure_names"]
 
 # Hatches of the confidence bands, one per source: overlapping bands stay apart.
 _BAND_HATCHES = ("////", "\\\\\\\\", "....", "xxxx", "||||")
@@ -137,6 +137,7 @@ def draw_result_figures(
     psd_at: float | None = None,
     suffix: str = ".png",
     notify=None,
+    alongside=None,
 ) -> list[Path]:
     """The figures of a result into the existing ``folder``, one per group of outputs
     (:data:`~tbsym.solve.io.figure_style.GROUPS`; ``groups`` maps an output to its group, default
@@ -145,10 +146,43 @@ def draw_result_figures(
     the wheel–rail forces) ``psd_map_GROUP`` (S(ω, t) maps) and ``psd_GROUP`` (the PSD at three
     times, log scale; ``psd_at`` (s) replaces the time of each output's maximum SD). ``outputs``
     default: every output. ``notify(text)``, if given, is told when the drawing starts and how
-    long it took. Returns the paths written, in order."""
+    long it took. ``alongside``: a callable without arguments (writing the other result files,
+    say) run in this process after its share of the figures while a forked child draws the
+    others (:func:`~tbsym.solve.io.forked.run_alongside`); without it the figures are drawn
+    here, in order. Returns the paths written, in order."""
     import time
 
+    from tbsym.solve.io.forked import can_fork, run_alongside
+
     started = time.perf_counter()
+    jobs = result_figure_jobs(dataset, folder, outputs, psd_outputs, groups, psd_at, suffix)
+    if notify is not None:
+        notify("drawing figures…")
+    if alongside is None or not can_fork():
+        for _, draw in jobs:
+            draw()
+        if alongside is not None:
+            alongside()
+    else:
+        import importlib
+
+        importlib.import_module("matplotlib.backends.backend_agg")  # imported once, before the fork
+        drawers = [draw for _, draw in jobs]
+        # every second figure to the child: the kinds alternate, so the shares are near equal
+        own = drawers[1::2]
+        run_alongside(drawers[0::2], lambda: [draw() for draw in own] + [alongside()])
+    if notify is not None:
+        notify(f"drew {len(jobs)} figures in {time.perf_counter() - started:.1f} s")
+    return [path for path, _ in jobs]
+
+
+def result_figure_jobs(dataset: "xarray.Dataset", folder, outputs: Sequence[str] | None = None,
+                       psd_outputs: Sequence[str] | None = None, groups: dict[str, str] | None = None,
+                       psd_at: float | None = None, suffix: str = ".png") -> list[tuple[Path, object]]:
+    """The figures of :func:`draw_result_figures` as ``(path, draw)`` pairs, ``draw()`` drawing
+    and saving one; the names are checked here, before anything is drawn."""
+    from functools import partial
+
     folder = Path(folder)
     label = label_of(dataset)
     outputs = [str(name) for name in (dataset["output"].values if outputs is None else outputs)]
@@ -157,28 +191,31 @@ def draw_result_figures(
     if psd_outputs is None:
         psd_outputs = [name for name in outputs if (groups or {}).get(name, style.guess_group(name)) != "wheel_forces"]
     require_names(dataset, "output", psd_outputs, label)
-    if notify is not None:
-        notify("drawing figures…")
-    written = []
+    jobs = []
     for group, members in by_group.items():
         path = folder / f"sd_{group}{suffix}"
         title = f"{style.GROUPS[group]}, standard deviation over time: {label}"
         if group == "wheel_forces":
-            written.append(plot_wheel_force_sd(dataset, members, path, title=None))
+            jobs.append((path, partial(_call_plot, "plot_wheel_force_sd", dataset, members, path, title=None)))
         else:
-            written.append(plot_sd(dataset, members, path, title=title))
+            jobs.append((path, partial(_call_plot, "plot_sd", dataset, members, path, title=title)))
     if "psd" in dataset:
         psd_groups = style.grouped(psd_outputs, groups)
         for group, members in psd_groups.items():
-            written.append(plot_psd_map(dataset, members, folder / f"psd_map_{group}{suffix}",
-                                        title=f"{style.GROUPS[group]}: time-dependent PSD S(ω, t), all sources"))
+            path = folder / f"psd_map_{group}{suffix}"
+            jobs.append((path, partial(_call_plot, "plot_psd_map", dataset, members, path,
+                                       title=f"{style.GROUPS[group]}: time-dependent PSD S(ω, t), all sources")))
         for group, members in psd_groups.items():
             path = folder / f"psd_{group}{suffix}"
-            plot_psd(dataset, members, psd_at, path, title=f"{style.GROUPS[group]}, PSD: {label}")
-            written.append(path)
-    if notify is not None:
-        notify(f"drew {len(written)} figures in {time.perf_counter() - started:.1f} s")
-    return written
+            jobs.append((path, partial(_call_plot, "plot_psd", dataset, members, psd_at, path,
+                                       title=f"{style.GROUPS[group]}, PSD: {label}")))
+    return jobs
+
+
+def _call_plot(name: str, *args, **kwargs):
+    """The plot function ``name`` of this module, looked up when the figure is drawn (so that a
+    replaced one, in a test, is the one called)."""
+    return globals()[name](*args, **kwargs)
 
 
 # --------------------------------------------------------------------------------------------

@@ -541,14 +541,17 @@ def write_result_files(
 
     folder = Path(folder)
     dataset = to_dataset(response) if dataset is None else dataset
-    # its own lines: notify
+
+    def write_files():
+        with phase("writing results.nc"):
+            with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
+                json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
+                handle.write("\n")
+            write_netcdf(dataset, folder / RESULTS_FILE)
+
+    # the files are written while a forked child draws part of the figures (its own lines: notify)
     figures.draw_result_figures(dataset, folder, _figure_outputs(response, figure_outputs), psd_outputs,
-                                figure_groups, psd_at, notify=notify)
-    with phase("writing results.nc"):
-        with open(folder / SUMMARY_FILE, "w", encoding="utf-8") as handle:
-            json.dump(summary(dataset, response.attrs, _wall_time(response)), handle, indent=1, ensure_ascii=False)
-            handle.write("\n")
-        write_netcdf(dataset, folder / RESULTS_FILE)
+                                figure_groups, psd_at, notify=notify, alongside=write_files)
 
 
 def _wall_time(response: RandomResponse) -> float:

@@ -1,0 +1,56 @@
+"""Work split with a forked child (tbsym.solve.io.forked): the child's jobs land, its failures
+are raised in the parent, an interrupt of the parent stops the child (tests/test_figures.py:
+figures drawn in two processes are the bytes of figures drawn in one)."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from tbsym.errors import InputError
+from tbsym.solve.io import forked
+
+pytestmark = pytest.mark.skipif(not forked.can_fork(), reason="needs os.fork and two cores")
+
+
+def test_the_child_does_its_jobs_while_the_parent_does_its_own(tmp_path):
+    order = []
+    forked.run_alongside([lambda: (tmp_path / "a").write_text("child"), lambda: (tmp_path / "b").write_text("too")],
+                         lambda: order.append(os.getpid()))
+    assert order == [os.getpid()]  # the parent's share ran here
+    assert (tmp_path / "a").read_text() == "child" and (tmp_path / "b").read_text() == "too"
+
+
+@pytest.mark.parametrize("error", [RuntimeError("figure step failed"), InputError("figure outputs ['x']: not outputs")])
+def test_a_failure_in_the_child_is_raised_in_the_parent_with_its_message(tmp_path, error):
+    def fail():
+        raise error
+
+    with pytest.raises(type(error), match=str(error).split(":")[0].replace("[", r"\[")):
+        forked.run_alongside([fail], lambda: None)
+
+
+def test_an_interrupt_of_the_parent_stops_the_child(tmp_path):
+    pid_file, late = tmp_path / "pid", tmp_path / "late"
+
+    def slow():
+        pid_file.write_text(str(os.getpid()))
+        time.sleep(20)
+        late.write_text("drawn after the interrupt")
+
+    def interrupted():
+        deadline = time.monotonic() + 10
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        raise KeyboardInterrupt
+
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        forked.run_alongside([slow], interrupted)
+    assert time.monotonic() - started < 10
+    child = int(pid_file.read_text())
+    with pytest.raises(ProcessLookupError):  # killed and reaped
+        os.kill(child, 0)
+    assert not late.exists()
