@@ -88,8 +88,12 @@ def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarra
     """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (…, s, 3s), for one block or
     a stack of them."""
     s = inverse.shape[-1]
-    product = inverse @ np.concatenate([C, K], axis=-1)
-    return np.stack([inverse, -product[..., :s], -product[..., s:]], axis=-1).reshape(*inverse.shape[:-1], 3 * s)
+    G = np.empty((*inverse.shape[:-1], s, 3), dtype=inverse.dtype)
+    G[..., 0] = inverse
+    np.matmul(inverse, C, out=G[..., 1])
+    np.matmul(inverse, K, out=G[..., 2])
+    np.negative(G[..., 1:], out=G[..., 1:])
+    return G.reshape(*inverse.shape[:-1], 3 * s)
 
 
 def _output_block(blocks, dofs: np.ndarray, G: np.ndarray, dt: float, gamma: float, beta: float) -> np.ndarray:
