@@ -23,6 +23,7 @@ Progress goes to stderr.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -160,16 +161,21 @@ def _row(data, pem, n: int) -> dict:
     }
 
 
-def _describe_pem(pem) -> str:
+def _wall_time(directory: Path) -> float:
+    """The wall time (s) a result folder's summary.json records (results.nc keeps none)."""
+    value = json.loads((directory / "summary.json").read_text(encoding="utf-8")).get("wall_time_s")
+    return float("nan") if value is None else float(value)
+
+
+def _describe_pem(pem, wall_time: float) -> str:
     attrs = pem.attrs
-    return (f"{attrs.get('n_columns')} complex columns, {attrs.get('n_steps')} steps, "
-            f"{float(attrs.get('wall_time_s', float('nan'))):.0f} s wall")
+    return f"{attrs.get('n_columns')} complex columns, {attrs.get('n_steps')} steps, {wall_time:.0f} s wall"
 
 
-def _describe_mc(attrs, n: int) -> str:
+def _describe_mc(attrs, n: int, wall_time: float) -> str:
     return (f"seed {attrs['seed']}; the run: {attrs['n_chunks']} chunk(s) of {attrs['chunk_size']} samples, "
             f"{attrs['run_width']} wide, precision {attrs.get('precision', 'double')}; "
-            f"{float(attrs['wall_time_s']):.0f} s wall from its start to sample {n}")
+            f"{wall_time:.0f} s wall from its start to sample {n}")
 
 
 def _headers(counts) -> list[str]:
@@ -207,12 +213,12 @@ def main() -> None:
                            f"{os.getloadavg()[0]:.1f} at the start)"}
     if args.from_results:
         pem = read_results(out / "pem")
-        info = {"PEM": _describe_pem(pem)}
+        info = {"PEM": _describe_pem(pem, _wall_time(out / "pem"))}
         rows = {}
         for n in sorted(args.samples):
             data = read_results(out / f"mc_{n}")
             rows[n] = _row(data, pem, n)
-            info[f"MC {n}"] = _describe_mc(data.attrs, n)
+            info[f"MC {n}"] = _describe_mc(data.attrs, n, _wall_time(out / f"mc_{n}"))
         if args.note:
             info["note"] = args.note
         write_table(Path(args.doc), rows, command, info)
@@ -221,21 +227,21 @@ def main() -> None:
 
     if args.pem is not None:
         pem = read_results(args.pem)
-        info["PEM"] = f"read from {args.pem}: " + _describe_pem(pem)
+        info["PEM"] = f"read from {args.pem}: " + _describe_pem(pem, _wall_time(Path(args.pem)))
     else:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             response = run_pem_case(case, progress=progress_printer("PEM"))
         write_results(response, out / "pem")
         pem = read_results(out / "pem")
-        info["PEM"] = _describe_pem(pem)
+        info["PEM"] = _describe_pem(pem, float(response.wall_time_s))
     rows = {}
 
     def finished(n: int, response) -> None:
         write_results(response, out / f"mc_{n}")
         data = to_dataset(response)
         rows[n] = _row(data, pem, n)
-        info[f"MC {n}"] = _describe_mc(data.attrs, n)
+        info[f"MC {n}"] = _describe_mc(data.attrs, n, float(response.wall_time_s))
         write_table(Path(args.doc), rows, command, info)
         print(f"MC {n}: " + ", ".join(f"{o}: {100 * v:.1f} %" for o, v in rows[n]["difference"].items()),
               file=sys.stderr, flush=True)

@@ -471,3 +471,28 @@ def test_ground_motion_reaches_the_wheelsets_past_the_bridge_as_the_dense_map_sa
     ground = rng.standard_normal((W.shape[-1], 5)) + 1j * rng.standard_normal((W.shape[-1], 5))
     dense = np.einsum("vrg,gk->vrk", W, ground)
     np.testing.assert_allclose(system.ground_to_wheelsets(step.contact, W, ground), dense, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("complex_columns", [True, False])
+def test_ground_loads_equal_the_wheelset_space_loads_plus_the_support_load(paper, complex_columns):
+    """ground_load (the foundations' load rows in one product, the points past the bridge each on
+    its own vehicle) equals the loads formed through wheelset space: irregularity_load of the
+    wheelset motion W·ground, plus the Eq. (17) support load of the foundations' accelerations."""
+    from tbsym.solve.model.coupled import StepState, TrainBridgeSystem
+    from tbsym.solve.model.train import Train
+
+    train = Train.from_names(["locomotive", "coach", "coach", "coach"], 50.0, 10.0)
+    system = TrainBridgeSystem(paper, train)
+    t = (paper.length + 10.0 + 60.0) / 50.0  # two vehicles past the right abutment, the others on it
+    step = StepState(system, t)
+    W, beyond = step.wheelset_map
+    assert beyond.size >= 8 and np.any(step.contact.on_bridge)
+    rng = np.random.default_rng(3)
+    motion = [rng.standard_normal((W.shape[-1], 6)) for _ in range(3)]
+    if complex_columns:
+        motion = [m + 1j * rng.standard_normal(m.shape) for m in motion]
+    loads = system.ground_load(step.matrices, step.contact, W, motion)
+    wheelsets = [np.einsum("vrg,gk->vrk", W, m) for m in motion]
+    reference = system.irregularity_load(step.matrices, *wheelsets)
+    reference[system.bridge_slice] += system.support_load(motion[2][:2 * system.n_foundations])
+    np.testing.assert_allclose(loads, reference, rtol=0, atol=1e-10 * np.abs(reference).max())

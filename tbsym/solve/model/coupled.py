@@ -268,17 +268,28 @@ class TrainBridgeSystem:
         F = real_times(rows.reshape(self.n_dof, 3 * nf2), stacked, out=out)
         n_beyond = (W.shape[-1] - nf2) // 2
         if n_beyond:
-            vehicle, wheelset = np.argwhere(contact.x > self.bridge.length).T  # the order of the points
-            for i in np.unique(vehicle):
-                points = np.flatnonzero(vehicle == i)
-                coordinates = (N_WHEELSET_COORDINATES * wheelset[points, None]
-                               + np.arange(N_WHEELSET_COORDINATES)).ravel()
-                columns = (nf2 + 2 * points[:, None] + np.arange(2)).ravel()
-                block = W[i][np.ix_(coordinates, columns)]  # block-diagonal, 3 × 2 per point
-                load_rows = -np.hstack([self.Kvw[i][:, coordinates] @ block, self.Cvw[i][:, coordinates] @ block])
-                ground = np.concatenate([motion[0][columns], motion[1][columns]])
-                F[self.vehicle_slice(i)] += real_times(load_rows, ground)
+            self._add_beyond_loads(F, contact, W, motion, n_beyond)
         return F
+
+    def _add_beyond_loads(self, F: np.ndarray, contact: Contact, W: np.ndarray, motion, n_beyond: int) -> None:
+        """Add to ``F`` the loads of the ground points past the bridge, each on its own vehicle
+        through the 3 × 2 block of its wheelset: all points in one batched product, summed per
+        vehicle (a vehicle's points are consecutive)."""
+        nf2 = 2 * self.n_foundations
+        vehicle, wheelset = np.argwhere(contact.x > self.bridge.length).T  # the order of the points
+        coordinates = N_WHEELSET_COORDINATES * wheelset[:, None] + np.arange(N_WHEELSET_COORDINATES)  # (P, 3)
+        columns = nf2 + 2 * np.arange(n_beyond)[:, None] + np.arange(2)  # (P, 2)
+        blocks = W[vehicle[:, None, None], coordinates[:, :, None], columns[:, None, :]]  # (P, 3, 2)
+        at_points = vehicle[:, None, None], np.arange(N_FREE)[None, :, None], coordinates[:, None, :]
+        stiffness = self.Kvw[at_points] @ blocks  # (P, 15, 2)
+        damping = self.Cvw[at_points] @ blocks
+        load_rows = -np.concatenate([stiffness, damping], axis=2)  # (P, 15, 4) on [d; v] of the point
+        ground = np.concatenate([motion[0][columns], motion[1][columns]], axis=1)  # (P, 4, k)
+        per_point = np.matmul(load_rows, ground)
+        starts = np.flatnonzero(np.r_[True, vehicle[1:] != vehicle[:-1]])
+        per_vehicle = np.add.reduceat(per_point, starts, axis=0)  # (vehicles, 15, k)
+        rows = (N_FREE * vehicle[starts, None] + np.arange(N_FREE)).ravel()
+        F[rows] += per_vehicle.reshape(rows.size, -1)
 
     def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd, contact: Contact | None = None) -> np.ndarray:
         """Load (n_dof, k) of wheelset-space inputs r, ṙ, r̈ (Nv, 12, k; m, rad, rates), the track
