@@ -140,9 +140,18 @@ class TrainBridgeProblem:
         needs_wheels = evaluator.has_wheels
         if not (needs_support or needs_wheels):
             return None
-        support = self.support_motion(t) if needs_support else None
+        step = self.at(t)
         wheelset = self.wheelset_input(t, vehicles=evaluator.wheel_vehicles) if needs_wheels else None
-        return evaluator.input_part(self.at(t).contact, support, wheelset)
+        y = evaluator.input_part(step.contact, None, wheelset)
+        if needs_support:  # over the columns of the input sets that move the foundations only
+            for columns, inputs in zip(self.column_slices, self.input_sets):
+                motion = inputs.support_motion(step)
+                if motion is None:
+                    continue
+                if y is None:
+                    y = np.zeros((evaluator.n_outputs, self.n_columns), dtype=self.dtype)
+                y[:, columns] += evaluator.input_part(step.contact, motion, None)
+        return y
 
     def mean_offset(self, evaluator: OutputEvaluator, t: float) -> np.ndarray:
         """(n_out,) what the mean adds to the gravity column's outputs at t (s): the outputs of
