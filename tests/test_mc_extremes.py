@@ -70,19 +70,58 @@ def two_sources(small_case):
     return case, plan, runs, chunked
 
 
-def test_sample_extremes_are_the_max_and_min_of_the_sample_histories(two_sources):
+def parabola_peaks(records: np.ndarray) -> np.ndarray:
+    """The largest of the end values and of the vertices of the parabolas fitted (np.polyfit)
+    through every interior local maximum of each record and its neighbours: (…,) of (…, nt)."""
+    from scipy.signal import find_peaks
+
+    flat = records.reshape(-1, records.shape[-1])
+    peaks = np.empty(flat.shape[0])
+    for row, record in enumerate(flat):
+        best = max(record[0], record[-1])
+        for k in find_peaks(record, plateau_size=1)[0]:
+            if 0 < k < record.size - 1:
+                a, b, c = np.polyfit([-1.0, 0.0, 1.0], record[k - 1:k + 2], 2)
+                best = max(best, c - b * b / (4 * a) if a < 0 else record[k])
+        peaks[row] = best
+    return peaks.reshape(records.shape[:-1])
+
+
+def test_a_harmonic_sampled_at_the_steps_peaks_between_them_as_the_parabola_says():
+    from tbsym.solve.methods.montecarlo_statistics import peak_between_steps
+
+    phases = np.linspace(0.0, 1.0, 41)[:, None]
+    for step, bound in ((0.3, 2e-4), (0.7, 5.5e-3), (1.5, 0.099)):  # ωΔt, the parabola's worst error
+        steps = np.arange(-int(2.5 / step) - 1, int(2.5 / step) + 2)  # one peak, anywhere between two steps
+        records = 2.0 + np.cos(step * (steps[None, :] + phases))
+        discrete = records.max(axis=1)
+        refined = peak_between_steps(records)
+        assert np.max(np.abs(refined - 3.0)) <= bound
+        if step < 1.0:  # the step values alone fall short by up to 1 − cos(ωΔt/2)
+            assert np.max(3.0 - discrete) == pytest.approx(1 - np.cos(step / 2), rel=2e-3)
+            assert np.max(np.abs(refined - 3.0)) < 0.1 * np.max(3.0 - discrete)
+    parabola = -((np.arange(9.0) - 4.3) ** 2)[None, :]  # exact for a parabola, zero at its vertex
+    assert peak_between_steps(parabola)[0] == pytest.approx(0.0, abs=1e-12)
+    assert peak_between_steps(np.array([[3.0, 2.0, 1.0]]))[0] == 3.0  # an end value stays as it is
+
+
+def test_sample_extremes_are_the_peaks_of_the_sample_histories(two_sources):
     """Samples 7…11 integrated as one chunk (at the run's width): their extremes over time of the
-    mean plus the response to each source and to both equal the run's, bit for bit."""
+    mean plus the response to each source and to both are the peaks of those histories between
+    the steps (np.polyfit through each local maximum and its neighbours), and reach beyond the
+    largest step values."""
     _, plan, runs, chunked = two_sources
     first, count = 7, 5
     histories, mean = run_chunk(plan, chunk_inputs(plan, SEED, first, count, run_width(20)))
     eq, irr = histories["earthquake"], histories["irregularity"]
     expected = np.stack([mean + eq, mean + irr, mean + (eq + irr)])  # (source + combined, sample, out, nt)
+    high, low = parabola_peaks(expected).transpose(0, 2, 1), -parabola_peaks(-expected).transpose(0, 2, 1)
+    scale = np.abs(expected).max(axis=(1, 3))[:, :, None]
     for run in (runs[20], chunked):
-        np.testing.assert_array_equal(run.sample_max[:, :, first:first + count],
-                                      expected.max(axis=3).transpose(0, 2, 1))
-        np.testing.assert_array_equal(run.sample_min[:, :, first:first + count],
-                                      expected.min(axis=3).transpose(0, 2, 1))
+        # np.polyfit's vertex and the closed form round differently where a peak is nearly flat
+        assert np.max(np.abs(run.sample_max[:, :, first:first + count] - high) / scale) <= 1e-6
+        assert np.max(np.abs(run.sample_min[:, :, first:first + count] - low) / scale) <= 1e-6
+    assert np.all(high >= expected.max(axis=3).transpose(0, 2, 1)) and np.any(high > expected.max(axis=3).transpose(0, 2, 1))
     # the static wheel load is in them: the extremes of P straddle P0, those of the random parts 0
     k = runs[20].outputs.index(WHEEL_LOAD)
     static = runs[20].mean[k, 0]

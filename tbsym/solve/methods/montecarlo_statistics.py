@@ -21,9 +21,15 @@ Every sample's maximum and minimum over the time steps of the whole output, grav
 random response (``mean + y_i(t)``), are kept per source and combined
 (``RandomResponse.sample_max``/``sample_min``, (n_source + 1, n_out, N)): the Monte Carlo
 distribution of the maxima against which PEM's first-passage probabilities and expected maxima
-are checked (:mod:`tbsym.solve.post.assessment`). They cost O(N·n_out) memory; the maximum over the
-discrete steps is the sampled record's, which can only fall short of the continuous maximum
-between steps (by a fraction ~(ωΔt)²/8 of the amplitude of a harmonic at ω).
+are checked (:mod:`tbsym.solve.post.assessment`). They cost O(N·n_out) memory.
+
+A record known at the steps only peaks between them: the largest step value falls short of a
+harmonic's peak by up to ``1 − cos(ωΔt/2) ≈ (ωΔt)²/8`` of its amplitude, 6 % at ωΔt = 0.7 and 22 %
+at the default step's top of the irregularity band (ωΔt = 1.5), and exceedance fractions drawn from
+such maxima fall short with it. Every interior local maximum of the step values is therefore
+raised to the vertex of the parabola through it and its two neighbours (:func:`peak_between_steps`):
+on a harmonic the shortfall falls to 0.54 % at ωΔt = 0.7, 2.2 % at 1.0 and 9.8 % at 1.5 (from 6.1,
+12 and 27 %; tests/test_mc_extremes.py), and the parabola never overshoots it. Minima likewise.
 
 Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances in unit².
 """
@@ -41,6 +47,18 @@ CONFIDENCE_METHOD = "chi-square, N dof"
 CONFIDENCE_DETAIL = ("two-sided, equal tails, pointwise in time: sd*sqrt(N/chi2_N(0.975)) .. sd*sqrt(N/chi2_N(0.025)), "
                      "N degrees of freedom because the SD is taken about the known zero mean")
 ESTIMATOR = "sd(t) = sqrt(sum_i y_i(t)^2 / N), about the known zero mean (every response is zero-mean Gaussian)"
+
+
+def peak_between_steps(values: np.ndarray) -> np.ndarray:
+    """The largest value of every row of ``values`` (rows × steps; a record sampled at equal
+    steps), each interior local maximum raised to the vertex of the parabola through it and its
+    two neighbours (module notes), the end values as they are; the unit of the values."""
+    left, middle, right = values[:, :-2], values[:, 1:-1], values[:, 2:]
+    curvature = (middle - left) + (middle - right)
+    local = (middle >= left) & (middle >= right) & (curvature > 0.0)
+    # the vertex rises above the middle value by at most curvature/8 (|right − left| ≤ curvature)
+    rise = np.divide((right - left) ** 2, 8.0 * curvature, out=np.zeros_like(middle), where=local)
+    return np.maximum(values.max(axis=1), (middle + rise).max(axis=1, initial=-np.inf))
 
 
 def chi_square_band(sd, n_samples: int, level: float = CONFIDENCE_LEVEL):
@@ -122,9 +140,9 @@ class EnsembleSums:
     def _extremes(self, row: int, y: np.ndarray, mean: np.ndarray | None) -> None:
         if mean is None or self.count >= self.maximum.shape[2]:
             return
-        np.add(mean, y, out=self._whole)  # element-wise, and max/min are exact: chunking cannot matter
-        np.max(self._whole, axis=1, out=self.maximum[row, :, self.count])
-        np.min(self._whole, axis=1, out=self.minimum[row, :, self.count])
+        np.add(mean, y, out=self._whole)  # element-wise, and so are the peaks: chunking cannot matter
+        self.maximum[row, :, self.count] = peak_between_steps(self._whole)
+        self.minimum[row, :, self.count] = -peak_between_steps(-self._whole)
 
     def merge(self, other: "EnsembleSums") -> None:
         """Add the sums of ``other``, the segment of samples that follows this one's (same
