@@ -25,7 +25,7 @@ from tbsym.solve.methods import montecarlo, montecarlo_tasks
 from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
 from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
 from tbsym.solve.methods.montecarlo_chunks import plan_case
-from tbsym.solve.methods.montecarlo_statistics import EnsembleSums
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, peak_between_steps
 from tbsym.solve.methods.task_execution import choose_executor
 
 REPO = Path(__file__).resolve().parents[1]
@@ -90,9 +90,11 @@ def test_merged_segment_sums_are_the_one_pass_sums_and_keep_every_sample_extreme
         np.testing.assert_allclose(merged.square[name], whole.square[name], rtol=1e-14)
         np.testing.assert_allclose(merged.linear[name], whole.linear[name], rtol=1e-13, atol=1e-14)
     np.testing.assert_allclose(merged.square["combined"], np.sum(samples.sum(axis=1) ** 2, axis=0), rtol=1e-14)
-    np.testing.assert_array_equal(merged.maximum, whole.maximum)  # max/min are exact
+    np.testing.assert_array_equal(merged.maximum, whole.maximum)  # each sample's own: exact
     np.testing.assert_array_equal(merged.minimum, whole.minimum)
-    np.testing.assert_array_equal(whole.maximum[2], np.max(mean + samples.sum(axis=1), axis=-1).T)
+    combined = (mean + samples.sum(axis=1)).reshape(-1, 5)  # the peaks of the summed records
+    np.testing.assert_array_equal(whole.maximum[2], peak_between_steps(combined).reshape(9, 3).T)
+    assert np.all(whole.maximum[2] >= np.max(mean + samples.sum(axis=1), axis=-1).T)
 
 
 def test_checkpoint_counts_are_segments_of_one_engine_run(case_and_plan, monkeypatch):

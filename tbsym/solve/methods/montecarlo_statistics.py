@@ -49,16 +49,42 @@ CONFIDENCE_DETAIL = ("two-sided, equal tails, pointwise in time: sd*sqrt(N/chi2_
 ESTIMATOR = "sd(t) = sqrt(sum_i y_i(t)^2 / N), about the known zero mean (every response is zero-mean Gaussian)"
 
 
-def peak_between_steps(values: np.ndarray) -> np.ndarray:
+def peak_between_steps(values: np.ndarray, scratch: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The largest value of every row of ``values`` (rows × steps; a record sampled at equal
     steps), each interior local maximum raised to the vertex of the parabola through it and its
-    two neighbours (module notes), the end values as they are; the unit of the values."""
-    left, middle, right = values[:, :-2], values[:, 1:-1], values[:, 2:]
+    two neighbours (module notes), the end values as they are; the unit of the values.
+
+    A vertex rises above its middle value by at most an eighth of the curvature, so only the
+    steps whose value plus that bound passes the refined largest step are refined (few).
+    ``scratch``: two float arrays of (rows, steps − 1) and (rows, steps − 2) to work in (a call
+    per sample then allocates no memory of the record's size)."""
+    n, nt = values.shape
+    best = values.max(axis=1)
+    if nt < 3:
+        return best
+    if scratch is None:
+        scratch = (np.empty((n, nt - 1)), np.empty((n, nt - 2)))
+    rows = np.arange(n)
+    k = np.clip(values.argmax(axis=1), 1, nt - 2)
+    np.maximum(best, _vertex(values[rows, k - 1], values[rows, k], values[rows, k + 1]), out=best)
+    steps = np.subtract(values[:, 1:], values[:, :-1], out=scratch[0])
+    bound = np.subtract(steps[:, :-1], steps[:, 1:], out=scratch[1])  # the curvature
+    bound *= 0.125
+    bound += values[:, 1:-1]  # middle + curvature/8
+    r, c = np.divmod(np.flatnonzero(bound > best[:, None]), nt - 2)
+    if r.size:
+        c += 1
+        np.maximum.at(best, r, _vertex(values[r, c - 1], values[r, c], values[r, c + 1]))
+    return best
+
+
+def _vertex(left: np.ndarray, middle: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """The vertex value of the parabola through (−1, left), (0, middle), (1, right) where middle
+    is a local maximum of positive curvature, else middle (it rises by at most curvature/8, as
+    |right − left| ≤ curvature there)."""
     curvature = (middle - left) + (middle - right)
     local = (middle >= left) & (middle >= right) & (curvature > 0.0)
-    # the vertex rises above the middle value by at most curvature/8 (|right − left| ≤ curvature)
-    rise = np.divide((right - left) ** 2, 8.0 * curvature, out=np.zeros_like(middle), where=local)
-    return np.maximum(values.max(axis=1), (middle + rise).max(axis=1, initial=-np.inf))
+    return middle + np.divide((right - left) ** 2, 8.0 * curvature, out=np.zeros_like(middle), where=local)
 
 
 def chi_square_band(sd, n_samples: int, level: float = CONFIDENCE_LEVEL):
@@ -117,6 +143,7 @@ class EnsembleSums:
         self._square = np.empty((n_out, nt))
         self._total = np.empty((n_out, nt))
         self._whole = np.empty((n_out, nt))
+        self._peak_scratch = _peak_scratch(n_out, nt)
 
     def add_sample(self, parts: list[np.ndarray], mean: np.ndarray | None = None) -> None:
         """One sample's response to each source, in the order of ``sources``; with the gravity
@@ -141,8 +168,9 @@ class EnsembleSums:
         if mean is None or self.count >= self.maximum.shape[2]:
             return
         np.add(mean, y, out=self._whole)  # element-wise, and so are the peaks: chunking cannot matter
-        self.maximum[row, :, self.count] = peak_between_steps(self._whole)
-        self.minimum[row, :, self.count] = -peak_between_steps(-self._whole)
+        self.maximum[row, :, self.count] = peak_between_steps(self._whole, self._peak_scratch)
+        np.negative(self._whole, out=self._whole)
+        self.minimum[row, :, self.count] = -peak_between_steps(self._whole, self._peak_scratch)
 
     def merge(self, other: "EnsembleSums") -> None:
         """Add the sums of ``other``, the segment of samples that follows this one's (same
@@ -185,7 +213,7 @@ class EnsembleSums:
     def __getstate__(self):
         # the scratch arrays of add_sample are not shipped (a chunk's sums cross to the client)
         state = self.__dict__.copy()
-        for scratch in ("_square", "_total", "_whole"):
+        for scratch in ("_square", "_total", "_whole", "_peak_scratch"):
             state[scratch] = None
         return state
 
@@ -193,3 +221,9 @@ class EnsembleSums:
         self.__dict__.update(state)
         shape = self.square[self.names[0]].shape
         self._square, self._total, self._whole = np.empty(shape), np.empty(shape), np.empty(shape)
+        self._peak_scratch = _peak_scratch(*shape)
+
+
+def _peak_scratch(n_out: int, nt: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The work arrays of :func:`peak_between_steps` for records of (n_out, nt)."""
+    return (np.empty((n_out, nt - 1)), np.empty((n_out, nt - 2))) if nt >= 3 else None
