@@ -172,7 +172,8 @@ def draw_result_figures(
         own = drawers[1::2]
         run_alongside(drawers[0::2], lambda: [draw() for draw in own] + [alongside()])
     if notify is not None:
-        notify(f"drew {len(jobs)} figures in {time.perf_counter() - started:.1f} s")
+        beside = "" if alongside is None else ", the other files written beside them"
+        notify(f"drew {len(jobs)} figures in {time.perf_counter() - started:.1f} s{beside}")
     return [path for path, _ in jobs]
 
 
