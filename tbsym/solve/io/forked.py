@@ -8,8 +8,9 @@ result files.
 
 What keeps it safe:
 
-* the child is forked only from the main thread, on a system with ``os.fork`` and more than one
-  core; otherwise everything runs here, in order;
+* the child is forked only on Linux (macOS system libraries are not safe to use in a forked
+  child, which is why Python's multiprocessing spawns there), from the main thread, with more
+  than one core; otherwise everything runs here, in order;
 * the child ignores the terminal's interrupt (it reaches the whole process group): this process
   handles it, and on any exception of its own kills the child and waits for it;
 * the child leaves with ``os._exit``: no exit handlers run there (the open files, the staging
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import warnings
 from typing import Callable, Sequence
@@ -35,9 +37,10 @@ _MESSAGE_BYTES = 4000
 
 
 def can_fork() -> bool:
-    """Whether :func:`run_alongside` forks here: a system with ``os.fork``, more than one core,
-    called from the main thread."""
-    return hasattr(os, "fork") and (os.cpu_count() or 1) > 1 and threading.current_thread() is threading.main_thread()
+    """Whether :func:`run_alongside` forks here: Linux, more than one core, called from the main
+    thread."""
+    return (sys.platform.startswith("linux") and hasattr(os, "fork") and (os.cpu_count() or 1) > 1
+            and threading.current_thread() is threading.main_thread())
 
 
 def run_alongside(child_jobs: Sequence[Callable[[], object]], own: Callable[[], object]) -> None:
