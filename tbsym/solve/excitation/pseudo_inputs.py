@@ -71,38 +71,19 @@ class PseudoEarthquake(GroundInput):
         return self.omega.size
 
     def _motion(self, t: float, envelope, amplitude):
-        acceleration = envelope[..., None, None] * amplitude * np.exp(1j * _sampled(self) * t)
-        return acceleration / (-(self.omega**2)), acceleration / (1j * self.omega), acceleration
-
-    def _displacement(self, t: float, envelope, amplitude):
-        """The displacement of :meth:`_motion` alone (m): the rates follow from it (Eq. 29)."""
-        return (envelope[..., None, None] / (-(self.omega**2))) * amplitude * np.exp(1j * _sampled(self) * t)
+        # the displacement once; velocity and acceleration are iω and −ω² times it (Eq. 29)
+        w = self.omega
+        displacement = (envelope[..., None, None] / (-(w**2))) * amplitude * np.exp(1j * _sampled(self) * t)
+        return displacement, displacement * (1j * w), displacement * (-(w**2))
 
     def foundation_motion(self, t: float):
         return self._motion(t, self.modulation(t - self.foundation_lag), self.foundation_amplitude)
 
     def beyond_motion(self, t: float, x: np.ndarray):
-        return self._motion(t, *self._beyond(t, x))
-
-    def _beyond(self, t: float, x: np.ndarray):
-        """The envelope (P,) and the amplitudes (P, 2, k) of the free field at x (P,) m past the
-        bridge: the last foundation's, delayed by the wave's further travel."""
         lags = lags_of(x, self.apparent_velocity)
-        delay = lags - self.foundation_lag[-1]
-        amplitude = self.foundation_amplitude[-1][None] * np.exp(-1j * self.omega * delay[:, None])[:, None, :]
-        return self.modulation(t - lags), amplitude
-
-    def _ground_points(self, step: StepState):
-        # the displacement once; velocity and acceleration are iω and −ω² times it (Eq. 29)
-        t = step.t
-        displacement = self._displacement(t, self.modulation(t - self.foundation_lag),
-                                          self.foundation_amplitude).reshape(-1, self.n_columns)
-        beyond = step.beyond_x
-        if beyond.size:
-            free = self._displacement(t, *self._beyond(t, beyond)).reshape(-1, self.n_columns)
-            displacement = np.vstack([displacement, free])
-        w = self.omega
-        return displacement, displacement * (1j * w), displacement * (-(w**2))
+        delay = (lags - self.foundation_lag[-1])[..., None, None]
+        amplitude = self.foundation_amplitude[-1] * np.exp(-1j * self.omega * delay)
+        return self._motion(t, self.modulation(t - lags), amplitude)
 
     def wheelset_motion(self, step: StepState, W: np.ndarray | None = None) -> np.ndarray:
         # one product: rates and accelerations are iω and −ω² times the displacement (Eq. 29)

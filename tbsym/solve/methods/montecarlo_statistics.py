@@ -24,7 +24,7 @@ distribution of the maxima against which PEM's first-passage probabilities and e
 are checked (:mod:`tbsym.solve.post.assessment`). They cost O(N·n_out) memory.
 
 A record known at the steps only peaks between them: the largest step value falls short of a
-harmonic's peak by up to ``1 − cos(ωΔt/2) ≈ (ωΔt)²/8`` of its amplitude, 6 % at ωΔt = 0.7 and 22 %
+harmonic's peak by up to ``1 − cos(ωΔt/2) ≈ (ωΔt)²/8`` of its amplitude, 6 % at ωΔt = 0.7 and 27 %
 at the default step's top of the irregularity band (ωΔt = 1.5), and exceedance fractions drawn from
 such maxima fall short with it. Every interior local maximum of the step values is therefore
 raised to the vertex of the parabola through it and its two neighbours (:func:`peak_between_steps`):
@@ -63,7 +63,7 @@ def peak_between_steps(values: np.ndarray, scratch: tuple[np.ndarray, np.ndarray
     if nt < 3:
         return best
     if scratch is None:
-        scratch = (np.empty((n, nt - 1)), np.empty((n, nt - 2)))
+        scratch = _peak_scratch(n, nt)
     rows = np.arange(n)
     k = np.clip(values.argmax(axis=1), 1, nt - 2)
     np.maximum(best, _vertex(values[rows, k - 1], values[rows, k], values[rows, k + 1]), out=best)

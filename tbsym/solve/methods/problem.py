@@ -83,21 +83,6 @@ class TrainBridgeProblem:
         return F
 
     # -- inputs as the outputs see them -----------------------------------------------------
-    def support_motion(self, t: float):
-        """Foundation (disp, vel, acc) of every column at t (s), (2N, n_columns) each (m, m/s,
-        m/s²), or None when no input set moves the foundations."""
-        step = self.at(t)
-        parts = [(columns, inputs.support_motion(step)) for columns, inputs in zip(self.column_slices, self.input_sets)]
-        parts = [(c, p) for c, p in parts if p is not None]
-        if not parts:
-            return None
-        rows = 2 * self.system.n_foundations
-        blocks = [np.zeros((rows, self.n_columns), dtype=self.dtype) for _ in range(3)]
-        for columns, motion in parts:
-            for block, part in zip(blocks, motion):
-                block[:, columns] = part
-        return blocks
-
     def wheelset_input(self, t: float, vehicles=None):
         """``[w; ẇ; ẅ]`` (Nv, 36, n_columns) of every column at t (s), or None when no input set
         moves the wheelsets by itself. ``vehicles`` (0-based): only their rows are filled (the
