@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tbsym.solve.engine.decoupled_step import DecoupledStep
+from tbsym.solve.engine.decoupled_step import BlockFormer, DecoupledStep
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.linear_system import CallbackSystem, OutputMatrices
 from tbsym.solve.methods.analysis import pem
@@ -93,15 +93,28 @@ def test_decoupled_product_equals_the_dense_one_while_parts_couple_and_uncouple(
 def test_the_layout_batches_the_parts_off_the_bridge_and_follows_them_on():
     rng = np.random.default_rng(4)
     system, n = crossing_system(rng, ncols=3, complex_loads=False)
-    X0 = np.zeros((3 * n, 3))
-    state = DecoupledStep(X0, n, 0, 0.01, 0.5, 0.25)
-    state.follow(*system.matrices(0.05))  # part 0 on the bridge, parts 1–3 off
-    assert (state.n_coupled, state.size, state.count) == (PART + BRIDGE, PART, 3)
-    assert set(state.order[: state.n_coupled]) == set(range(PART)) | set(range(N_PARTS * PART, n))
-    state.follow(*system.matrices(0.2))  # parts 0 and 1 on
-    assert (state.n_coupled, state.count) == (2 * PART + BRIDGE, 2)
-    state.follow(*system.matrices(2.0))  # all off: the largest part stays with the bridge, the others batched
-    assert (state.n_coupled, state.size, state.count) == (PART + BRIDGE, PART, N_PARTS - 1)
+    former = BlockFormer(n, 0, 0.01, 0.5, 0.25, np.float64)
+    blocks = former.form(*system.matrices(0.05), None, 0.05)  # part 0 on the bridge, parts 1–3 off
+    assert (blocks.n_coupled, blocks.size, blocks.count) == (PART + BRIDGE, PART, 3)
+    assert set(blocks.order[: blocks.n_coupled]) == set(range(PART)) | set(range(N_PARTS * PART, n))
+    blocks = former.form(*system.matrices(0.2), None, 0.2)  # parts 0 and 1 on
+    assert (blocks.n_coupled, blocks.count) == (2 * PART + BRIDGE, 2)
+    blocks = former.form(*system.matrices(2.0), None, 2.0)  # all off: the largest part stays with the bridge, the others batched
+    assert (blocks.n_coupled, blocks.size, blocks.count) == (PART + BRIDGE, PART, N_PARTS - 1)
+
+
+def test_a_step_moves_its_state_to_the_order_of_new_blocks():
+    rng = np.random.default_rng(5)
+    system, n = crossing_system(rng, ncols=3, complex_loads=False)
+    former = BlockFormer(n, 0, 0.01, 0.5, 0.25, np.float64)
+    X0 = rng.standard_normal((3 * n, 3))
+    state = DecoupledStep(X0, n, 0, 0.01)
+    state.use(former.form(*system.matrices(0.05), None, 0.05))
+    before = state.displacement_predictor()
+    state.use(former.form(*system.matrices(0.2), None, 0.2))
+    assert not np.array_equal(state.order, np.arange(n))
+    np.testing.assert_array_equal(state.displacement_predictor(), before)
+    np.testing.assert_array_equal(state.displacement_predictor(), X0[2 * n:])
 
 
 def test_parts_are_the_runs_of_dofs_that_no_coupling_joins():

@@ -42,8 +42,8 @@ def test_an_interrupt_of_the_parent_stops_the_child(tmp_path):
 
     def interrupted():
         deadline = time.monotonic() + 10
-        while not pid_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.01)
+        while not (pid_file.exists() and pid_file.read_text()) and time.monotonic() < deadline:
+            time.sleep(0.01)  # the file exists before its number is written
         raise KeyboardInterrupt
 
     started = time.monotonic()

@@ -41,7 +41,7 @@ import numpy as np
 
 from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
-__all__ = ["DecoupledStep", "MIN_BATCHED_SIZE"]
+__all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE"]
 
 #: Smallest component batched on its own; smaller ones (a bridge mode with no vehicle on the
 #: bridge is a component of one DOF) join the coupled group, where BLAS runs at its rate.
@@ -117,32 +117,41 @@ def _acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
     return _on_held_state(G, dt)
 
 
-class DecoupledStep:
-    """The state and the per-step product of :func:`~tbsym.solve.engine.engine.newmark` over the
-    uncoupled parts of its matrices (module notes).
+class DecoupledBlocks:
+    """The blocks of one formation (:class:`BlockFormer`): the DOF order and its runs, the sizes
+    of the coupled group and of the batched parts, and the rows of the step's product on the held
+    state. Never written after it is formed, so that a step can use it while the next is formed."""
 
-    ``X0`` the stacked predictor block of the dense engine, rows [loads (n); ṽ (n); ũ (n)], real
-    columns in the work precision; ``n_out`` output rows; ``dt`` (s), ``gamma``, ``beta`` the
-    Newmark parameters.
-    """
+    __slots__ = ("order", "runs", "n_coupled", "size", "count", "G_coupled", "G_batched", "H_read")
 
-    def __init__(self, X0: np.ndarray, n: int, n_out: int, dt: float, gamma: float, beta: float):
-        self.n, self.n_out = n, n_out
-        self.ncr = X0.shape[1]
-        self.work = X0.dtype
+    def __init__(self, order, runs, n_coupled, size, count, G_coupled, G_batched, H_read):
+        self.order, self.runs = order, runs
+        self.n_coupled, self.size, self.count = n_coupled, size, count
+        self.G_coupled, self.G_batched, self.H_read = G_coupled, G_batched, H_read
+
+
+class BlockFormer:
+    """Forms the :class:`DecoupledBlocks` of a step from its matrices: plans the DOF order at
+    every change of their coupling pattern, and keeps the batched parts' blocks while their
+    matrices (and the output rows on them) stay as they were.
+
+    ``n`` DOFs, ``n_out`` output rows, ``dt`` (s), ``gamma``, ``beta`` the Newmark parameters,
+    ``work`` the dtype of the product (blocks formed in float64, rounded once)."""
+
+    def __init__(self, n: int, n_out: int, dt: float, gamma: float, beta: float, work):
+        self.n, self.n_out, self.work = n, n_out, work
         self.dt, self.gamma, self.beta = dt, gamma, beta
-        self.order = np.arange(n)
-        self._runs = _runs(self.order)
-        self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
-        self.X[:, 1] *= dt  # held as Δt·ṽ (module notes)
         self._pattern = None
+        self._plan = None  # (order, runs, n_coupled, size, count)
         self._batched_inputs = None  # what the batched blocks were formed from
-        self.H_read = []
-        self.n_coupled, self.size, self.count = n, 0, 0
+        self._batched = (None, [])  # (G_batched, H_read)
 
-    # -- layout -----------------------------------------------------------------------------
-    def _plan(self, M, C, K) -> np.ndarray:
+    def _replan(self, M, C, K) -> None:
         """The DOF order for the parts of (M, C, K): coupled group, then batched parts."""
+        pattern = (M != 0.0) | (C != 0.0) | (K != 0.0)
+        if self._pattern is not None and np.array_equal(pattern, self._pattern):
+            return
+        self._pattern = pattern
         core, *parts = uncoupled_parts(M, C, K)
         sizes = np.array([p.size for p in parts], dtype=int)
         batched_size, batched_dofs = 0, 0  # the size class holding the most DOFs
@@ -152,53 +161,38 @@ class DecoupledStep:
                 batched_size, batched_dofs = int(size), int(count * size)
         batched = [p for p in parts if p.size == batched_size]
         coupled = np.sort(np.concatenate([core] + [p for p in parts if p.size != batched_size]))
-        self.n_coupled, self.size, self.count = coupled.size, batched_size, len(batched)
-        return np.concatenate([coupled, *batched]).astype(int)
-
-    def follow(self, M, C, K) -> None:
-        """Re-plan when the coupling pattern changed, moving the state to the new DOF order."""
-        pattern = (M != 0.0) | (C != 0.0) | (K != 0.0)
-        if self._pattern is not None and np.array_equal(pattern, self._pattern):
-            return
-        self._pattern = pattern
-        old_position = np.empty(self.n, dtype=int)
-        old_position[self.order] = np.arange(self.n)
-        order = self._plan(M, C, K)
-        if not np.array_equal(order, self.order):
-            self.X = self.X[old_position[order]]
-            self.order = order
-            self._runs = _runs(order)
-        nc, s, k = self.n_coupled, self.size, self.count
-        self.Z_coupled = np.empty((nc + self.n_out + 1, self.ncr), dtype=self.work)
-        self.Z_batched = np.empty((k, s + 1, self.ncr), dtype=self.work)
-        self.G_coupled = np.empty((nc + self.n_out + 1, 3 * nc), dtype=self.work)
+        order = np.concatenate([coupled, *batched]).astype(int)
+        if self._plan is not None and np.array_equal(order, self._plan[0]):
+            order = self._plan[0]  # the same array: a step sees at once that the order holds
+        self._plan = (order, _runs(order), coupled.size, batched_size, len(batched))
         self._batched_inputs = None
 
-    # -- blocks -----------------------------------------------------------------------------
-    def form(self, M, C, K, output_blocks, t: float) -> None:
-        """The blocks of ``G`` and of the output rows at the matrices of time t (s) (formed in
-        float64, rounded once to the work precision)."""
-        dt, gamma, beta = self.dt, self.gamma, self.beta
-        nc, n_out = self.n_coupled, self.n_out
-        coupled = self.order[:nc]
+    def form(self, M, C, K, output_blocks, t: float) -> DecoupledBlocks:
+        """The blocks of ``G`` and of the output rows at the matrices of time t (s)."""
+        self._replan(M, C, K)
+        order, runs, nc, s, k = self._plan
+        dt, gamma, beta, n_out = self.dt, self.gamma, self.beta, self.n_out
+        coupled = order[:nc]
         grid = np.ix_(coupled, coupled)
         C_c, K_c = C[grid], K[grid]
         A = M[grid] + (gamma * dt) * C_c + (beta * dt * dt) * K_c
         G = _interleaved(explicit_inverse(A, t), C_c, K_c)
+        G_coupled = np.empty((nc + n_out + 1, 3 * nc), dtype=self.work)
         if n_out:
-            self.G_coupled[nc:nc + n_out] = _on_held_state(_output_block(output_blocks, coupled, G, dt, gamma, beta), dt)
+            G_coupled[nc:nc + n_out] = _on_held_state(_output_block(output_blocks, coupled, G, dt, gamma, beta), dt)
         _acceleration_rows(G, dt)
-        self.G_coupled[:nc] = G
-        self.G_coupled[-1] = G.sum(axis=0)
-        if self.count:
+        G_coupled[:nc] = G
+        G_coupled[-1] = G.sum(axis=0)
+        if k:
             self._form_batched(M, C, K, output_blocks, t)
+        return DecoupledBlocks(order, runs, nc, s, k, G_coupled, *self._batched)
 
     def _form_batched(self, M, C, K, output_blocks, t: float) -> None:
         """The blocks of the batched parts, formed again only when their matrices or the output
         rows on them changed (the vehicles off the bridge keep theirs)."""
         dt, gamma, beta = self.dt, self.gamma, self.beta
-        nc, s, k = self.n_coupled, self.size, self.count
-        dofs = self.order[nc:].reshape(k, s)
+        order, _, nc, s, k = self._plan
+        dofs = order[nc:].reshape(k, s)
         index = dofs[:, :, None], dofs[:, None, :]
         inputs = [M[index], C[index], K[index]]
         if self.n_out:
@@ -212,33 +206,68 @@ class DecoupledStep:
         except np.linalg.LinAlgError:  # name the time as the dense step does
             inverse = np.array([explicit_inverse(block, t) for block in A])
         G_all = _interleaved(inverse, inputs[1], inputs[2])
-        self.H_read = []  # (component index, its output rows) of the components the outputs read
+        H_read = []  # (component index, its output rows) of the components the outputs read
         if self.n_out:
             Cu, Cv, Ca, D = output_blocks
             reads = np.abs(Cu) + np.abs(Cv) + np.abs(Ca) + np.abs(D)
             for c in range(k):
                 if np.any(reads[:, dofs[c]]):
                     H = _output_block(output_blocks, dofs[c], G_all[c], dt, gamma, beta)
-                    self.H_read.append((c, _on_held_state(H, dt).astype(self.work)))
+                    H_read.append((c, _on_held_state(H, dt).astype(self.work)))
         _acceleration_rows(G_all, dt)
-        self.G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
-        self.G_batched[:, :s] = G_all
-        self.G_batched[:, s] = G_all.sum(axis=1)
+        G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
+        G_batched[:, :s] = G_all
+        G_batched[:, s] = G_all.sum(axis=1)
+        self._batched = (G_batched, H_read)
+
+
+class DecoupledStep:
+    """The state and the per-step product of :func:`~tbsym.solve.engine.engine.newmark` over the
+    uncoupled parts of its matrices (module notes), on the blocks of a :class:`BlockFormer`.
+
+    ``X0`` the stacked predictor block of the dense engine, rows [loads (n); ṽ (n); ũ (n)], real
+    columns in the work precision; ``n_out`` output rows; ``dt`` (s) the step.
+    """
+
+    def __init__(self, X0: np.ndarray, n: int, n_out: int, dt: float):
+        self.n, self.n_out = n, n_out
+        self.ncr = X0.shape[1]
+        self.work = X0.dtype
+        self.dt = dt
+        self.order = np.arange(n)
+        self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
+        self.X[:, 1] *= dt  # held as Δt·ṽ (module notes)
+        self.blocks = None
+
+    def use(self, blocks: DecoupledBlocks) -> None:
+        """Multiply with ``blocks`` from this step on, moving the state to their DOF order."""
+        previous = self.blocks
+        if blocks.order is not self.order and not np.array_equal(blocks.order, self.order):
+            old_position = np.empty(self.n, dtype=int)
+            old_position[self.order] = np.arange(self.n)
+            self.X = self.X[old_position[blocks.order]]
+        self.order = blocks.order
+        if previous is None or (previous.n_coupled, previous.size, previous.count) != \
+                (blocks.n_coupled, blocks.size, blocks.count):
+            self.Z_coupled = np.empty((blocks.n_coupled + self.n_out + 1, self.ncr), dtype=self.work)
+            self.Z_batched = np.empty((blocks.count, blocks.size + 1, self.ncr), dtype=self.work)
+        self.blocks = blocks
 
     # -- the step ---------------------------------------------------------------------------
     def set_loads(self, coefficients: np.ndarray) -> None:
         """The load rows (n, ncr) of the step, in the original DOF order."""
-        for first, source, length in self._runs:  # slices: no gathered temporary
+        for first, source, length in self.blocks.runs:  # slices: no gathered temporary
             self.X[first:first + length, 0, :] = coefficients[source:source + length]
 
     def product(self) -> None:
-        nc, s, k = self.n_coupled, self.size, self.count
-        np.matmul(self.G_coupled, self.X[:nc].reshape(3 * nc, self.ncr), out=self.Z_coupled)
+        b = self.blocks
+        nc, s, k = b.n_coupled, b.size, b.count
+        np.matmul(b.G_coupled, self.X[:nc].reshape(3 * nc, self.ncr), out=self.Z_coupled)
         if k:
             batched = self.X[nc:].reshape(k, 3 * s, self.ncr)
-            np.matmul(self.G_batched, batched, out=self.Z_batched)
+            np.matmul(b.G_batched, batched, out=self.Z_batched)
             y = self.Z_coupled[nc : nc + self.n_out]
-            for c, H in self.H_read:
+            for c, H in b.H_read:
                 y += H @ batched[c]
 
     def finite(self) -> bool:
@@ -246,12 +275,14 @@ class DecoupledStep:
 
     @property
     def outputs(self) -> np.ndarray:
-        return self.Z_coupled[self.n_coupled : self.n_coupled + self.n_out]
+        nc = self.blocks.n_coupled
+        return self.Z_coupled[nc : nc + self.n_out]
 
     def advance(self, extra_u: float) -> None:
         """ũ, ṽ of the next step from this step's accelerations (``extra_u`` = (γ − ½)Δt², the
         coefficient of a in ũ): the coupled group, then every batched part in one pass."""
-        nc, s, k = self.n_coupled, self.size, self.count
+        b = self.blocks
+        nc, s, k = b.n_coupled, b.size, b.count
         held_extra = extra_u / (self.dt * self.dt)  # the coefficient of the product's Δt²·a
         advance_held_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], held_extra)
         if k:
@@ -266,7 +297,8 @@ class DecoupledStep:
 
     def acceleration(self) -> np.ndarray:
         """(n, ncr) this step's accelerations in the original DOF order."""
-        nc, s, k = self.n_coupled, self.size, self.count
+        b = self.blocks
+        nc, s, k = b.n_coupled, b.size, b.count
         permuted = np.concatenate([self.Z_coupled[:nc], self.Z_batched[:, :s].reshape(k * s, self.ncr)])
         return self._original(permuted) * (1.0 / (self.dt * self.dt))
 

@@ -80,18 +80,20 @@ rates; any consistent set works.
 from __future__ import annotations
 
 import math
+from contextlib import closing, nullcontext
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.engine.decoupled_step import DecoupledStep
+from tbsym.solve.engine.decoupled_step import BlockFormer, DecoupledStep
 from tbsym.solve.engine.linear_system import FactoredLoad, LinearSystem, OutputMatrices, as_factored_load, checked_matrices
 from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, axpy, chunk_scratch, explicit_inverse, gemm,
                                          state_view)
 from tbsym.solve.engine.newmark_stability import (BOUND_CHECK_INTERVAL, grown_past_bound, locate_non_finite,
                                            run_displacement_bound)
+from tbsym.solve.engine.prefetch import PREPARED_AHEAD, prepared_steps, single_threaded_blas
 
 __all__ = [
     "NewmarkResult",
@@ -198,6 +200,14 @@ def _output_blocks(outputs, t_now: float, n: int, m: int) -> tuple | None:
     return rows.blocks(n, m)
 
 
+def _observe(observe_outputs, output_terms, step: int, t_now: float, y: np.ndarray) -> None:
+    """``observe_outputs`` at a step of the dense loop, with the terms of ``output_terms`` if given."""
+    if output_terms is None:
+        observe_outputs(step, t_now, y)
+    else:
+        observe_outputs(step, t_now, y, output_terms(step, t_now))
+
+
 def _as_out(block: np.ndarray, work, is_complex: bool) -> np.ndarray:
     """A final state block of the run in float64 (complex128 for complex columns)."""
     block = np.ascontiguousarray(block)
@@ -213,11 +223,13 @@ def newmark(
     *,
     outputs: OutputMatrices | Callable[[float], OutputMatrices] | None = None,
     observe_outputs: Callable | None = None,
+    output_terms: Callable | None = None,
     gamma: float = 0.5,
     beta: float = 0.25,
     precision: str = "double",
     displacement_bound=None,
     structure: str = "auto",
+    prefetch: bool = False,
 ) -> NewmarkResult:
     """Integrate all load columns of ``system`` over the uniform ``t_grid`` (s).
 
@@ -235,7 +247,12 @@ def newmark(
     outputs: :class:`~tbsym.solve.engine.linear_system.OutputMatrices`, or a callable
         ``t -> OutputMatrices`` for time-varying output rows; needed by ``observe_outputs``.
     observe_outputs: ``observe_outputs(step, t, y)`` with the read-only
-        (n_out × ncols) output view, at every step including 0.
+        (n_out × ncols) output view, at every step including 0; with ``output_terms``,
+        ``observe_outputs(step, t, y, terms)``.
+    output_terms: ``output_terms(step, t)``, what the observer needs at a step besides the
+        outputs that depends on t alone (its inputs' own terms, say), called in step order where
+        the loads and matrices are (with ``prefetch``, ahead of the step and in the second
+        thread); its result goes to ``observe_outputs``.
     gamma, beta: Newmark parameters (default: average acceleration, no
         numerical damping).
     precision: "double" (default) or "single": the state and the per-step
@@ -253,6 +270,13 @@ def newmark(
         (:mod:`~tbsym.solve.engine.decoupled_step`) when the loads are a plain block and no
         ``observe`` asks for the full state; "dense" always forms the whole product (the
         reference the other is tested against).
+    prefetch: on the "auto" structure, form each step's time-dependent part (loads, matrices,
+        output rows, their blocks, ``output_terms``) one step ahead in a second thread while this
+        one multiplies the state, with BLAS on one thread each
+        (:mod:`~tbsym.solve.engine.prefetch`; :func:`~tbsym.solve.engine.prefetch.prefetch_pays`
+        tells when it pays). The system's methods, ``outputs`` and ``output_terms`` are then
+        called from that thread, in step order; ``observe_outputs`` from this one. The numbers
+        are those of a run without it to rounding.
 
     Returns the final state and counters. Raises
     :class:`~tbsym.solve.engine.newmark_stability.NonFiniteStateError` naming the time and the DOF when
@@ -315,7 +339,7 @@ def newmark(
         y0 = np.empty((n_out, ncr))
         gemm(np.hstack([D, Cv, Cu]), X0, y0)
         y0 += Ca @ acceleration
-        observe_outputs(0, t[0], state_view(y0, is_complex))
+        _observe(observe_outputs, output_terms, 0, t[0], state_view(y0, is_complex))
 
     # Predictors of step 1, in place: ũ = u + Δt·v + (½ − β)Δt²·a, ṽ = v + (1 − γ)Δt·a.
     scratch = chunk_scratch(n, ncr, np.float64)
@@ -326,8 +350,8 @@ def newmark(
     X = X0 if work is np.float64 else X0.astype(work)
     del X0, P0, V, U, residual, acceleration
     if structure == "auto" and pattern_is_identity and observe is None:
-        return _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, gamma, beta,
-                              (M, C, K), time_invariant, bound, bound_floor, ncols, is_complex, work)
+        return _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, output_terms, gamma, beta,
+                              (M, C, K), time_invariant, bound, bound_floor, ncols, is_complex, work, prefetch)
     P_rows, V_pred, U_pred = X[:m], X[m : m + n], X[m + n :]
     scratch = chunk_scratch(n, ncr, work)
 
@@ -425,7 +449,7 @@ def newmark(
                 observe(step, t_now, state_view(U_out, is_complex), state_view(V_out, is_complex),
                         state_view(a_view, is_complex))
             if observe_outputs is not None:
-                observe_outputs(step, t_now, state_view(y_view, is_complex))
+                _observe(observe_outputs, output_terms, step, t_now, state_view(y_view, is_complex))
 
             if step + 1 < t.size:
                 advance_predictors(a_view, V_pred, U_pred, dt, c_pred_u, scratch)
@@ -442,47 +466,82 @@ def newmark(
     )
 
 
-def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, gamma, beta, first_matrices,
-                   time_invariant, bound, bound_floor, ncols, is_complex, work) -> NewmarkResult:
+class _StepPreparation:
+    """What a step of :func:`_decoupled_run` needs that depends on its time alone: the load rows,
+    and the blocks when the matrices or the output rows changed, in the order the steps come
+    (:mod:`~tbsym.solve.engine.prefetch`). ``rotate``: copy the loads into one of
+    :data:`~tbsym.solve.engine.prefetch.PREPARED_AHEAD` buffers (the system's own array is
+    reused by its next call), needed when prepared ahead."""
+
+    def __init__(self, system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
+                 time_invariant, ncols, is_complex, work, ncr, rotate: bool):
+        self.system, self.t, self.ncols, self.is_complex = system, t, ncols, is_complex
+        self.n = int(system.n_dof)
+        self.outputs, self.output_blocks, self.output_terms = outputs, output_blocks, output_terms
+        self.n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
+        self.former = BlockFormer(self.n, self.n_out, dt, gamma, beta, work)
+        self.time_invariant = time_invariant
+        self.matrices_prev = first_matrices
+        self.blocks_prev = None
+        self.formed = False
+        self.n_factorisations = 0
+        self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
+
+    def __call__(self, step: int):
+        """``(step, t, loads, blocks or None, output terms or None)`` of a step."""
+        system, n, t_now = self.system, self.n, self.t[step]
+        loads = _step_loads(system, t_now, n, n, self.ncols, self.is_complex, True)[0]
+        if self.buffers is not None:
+            buffer = self.buffers[step % PREPARED_AHEAD]
+            np.copyto(buffer, loads)
+            loads = buffer
+        matrices_changed = not self.formed
+        if not (self.time_invariant and self.formed):
+            M, C, K = checked_matrices(system.matrices(t_now), n, f"matrices at t = {t_now:.6g} s")
+            if self.formed:
+                matrices_changed = not all(np.array_equal(x, y) for x, y in zip((M, C, K), self.matrices_prev))
+        else:
+            M, C, K = self.matrices_prev
+        blocks = self.output_blocks
+        outputs_changed = False
+        if self.n_out and not isinstance(self.outputs, OutputMatrices):
+            blocks = _output_blocks(self.outputs, t_now, n, n)
+            outputs_changed = self.blocks_prev is None or not all(
+                np.array_equal(x, y) for x, y in zip(blocks, self.blocks_prev))
+        formed = None
+        if matrices_changed or outputs_changed:
+            formed = self.former.form(M, C, K, blocks, t_now)
+            if matrices_changed:
+                self.n_factorisations += 1
+                self.matrices_prev = (M.copy(), C.copy(), K.copy())
+            if self.n_out and not isinstance(self.outputs, OutputMatrices):
+                self.blocks_prev = tuple(x.copy() for x in blocks)
+            self.formed = True
+        terms = None if self.output_terms is None else self.output_terms(step, t_now)
+        return step, t_now, loads, formed, terms
+
+
+def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, output_terms, gamma, beta,
+                   first_matrices, time_invariant, bound, bound_floor, ncols, is_complex, work,
+                   prefetch: bool) -> NewmarkResult:
     """The step loop of :func:`newmark` on :class:`~tbsym.solve.engine.decoupled_step.DecoupledStep`
-    (plain load blocks, no full-state observer); ``X`` the predictors of step 1."""
+    (plain load blocks, no full-state observer); ``X`` the predictors of step 1; ``prefetch``:
+    each step's time-dependent part prepared one step ahead in a second thread
+    (:mod:`~tbsym.solve.engine.prefetch`)."""
     n = int(system.n_dof)
     n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
-    state = DecoupledStep(X, n, n_out, dt, gamma, beta)
+    ahead = bool(prefetch) and t.size > 2
+    prepare = _StepPreparation(system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
+                               time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead)
+    state = DecoupledStep(X, n, n_out, dt)
     del X
-    matrices_prev = first_matrices
-    blocks_prev = None
-    formed = False
-    n_factorisations = 0
     c_pred_u = (gamma - 0.5) * dt * dt
-    with np.errstate(over="ignore", invalid="ignore"):
-        for step in range(1, t.size):
-            t_now = t[step]
-            state.set_loads(_step_loads(system, t_now, n, n, ncols, is_complex, True)[0])
-
-            matrices_changed = not formed
-            if not (time_invariant and formed):
-                M, C, K = checked_matrices(system.matrices(t_now), n, f"matrices at t = {t_now:.6g} s")
-                if formed:
-                    matrices_changed = not all(np.array_equal(x, y) for x, y in zip((M, C, K), matrices_prev))
-            else:
-                M, C, K = matrices_prev
-            blocks = output_blocks
-            outputs_changed = False
-            if n_out and not isinstance(outputs, OutputMatrices):
-                blocks = _output_blocks(outputs, t_now, n, n)
-                outputs_changed = blocks_prev is None or not all(
-                    np.array_equal(x, y) for x, y in zip(blocks, blocks_prev))
-            if matrices_changed or outputs_changed:
-                state.follow(M, C, K)
-                state.form(M, C, K, blocks, t_now)
-                if matrices_changed:
-                    n_factorisations += 1
-                    matrices_prev = (M.copy(), C.copy(), K.copy())
-                if n_out and not isinstance(outputs, OutputMatrices):
-                    blocks_prev = tuple(x.copy() for x in blocks)
-                formed = True
-
+    with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
+            closing(prepared_steps(prepare, range(1, t.size), ahead)) as steps:
+        for step, t_now, loads, blocks, terms in steps:
+            if blocks is not None:
+                state.use(blocks)
+            state.set_loads(loads)
             state.product()
             if not state.finite():
                 raise locate_non_finite(
@@ -495,7 +554,8 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ga
                 if grown is not None:
                     raise grown
             if observe_outputs is not None:
-                observe_outputs(step, t_now, state_view(state.outputs, is_complex))
+                y = state_view(state.outputs, is_complex)
+                observe_outputs(step, t_now, y) if output_terms is None else observe_outputs(step, t_now, y, terms)
             if step + 1 < t.size:
                 state.advance(c_pred_u)
 
@@ -505,5 +565,5 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ga
     return NewmarkResult(
         u=_as_out(u_final, work, is_complex), v=_as_out(v_final, work, is_complex),
         a=_as_out(a_final, work, is_complex),
-        n_steps=t.size - 1, n_factorisations=n_factorisations,
+        n_steps=t.size - 1, n_factorisations=prepare.n_factorisations,
     )

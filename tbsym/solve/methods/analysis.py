@@ -20,6 +20,7 @@ import numpy as np
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.frequency import FrequencyGrid
 from tbsym.solve.engine.harmonic import carrier_frequency, discrete_frequency, harmonic_steady_state
+from tbsym.solve.engine.prefetch import prefetch_pays
 from tbsym.solve.excitation.sources import RandomSource
 from tbsym.solve.io.results import RandomResponse
 from tbsym.solve.methods.pem import PseudoResponseAccumulator, pem_response, psd_steps_for
@@ -60,6 +61,7 @@ def pem(
     precision: str = "double",
     prewarp: bool = True,
     structure: str = "auto",
+    prefetch: bool | None = None,
 ) -> RandomResponse:
     """Run the pseudo-excitation columns of ``sources`` (each on its grid of ``grids``, rad/s)
     together and reduce them to PSDs and variances.
@@ -69,8 +71,9 @@ def pem(
     or "single", see :func:`newmark`); ``prewarp``: sample every harmonic column at its
     :func:`~tbsym.solve.engine.harmonic.carrier_frequency`, so that the recurrence answers it with
     the transfer function at its own ω (else at (2/Δt)·tan(ωΔt/2)); ``structure`` the engine's
-    ("auto": the uncoupled parts multiplied apart, "dense": the reference). ``progress(step, n_steps)`` is called every step if
-    given. Returns a RandomResponse (method "pem") whose ``mean`` (n_out, nt) is the
+    ("auto": the uncoupled parts multiplied apart, "dense": the reference); ``prefetch`` the
+    engine's (None: where :func:`~tbsym.solve.engine.prefetch.prefetch_pays`).
+    ``progress(step, n_steps)`` is called every step if given. Returns a RandomResponse (method "pem") whose ``mean`` (n_out, nt) is the
     deterministic gravity response from static equilibrium at ``t_grid[0]``; its attrs hold
     ``n_columns`` (pseudo excitations, the gravity column not counted).
     """
@@ -96,10 +99,13 @@ def pem(
     gravity = problem.gravity_column
     varying = evaluator.time_varying
 
-    def observe(step, t, y):
-        mean[:, step] = y[:, gravity].real + (problem.mean_offset(evaluator, t) if varying else static_offset)
+    def terms(step, t):  # what the outputs add at t besides the state's response
+        return problem.mean_offset(evaluator, t) if varying else static_offset, problem.input_outputs(evaluator, t)
+
+    def observe(step, t, y, terms):
+        offset, extra = terms
+        mean[:, step] = y[:, gravity].real + offset
         pseudo = y[:, :n_pseudo]
-        extra = problem.input_outputs(evaluator, t)
         if extra is not None:
             pseudo = pseudo + extra[:, :n_pseudo]
         accumulator.add(step, pseudo)
@@ -113,7 +119,8 @@ def pem(
                                 gamma, beta)
     static_offset = None if varying else problem.mean_offset(evaluator, float(t_grid[0]))
     newmark(problem, t_grid, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
-            gamma=gamma, beta=beta, precision=precision, structure=structure)
+            output_terms=terms, gamma=gamma, beta=beta, precision=precision, structure=structure,
+            prefetch=prefetch_pays() if prefetch is None else prefetch)
     return pem_response(accumulator, t_grid, [o.name for o in outputs], [o.unit for o in outputs], mean,
                         attrs={"n_columns": int(n_pseudo)})
 

@@ -76,6 +76,7 @@ from tbsym.solve.config.case import Case
 from tbsym.solve.config.sources import case_sources
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
+from tbsym.solve.engine.prefetch import prefetch_pays
 from tbsym.solve.excitation.samples import READ_AHEAD_BYTES
 from tbsym.solve.excitation.sources import RandomSource, SourceSampler
 from tbsym.solve.methods.problem import TrainBridgeProblem
@@ -239,9 +240,10 @@ def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) ->
 
 
 def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int = 0,
-              total_steps: int | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
+              total_steps: int | None = None, prefetch: bool | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Integrate one chunk with the gravity column: per source the outputs (count, n_out, nt) of
-    its samples, and the gravity mean (n_out, nt), in the outputs' units."""
+    its samples, and the gravity mean (n_out, nt), in the outputs' units. ``prefetch`` the
+    engine's (None: where :func:`~tbsym.solve.engine.prefetch.prefetch_pays`)."""
     case, t, outputs = plan.case, plan.time, plan.model.outputs
     problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True,
                                  precision=case.precision)
@@ -263,9 +265,12 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
                 histories[source][:, :, steps] = block[: len(held)].transpose(2, 1, 0)
             held.clear()
 
-    def observe(step, time, y):
-        extra = problem.input_outputs(evaluator, time)
-        mean[:, step] = y[:, gravity] + problem.mean_offset(evaluator, time)
+    def terms(step, time):  # what the outputs add at the time besides the state's response
+        return problem.input_outputs(evaluator, time), problem.mean_offset(evaluator, time)
+
+    def observe(step, time, y, terms):
+        extra, offset = terms
+        mean[:, step] = y[:, gravity] + offset
         if held and (step != held[-1] + 1 or len(held) == HISTORY_BLOCK_STEPS):
             write_recent()
         slot = len(held)
@@ -282,7 +287,8 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     u0 = np.hstack([inputs.u0, np.zeros((n, 1))])
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
     newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
-            gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision)
+            output_terms=terms, gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision,
+            prefetch=prefetch_pays() if prefetch is None else prefetch)
     write_recent()
     return histories, mean
 
