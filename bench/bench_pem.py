@@ -13,10 +13,14 @@ Prints, each as seconds and as a multiple of T_g:
   figures), in a child process;
 * ``tbsym mc --samples 500 --seed 1 -o DIR``, the whole command, in a child process;
 * the per-phase account of the PEM analysis itself (cProfile of ``run_pem_case`` in this
-  process; the profiler adds a few per cent): the engine's product over the columns, the blocks
-  formed when the matrices change, the contact and coupled matrices, the pseudo loads, the outputs
-  and their reduction to PSDs and variances, the predictors, the engine's remaining Python, and
-  the set-up (model, grids, steady start).
+  process, its steps prepared in line: the profiler sees one thread; it adds a few per cent): the
+  engine's product over the columns, the blocks formed when the matrices change, the contact and
+  coupled matrices, the pseudo loads, the outputs' input terms, the outputs and their reduction to
+  PSDs and variances, the predictors, the engine's remaining Python, and the set-up (model,
+  grids, steady start); the phases marked "ahead" are those a run prepares one step ahead in a
+  second thread (``tbsym.solve.engine.prefetch``);
+* on two or more cores, the unprofiled PEM in this process with its steps prepared in line and
+  one step ahead, and the ratio of the two.
 
     python bench/bench_pem.py [--skip-mc] [--skip-commands] [--samples 500] [--gemm-sample 200]
                               [--against CHECKOUT [--rounds 3]]
@@ -48,11 +52,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
 from tbsym.solve.config.case import case_from_dict, load_case
 from tbsym.solve.engine.frequency import FrequencyGrid
+from tbsym.solve.engine.prefetch import prefetch_pays
+from tbsym.solve.methods import analysis
 from tbsym.solve.methods.analysis import pem
 from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, run_pem_case, time_axis
 
@@ -107,18 +114,21 @@ def command_time(arguments: list[str], checkout: str | None = None) -> float:
 
 
 # (phase, [(module file suffix, function name)]): cumulative times summed; "less" entries are
-# subtracted (a phase called inside another one's function)
+# subtracted (a phase called inside another one's function). The phases marked "ahead" are those
+# a run prepares one step ahead in its second thread (tbsym.solve.engine.prefetch).
 PHASES = [
     ("engine product over the columns", [("engine/decoupled_step.py", "product"),
                                          ("engine/newmark_kernels.py", "gemm")]),
-    ("blocks at each change of the matrices (inverses, G, output rows)",
-     [("engine/decoupled_step.py", "form"), ("engine/decoupled_step.py", "follow")]),
-    ("contact and coupled matrices (CasADi coupling)", [("methods/problem.py", "at")]),
-    ("pseudo loads", [("methods/problem.py", "loads")]),
+    ("blocks at each change of the matrices (inverses, G, output rows) [ahead]",
+     [("engine/decoupled_step.py", "form")]),
+    ("contact and coupled matrices (CasADi coupling) [ahead]", [("methods/problem.py", "at")]),
+    ("pseudo loads [ahead]", [("methods/problem.py", "loads")]),
+    ("outputs' input terms [ahead]", [("methods/analysis.py", "terms")]),
     ("outputs, PSDs and variances", [("methods/analysis.py", "observe")]),
     ("predictors", [("engine/newmark_kernels.py", "advance_predictors"),  # the dense engine's kernel
                     ("engine/newmark_kernels.py", "advance_held_predictors")]),  # the decoupled step's
 ]
+BLOCKS, AT, LOADS, TERMS = (PHASES[i][0] for i in (1, 2, 3, 4))
 
 
 def cumulative(stats: pstats.Stats, entries) -> float:
@@ -129,28 +139,48 @@ def cumulative(stats: pstats.Stats, entries) -> float:
     return total
 
 
+@contextmanager
+def steps_prepared_ahead(ahead: bool):
+    """PEM runs of this process with their steps prepared ahead in a second thread, or in line
+    (the profiler sees one thread only: the account is made in line)."""
+    saved = analysis.prefetch_pays
+    analysis.prefetch_pays = lambda: ahead
+    try:
+        yield
+    finally:
+        analysis.prefetch_pays = saved
+
+
 def account(case) -> tuple[list[tuple[str, float]], float, object]:
-    """The per-phase seconds of a profiled PEM run of ``case``, its profiled wall time and result."""
+    """The per-phase seconds of a profiled PEM run of ``case`` with its steps prepared in line,
+    its profiled wall time and result."""
     profile = cProfile.Profile()
     start = time.perf_counter()
-    profile.enable()
-    response = run_pem_case(case)
-    profile.disable()
+    with steps_prepared_ahead(False):
+        profile.enable()
+        response = run_pem_case(case)
+        profile.disable()
     wall = time.perf_counter() - start
     stats = pstats.Stats(profile)
     seconds = {name: cumulative(stats, entries) for name, entries in PHASES}
-    blocks = "blocks at each change of the matrices (inverses, G, output rows)"
-    if seconds[blocks] == 0.0:  # the dense engine: its inverses (its G products are in its gemm)
-        seconds[blocks] = cumulative(stats, [("engine/newmark_kernels.py", "explicit_inverse")])
+    if seconds[BLOCKS] == 0.0:  # the dense engine: its inverses (its G products are in its gemm)
+        seconds[BLOCKS] = cumulative(stats, [("engine/newmark_kernels.py", "explicit_inverse")])
     # the StepState of a step is made inside its loads
-    at_inside_loads = seconds["contact and coupled matrices (CasADi coupling)"]
-    seconds["pseudo loads"] = max(seconds["pseudo loads"] - at_inside_loads, 0.0)
+    seconds[LOADS] = max(seconds[LOADS] - seconds[AT], 0.0)
     engine = cumulative(stats, [("engine/engine.py", "newmark")])
     inside = sum(seconds.values())
     rows = list(seconds.items())
-    rows.append(("engine, the rest (Python, checks)", max(engine - inside, 0.0)))
+    rows.append(("engine, the rest (Python, checks) [partly ahead]", max(engine - inside, 0.0)))
     rows.append(("set-up (model, grids, steady start)", max(wall - engine, 0.0)))
     return rows, wall, response
+
+
+def pem_wall(case, ahead: bool) -> float:
+    """Wall time (s) of an unprofiled ``run_pem_case`` in this process, steps prepared ahead or in line."""
+    with steps_prepared_ahead(ahead):
+        start = time.perf_counter()
+        run_pem_case(case)
+        return time.perf_counter() - start
 
 
 def paper_way(case, n_subset: int) -> tuple[float, int]:
@@ -266,9 +296,14 @@ def main() -> None:
     attrs = response.attrs
     print(f"\nPEM account (cProfile, {attrs['n_columns']} columns, {attrs['n_steps']} steps of {attrs['dt_s'] * 1e3:.3g} ms; "
           f"profiled wall {wall:.1f} s = {wall / t_g:.2f} T_g)")
-    print(f"  {'phase':<66} {'s':>7} {'share':>6}")
+    print(f"  {'phase (steps prepared in line)':<72} {'s':>7} {'share':>6}")
     for name, seconds in rows:
-        print(f"  {name:<66} {seconds:7.1f} {seconds / wall:6.1%}")
+        print(f"  {name:<72} {seconds:7.1f} {seconds / wall:6.1%}")
+    if prefetch_pays():
+        in_line, ahead = pem_wall(case, False), pem_wall(case, True)
+        t_g_pem = gemm_time(args.gemm_sample)
+        print(f"PEM in this process, unprofiled: steps prepared in line {in_line:.1f} s, one step ahead in a "
+              f"second thread {ahead:.1f} s ({ahead / in_line:.2f} of it; T_g after them {t_g_pem:.1f} s)")
 
     if args.paper_subset > 0:
         seconds, runs = paper_way(case, args.paper_subset)

@@ -73,6 +73,10 @@ BLAS). The step loop therefore uses numpy only (``np.matmul``,
 avoid ``scipy.linalg`` calls inside per-step callbacks (``matrices``,
 ``loads``, observers).
 
+Two threads (``prefetch``): what a step needs that depends on its time alone (loads, matrices,
+output rows, their blocks, ``output_terms``) can be formed one step ahead in a second thread while
+the product runs, BLAS then on one thread per caller (:mod:`~tbsym.solve.engine.prefetch`).
+
 Units: time in s, loads in N (or N·m), displacements in m (or rad), and their
 rates; any consistent set works.
 """

@@ -152,7 +152,10 @@ class TrackInput(InputSet):
         return self._track.get(step, self.track)
 
     def loads(self, step: StepState) -> np.ndarray:
-        return step.system.irregularity_load(step.matrices, *self._cached_track(step))
+        return step.system.irregularity_load(step.matrices, *self._cached_track(step), contact=step.contact)
+
+    def loads_into(self, step: StepState, out: np.ndarray) -> None:
+        step.system.irregularity_load(step.matrices, *self._cached_track(step), contact=step.contact, out=out)
 
     def track_of(self, step: StepState, vehicles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`track` under the wheelsets of ``vehicles`` (0-based) alone, (len(vehicles), 12, k)

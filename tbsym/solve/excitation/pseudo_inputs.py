@@ -151,6 +151,7 @@ class PseudoIrregularity(TrackInput):
             self._groups.append((slice(int(columns[0]), int(columns[-1]) + 1) if contiguous else columns, rows,
                                  np.ascontiguousarray(stack.reshape(-1, columns.size))))
         self._vehicle_load_as = {}  # the vehicle rows in the precision of the load block
+        self._groups_by_dtype = {}
 
     def track(self, step: StepState):
         self._prepare(step.system)
@@ -186,10 +187,21 @@ class PseudoIrregularity(TrackInput):
             F[system.bridge_slice] = 0.0
             return
         first, last = int(on[0]), int(on[-1]) + 1
-        for columns, rows, stack in self._groups:
+        phase = phase.astype(F.dtype)
+        for columns, rows, stack in self._groups_as(F.dtype):
             Pb = step.matrices.Pb[first:last, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)
             part = stack[first * rows.size:last * rows.size]  # rows vehicle-major, 12 per vehicle
             if isinstance(columns, slice):
-                np.multiply(real_times(Pb, part), phase[columns], out=F[system.bridge_slice, columns])
+                block = F[system.bridge_slice, columns]
+                real_times(Pb, part, out=block)
+                block *= phase[columns]
             else:
                 F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]
+
+    def _groups_as(self, dtype) -> list:
+        """The bridge rows' groups with their stacks in ``dtype``, the load block's precision."""
+        groups = self._groups_by_dtype.get(dtype)
+        if groups is None:
+            groups = self._groups_by_dtype[dtype] = [(columns, rows, stack.astype(dtype))
+                                                     for columns, rows, stack in self._groups]
+        return groups

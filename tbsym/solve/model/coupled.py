@@ -98,6 +98,8 @@ class TrainBridgeSystem:
         # Wheelset-space input loads on the vehicle rows: −Kvw, −Cvw per vehicle (Nv, 15, 12).
         self.Kvw = np.array([m.Kvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
         self.Cvw = np.array([m.Cvw for m in matrices]).reshape(self.n_vehicles, N_FREE, N_CONTACT)
+        # the vehicle rows of a wheelset-space input [r; ṙ]: −[Kvw, Cvw]
+        self._vehicle_input_rows = -np.concatenate([self.Kvw, self.Cvw], axis=2)
         self.T = np.array([m.T for m in matrices]).reshape(
             self.n_vehicles, N_WHEELSET_COORDINATES, N_DECK_POINT_COORDINATES)
         # Wheel forces f = f0 − Fstate·[q; q̇] − Fwheelset·[w; ẇ; ẅ] per vehicle (16 rows each).
@@ -273,8 +275,8 @@ class TrainBridgeSystem:
 
     def _add_beyond_loads(self, F: np.ndarray, contact: Contact, W: np.ndarray, motion, n_beyond: int) -> None:
         """Add to ``F`` the loads of the ground points past the bridge, each on its own vehicle
-        through the 3 × 2 block of its wheelset: all points in one batched product, summed per
-        vehicle (a vehicle's points are consecutive)."""
+        through the 3 × 2 block of its wheelset: one batched product over the vehicles with such
+        points, each over its four wheelsets' slots (empty ones zero), in the precision of ``F``."""
         nf2 = 2 * self.n_foundations
         vehicle, wheelset = np.argwhere(contact.x > self.bridge.length).T  # the order of the points
         coordinates = N_WHEELSET_COORDINATES * wheelset[:, None] + np.arange(N_WHEELSET_COORDINATES)  # (P, 3)
@@ -283,31 +285,43 @@ class TrainBridgeSystem:
         at_points = vehicle[:, None, None], np.arange(N_FREE)[None, :, None], coordinates[:, None, :]
         stiffness = self.Kvw[at_points] @ blocks  # (P, 15, 2)
         damping = self.Cvw[at_points] @ blocks
-        load_rows = -np.concatenate([stiffness, damping], axis=2)  # (P, 15, 4) on [d; v] of the point
-        ground = np.concatenate([motion[0][columns], motion[1][columns]], axis=1)  # (P, 4, k)
-        per_point = np.matmul(load_rows, ground)
-        starts = np.flatnonzero(np.r_[True, vehicle[1:] != vehicle[:-1]])
-        per_vehicle = np.add.reduceat(per_point, starts, axis=0)  # (vehicles, 15, k)
-        rows = (N_FREE * vehicle[starts, None] + np.arange(N_FREE)).ravel()
-        F[rows] += per_vehicle.reshape(rows.size, -1)
+        owners, owner = np.unique(vehicle, return_inverse=True)  # the vehicles with points past the bridge
+        rows = np.zeros((owners.size, N_FREE, N_WHEELSETS, 4))  # on [d; v] of each wheelset's point
+        rows[owner, :, wheelset, :] = -np.concatenate([stiffness, damping], axis=2)
+        single = F.dtype in (np.float32, np.complex64)
+        ground = np.zeros((owners.size, N_WHEELSETS, 4, F.shape[1]),
+                          dtype=(np.complex64 if single else complex) if np.iscomplexobj(F) else
+                          (np.float32 if single else float))
+        ground[owner, wheelset, :2] = motion[0][columns]
+        ground[owner, wheelset, 2:] = motion[1][columns]
+        per_vehicle = real_times(rows.reshape(owners.size, N_FREE, 4 * N_WHEELSETS),
+                                 ground.reshape(owners.size, 4 * N_WHEELSETS, -1))
+        F[(N_FREE * owners[:, None] + np.arange(N_FREE)).ravel()] += per_vehicle.reshape(owners.size * N_FREE, -1)
 
-    def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd, contact: Contact | None = None) -> np.ndarray:
+    def irregularity_load(self, matrices: CoupledMatrices, r, rd, rdd, contact: Contact | None = None,
+                          out: np.ndarray | None = None) -> np.ndarray:
         """Load (n_dof, k) of wheelset-space inputs r, ṙ, r̈ (Nv, 12, k; m, rad, rates), the track
         irregularities or the ground motion the modal deck does not carry: ``−Kvw·r − Cvw·ṙ`` on the
         vehicles, ``Σ G_iᵀ·[Pr1_d Pr2_d Pr3_d]·[r; ṙ; r̈]`` on the bridge. With ``contact``, the
         bridge rows are formed from the vehicles with a wheelset on the bridge only (the others'
-        ``G_i`` vanish)."""
+        ``G_i`` vanish). ``out``: the (n_dof, k) block to write into (returned), whose precision
+        the products take (:func:`real_times`)."""
         k = r.shape[-1]
-        F = np.zeros((self.n_dof, k), dtype=np.result_type(r, rd, rdd))
+        F = np.zeros((self.n_dof, k), dtype=np.result_type(r, rd, rdd)) if out is None else out
         if self.n_vehicles == 0:
+            F[...] = 0.0
             return F
-        F[: self.n_vehicle_dof] = -(real_times(self.Kvw, r) + real_times(self.Cvw, rd)).reshape(-1, k)
+        rates = np.concatenate([r, rd], axis=1)  # (Nv, 24, k), in the precision of the block
+        if F.dtype in (np.float32, np.complex64):
+            rates = rates.astype(np.complex64 if np.iscomplexobj(rates) else np.float32)
+        F[: self.n_vehicle_dof] = real_times(self._vehicle_input_rows, rates).reshape(-1, k)
         vehicles = slice(None) if contact is None else on_bridge_range(contact)
         if vehicles is None:
+            F[self.bridge_slice] = 0.0
             return F
         stacked = np.concatenate([r[vehicles], rd[vehicles], rdd[vehicles]], axis=1).reshape(-1, k)  # (Nv·36, k)
         Pb = matrices.Pb[vehicles].transpose(1, 0, 2).reshape(self.n_modes, -1)  # (n, Nv·36)
-        F[self.bridge_slice] = real_times(Pb, stacked)
+        real_times(Pb, stacked, out=F[self.bridge_slice])
         return F
 
     def support_load(self, acceleration: np.ndarray) -> np.ndarray:
@@ -350,14 +364,21 @@ class StepState:
 
 def real_times(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``A @ B`` for real A and real or complex B, as one real gemm (complex B viewed as floats);
-    ``out`` an array (or view) of the result's shape to write into, of any float or complex
-    precision (returned)."""
-    A = np.ascontiguousarray(A, dtype=float)
+    ``out`` an array (or view) of the result's shape to write into (returned). Formed in float32
+    when ``out``, or without it B, is single precision (float32, complex64): the result is
+    rounded there in any case, and the product then costs half; else in float64."""
+    single = (B.dtype if out is None else out.dtype) in (np.float32, np.complex64)
+    real = np.float32 if single else np.float64
+    A = np.ascontiguousarray(A, dtype=real)
     if not np.iscomplexobj(B):
-        product = A @ B
+        product = A @ np.asarray(B, dtype=real)
     else:
-        B = np.ascontiguousarray(B, dtype=np.complex128)
-        product = (A @ B.view(np.float64)).view(np.complex128)
+        complex_type = np.complex64 if single else np.complex128
+        B = np.ascontiguousarray(B, dtype=complex_type)
+        if out is not None and out.dtype == complex_type and out.flags.c_contiguous:
+            np.matmul(A, B.view(real), out=out.view(real))  # straight into the block
+            return out
+        product = (A @ B.view(real)).view(complex_type)
     if out is None:
         return product
     out[...] = product
