@@ -496,3 +496,31 @@ def test_ground_loads_equal_the_wheelset_space_loads_plus_the_support_load(paper
     reference = system.irregularity_load(step.matrices, *wheelsets)
     reference[system.bridge_slice] += system.support_load(motion[2][:2 * system.n_foundations])
     np.testing.assert_allclose(loads, reference, rtol=0, atol=1e-10 * np.abs(reference).max())
+
+
+@pytest.mark.parametrize("complex_columns", [False, True])
+def test_loads_written_into_a_single_precision_block_are_the_double_ones_rounded(paper, complex_columns):
+    """ground_load and irregularity_load form their products in the precision of the block they
+    write into: in float32 / complex64 they equal the float64 loads to float32 rounding."""
+    from tbsym.solve.model.coupled import StepState, TrainBridgeSystem
+    from tbsym.solve.model.train import Train
+
+    train = Train.from_names(["locomotive", "coach", "coach", "coach"], 50.0, 10.0)
+    system = TrainBridgeSystem(paper, train)
+    step = StepState(system, (paper.length + 10.0 + 60.0) / 50.0)  # vehicles on the bridge and past it
+    W, _ = step.wheelset_map
+    rng = np.random.default_rng(4)
+    motion = [rng.standard_normal((W.shape[-1], 5)) for _ in range(3)]
+    track = [rng.standard_normal((system.n_vehicles, 12, 5)) for _ in range(3)]
+    if complex_columns:
+        motion = [m + 1j * rng.standard_normal(m.shape) for m in motion]
+        track = [r + 1j * rng.standard_normal(r.shape) for r in track]
+    single = np.complex64 if complex_columns else np.float32
+    for form in (lambda out: system.ground_load(step.matrices, step.contact, W, motion, out=out),
+                 lambda out: system.irregularity_load(step.matrices, *track, contact=step.contact, out=out)):
+        double = form(np.zeros((system.n_dof, 5), dtype=np.result_type(single, np.float64)))
+        rounded = form(np.zeros((system.n_dof, 5), dtype=single))
+        assert rounded.dtype == single
+        scale = np.abs(double).max()
+        assert scale > 0.0
+        np.testing.assert_allclose(rounded, double, rtol=0, atol=2e-6 * scale)
