@@ -141,3 +141,35 @@ def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case,
     for name in ("variance", "mean", "sample_max"):
         reference = getattr(runs[False], name)
         assert np.max(np.abs(getattr(runs[True], name) - reference)) <= 1e-10 * np.max(np.abs(reference))
+
+
+def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_same_numbers(monkeypatch):
+    import time
+
+    from tbsym.solve.engine import engine
+
+    rng = np.random.default_rng(15)
+    system, n = crossing_system(rng, ncols=3)
+
+    def slow_loads(t):
+        time.sleep(0.002)  # the system's part slower than the product: the product waits
+        return system.loads(t)
+
+    slow = CallbackSystem(system.matrices, slow_loads, n_dof=n)
+    formed_by = []
+    form = engine._StepPreparation.form
+
+    def logged(self, *inputs):
+        formed_by.append(threading.current_thread())
+        return form(self, *inputs)
+
+    monkeypatch.setattr(engine._StepPreparation, "form", logged)
+    t = np.linspace(0.0, 1.0, 201)
+    outputs = output_rows(rng, n)
+    plain, y_plain, _ = _run(slow, t, outputs, prefetch=False)
+    formed_by.clear()
+    ahead, y_ahead, _ = _run(slow, t, outputs, prefetch=True)
+    assert threading.current_thread() in formed_by  # the waiting product formed blocks itself
+    assert ahead.n_factorisations == plain.n_factorisations
+    assert np.max(np.abs(y_ahead - y_plain)) <= 1e-12 * np.max(np.abs(y_plain))
+    assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))

@@ -84,6 +84,7 @@ rates; any consistent set works.
 from __future__ import annotations
 
 import math
+import threading
 from contextlib import closing, nullcontext
 from dataclasses import dataclass
 from typing import Callable
@@ -475,7 +476,9 @@ class _StepPreparation:
     and the blocks when the matrices or the output rows changed, in the order the steps come
     (:mod:`~tbsym.solve.engine.prefetch`). ``rotate``: copy the loads into one of
     :data:`~tbsym.solve.engine.prefetch.PREPARED_AHEAD` buffers (the system's own array is
-    reused by its next call), needed when prepared ahead."""
+    reused by its next call), needed when prepared ahead. Prepared ahead, a step whose product
+    is already waiting for it hands its matrices on unformed (:class:`_Unformed`): the product's
+    thread forms them, so that the two threads share the work whichever side is the slower."""
 
     def __init__(self, system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
                  time_invariant, ncols, is_complex, work, ncr, rotate: bool):
@@ -490,6 +493,14 @@ class _StepPreparation:
         self.formed = False
         self.n_factorisations = 0
         self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
+        self.waiting = threading.Event()  # set while the product waits for a step (prepared ahead)
+        self._forming = threading.Lock()
+
+    def form(self, M, C, K, output_blocks, t_now: float):
+        """The blocks at time t_now (s), from this thread or the product's: the former's caches
+        compare inputs, so its blocks do not depend on which thread formed the step before."""
+        with self._forming:
+            return self.former.form(M, C, K, output_blocks, t_now)
 
     def __call__(self, step: int):
         """``(step, t, loads, blocks or None, output terms or None)`` of a step."""
@@ -514,7 +525,10 @@ class _StepPreparation:
                 np.array_equal(x, y) for x, y in zip(blocks, self.blocks_prev))
         formed = None
         if matrices_changed or outputs_changed:
-            formed = self.former.form(M, C, K, blocks, t_now)
+            if self.waiting.is_set():  # the product waits for this step: it forms the blocks itself
+                formed = _Unformed(M, C, K, blocks)
+            else:
+                formed = self.form(M, C, K, blocks, t_now)
             if matrices_changed:
                 self.n_factorisations += 1
                 self.matrices_prev = (M.copy(), C.copy(), K.copy())
@@ -523,6 +537,15 @@ class _StepPreparation:
             self.formed = True
         terms = None if self.output_terms is None else self.output_terms(step, t_now)
         return step, t_now, loads, formed, terms
+
+
+class _Unformed:
+    """A step's matrices and output rows whose blocks the product's thread forms (:class:`_StepPreparation`)."""
+
+    __slots__ = ("inputs",)
+
+    def __init__(self, *inputs):
+        self.inputs = inputs
 
 
 def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, output_terms, gamma, beta,
@@ -541,8 +564,10 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
     del X
     c_pred_u = (gamma - 0.5) * dt * dt
     with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
-            closing(prepared_steps(prepare, range(1, t.size), ahead)) as steps:
+            closing(prepared_steps(prepare, range(1, t.size), ahead, waiting=prepare.waiting)) as steps:
         for step, t_now, loads, blocks, terms in steps:
+            if isinstance(blocks, _Unformed):
+                blocks = prepare.form(*blocks.inputs, t_now)
             if blocks is not None:
                 state.use(blocks)
             state.set_loads(loads)

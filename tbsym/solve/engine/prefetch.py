@@ -63,11 +63,14 @@ class _Failed:
         self.error = error
 
 
-def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool) -> Iterator:
+def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool,
+                   waiting: threading.Event | None = None) -> Iterator:
     """``prepare(step)`` for every step, in order; with ``ahead``, each formed in a second thread
     while the caller works on the one before (module notes). An exception of ``prepare`` is raised
     to the caller at the step it failed on, after the steps before it. Close the generator
-    (``contextlib.closing``) so that the second thread stops when the caller leaves early."""
+    (``contextlib.closing``) so that the second thread stops when the caller leaves early.
+    ``waiting``: set while the caller waits for a step that is not ready, so that a preparation
+    slower than the caller can leave part of its work to it."""
     if not ahead:
         for step in steps:
             yield prepare(step)
@@ -97,7 +100,11 @@ def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool) -> Iterator:
     worker.start()
     try:
         while True:
+            if waiting is not None and ready.empty():
+                waiting.set()
             item = ready.get()
+            if waiting is not None:
+                waiting.clear()
             if item is _DONE:
                 return
             if isinstance(item, _Failed):
