@@ -159,16 +159,27 @@ OUTPUT_KINDS = [
 @pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 2e-6)])
 @pytest.mark.parametrize("sources", [["earthquake"], ["irregularity"]])
 def test_pem_fast_path_equals_the_dense_reference_for_every_output_kind(small_case, sources, precision, tolerance):
+    runs = train_bridge_pem_runs(small_case, sources, precision, {"dense": {"structure": "dense"},
+                                                                 "auto": {"structure": "auto"}})
+    assert_same_pem(runs["auto"], runs["dense"], tolerance)
+
+
+def train_bridge_pem_runs(small_case, sources, precision: str, variants: dict) -> dict:
+    """The small train–bridge PEM case of these tests (every output kind) run once per variant
+    (name -> keywords of :func:`pem`)."""
     case = small_case("pem", analysis__precision=precision, analysis__duration=1.2,
                       train__vehicles=["locomotive", "coach", "coach"], train__lead_in=25.0,
                       excitation__sources=sources, outputs__names=OUTPUT_KINDS, assessment__enabled=False)
     model = build_model(case)
     grids = list(frequency_grids(model).values())
     t = time_axis(model, max(g.omega[-1] for g in grids))
-    runs = {structure: pem(model.system, model.sources, grids, model.outputs, t, psd_times(case, t),
-                           precision=precision, structure=structure) for structure in ("dense", "auto")}
-    dense, fast = runs["dense"], runs["auto"]
-    scale = np.max(dense.variance, axis=-1, keepdims=True)
+    return {name: pem(model.system, model.sources, grids, model.outputs, t, psd_times(case, t),
+                      precision=precision, **options) for name, options in variants.items()}
+
+
+def assert_same_pem(run, reference, tolerance: float) -> None:
+    """Variances within ``tolerance`` of each output's peak, the mean within it of the largest."""
+    scale = np.max(reference.variance, axis=-1, keepdims=True)
     assert np.all(scale > 0.0)
-    assert np.max(np.abs(fast.variance - dense.variance) / scale) <= tolerance
-    assert np.max(np.abs(fast.mean - dense.mean)) <= tolerance * np.max(np.abs(dense.mean))
+    assert np.max(np.abs(run.variance - reference.variance) / scale) <= tolerance
+    assert np.max(np.abs(run.mean - reference.mean)) <= tolerance * np.max(np.abs(reference.mean))

@@ -15,10 +15,8 @@ from tbsym.errors import InputError
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.linear_system import CallbackSystem
 from tbsym.solve.engine.prefetch import prefetch_pays, prepared_steps
-from tbsym.solve.methods.analysis import pem
-from tbsym.solve.methods.runner import build_model, frequency_grids, psd_times, time_axis
 
-from test_engine_decoupled import OUTPUT_KINDS, crossing_system, output_rows
+from test_engine_decoupled import assert_same_pem, crossing_system, output_rows, train_bridge_pem_runs
 
 
 def _run(system, t, outputs, prefetch, terms=None):
@@ -114,18 +112,9 @@ def test_prefetch_does_not_pay_where_blas_runs_on_one_thread():
 
 @pytest.mark.parametrize("sources", [["earthquake"], ["irregularity"]])
 def test_the_train_bridge_pem_prepared_ahead_gives_the_numbers_of_one_without(small_case, sources):
-    case = small_case("pem", analysis__precision="double", analysis__duration=1.2,
-                      train__vehicles=["locomotive", "coach", "coach"], train__lead_in=25.0,
-                      excitation__sources=sources, outputs__names=OUTPUT_KINDS, assessment__enabled=False)
-    model = build_model(case)
-    grids = list(frequency_grids(model).values())
-    t = time_axis(model, max(g.omega[-1] for g in grids))
-    runs = {flag: pem(model.system, model.sources, grids, model.outputs, t, psd_times(case, t),
-                      precision="double", prefetch=flag) for flag in (False, True)}
-    scale = np.max(runs[False].variance, axis=-1, keepdims=True)
-    assert np.all(scale > 0.0)
-    assert np.max(np.abs(runs[True].variance - runs[False].variance) / scale) <= 1e-10
-    assert np.max(np.abs(runs[True].mean - runs[False].mean)) <= 1e-10 * np.max(np.abs(runs[False].mean))
+    runs = train_bridge_pem_runs(small_case, sources, "double", {"in line": {"prefetch": False},
+                                                                "ahead": {"prefetch": True}})
+    assert_same_pem(runs["ahead"], runs["in line"], 1e-10)
 
 
 def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case, monkeypatch):
