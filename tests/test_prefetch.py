@@ -5,6 +5,7 @@ no thread left behind when the caller stops early."""
 from __future__ import annotations
 
 import threading
+import time
 from contextlib import closing
 
 import numpy as np
@@ -133,8 +134,6 @@ def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case,
 
 
 def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_same_numbers(monkeypatch):
-    import time
-
     from tbsym.solve.engine import engine
 
     rng = np.random.default_rng(15)
@@ -160,5 +159,31 @@ def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_sa
     ahead, y_ahead, _ = _run(slow, t, outputs, prefetch=True)
     assert threading.current_thread() in formed_by  # the waiting product formed blocks itself
     assert ahead.n_factorisations == plain.n_factorisations
+    assert np.max(np.abs(y_ahead - y_plain)) <= 1e-12 * np.max(np.abs(y_plain))
+    assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))
+
+
+def test_a_system_that_reuses_its_arrays_gets_the_numbers_of_a_run_in_line():
+    # matrices and loads written into the same arrays at every call: what is prepared ahead (or
+    # left to the product) must not be the array the next call overwrites
+    rng = np.random.default_rng(16)
+    system, n = crossing_system(rng, ncols=3)
+    held = {"M": np.empty((n, n)), "C": np.empty((n, n)), "K": np.empty((n, n)), "F": np.empty((n, 3), complex)}
+
+    def matrices(t):
+        for name, value in zip("MCK", system.matrices(t)):
+            held[name][...] = value  # at once, while the product may still form the step before
+        time.sleep(0.001)  # slower than the product: the blocks are left to it
+        return held["M"], held["C"], held["K"]
+
+    def loads(t):
+        held["F"][...] = system.loads(t)
+        return held["F"]
+
+    reusing = CallbackSystem(matrices, loads, n_dof=n)
+    t = np.linspace(0.0, 1.0, 201)
+    outputs = output_rows(rng, n)
+    plain, y_plain, _ = _run(system, t, outputs, prefetch=False)
+    ahead, y_ahead, _ = _run(reusing, t, outputs, prefetch=True)
     assert np.max(np.abs(y_ahead - y_plain)) <= 1e-12 * np.max(np.abs(y_plain))
     assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))

@@ -525,16 +525,16 @@ class _StepPreparation:
                 np.array_equal(x, y) for x, y in zip(blocks, self.blocks_prev))
         formed = None
         if matrices_changed or outputs_changed:
-            if self.waiting.is_set():  # the product waits for this step: it forms the blocks itself
-                formed = _Unformed(M, C, K, blocks)
-            else:
-                formed = self.form(M, C, K, blocks, t_now)
             if matrices_changed:
                 self.n_factorisations += 1
                 self.matrices_prev = (M.copy(), C.copy(), K.copy())
             if self.n_out and not isinstance(self.outputs, OutputMatrices):
-                self.blocks_prev = tuple(x.copy() for x in blocks)
+                self.blocks_prev = blocks = tuple(x.copy() for x in blocks)
             self.formed = True
+            if self.waiting.is_set():  # the product waits for this step: it forms the blocks itself,
+                formed = _Unformed(*self.matrices_prev, blocks)  # from copies that no later call changes
+            else:
+                formed = self.form(M, C, K, blocks, t_now)
         terms = None if self.output_terms is None else self.output_terms(step, t_now)
         return step, t_now, loads, formed, terms
 
