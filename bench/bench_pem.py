@@ -113,8 +113,8 @@ def command_time(arguments: list[str], checkout: str | None = None) -> float:
         return time.perf_counter() - start
 
 
-# (phase, [(module file suffix, function name)]): cumulative times summed; "less" entries are
-# subtracted (a phase called inside another one's function). The phases marked "ahead" are those
+# (phase, [(module file suffix, function name)]): cumulative times summed (the contact, made inside
+# the loads, is taken out of them in account()). The phases marked "ahead" are those
 # a run prepares one step ahead in its second thread (tbsym.solve.engine.prefetch).
 PHASES = [
     ("engine product over the columns", [("engine/decoupled_step.py", "product"),
@@ -128,7 +128,7 @@ PHASES = [
     ("predictors", [("engine/newmark_kernels.py", "advance_predictors"),  # the dense engine's kernel
                     ("engine/newmark_kernels.py", "advance_held_predictors")]),  # the decoupled step's
 ]
-BLOCKS, AT, LOADS, TERMS = (PHASES[i][0] for i in (1, 2, 3, 4))
+BLOCKS, AT, LOADS = (PHASES[i][0] for i in (1, 2, 3))
 
 
 def cumulative(stats: pstats.Stats, entries) -> float:

@@ -150,8 +150,7 @@ class PseudoIrregularity(TrackInput):
             contiguous = columns[-1] - columns[0] == columns.size - 1  # the sources' order: one run per component
             self._groups.append((slice(int(columns[0]), int(columns[-1]) + 1) if contiguous else columns, rows,
                                  np.ascontiguousarray(stack.reshape(-1, columns.size))))
-        self._vehicle_load_as = {}  # the vehicle rows in the precision of the load block
-        self._groups_by_dtype = {}
+        self._blocks_as = {}  # dtype -> (vehicle rows, bridge-row groups) in the load block's precision
 
     def track(self, step: StepState):
         self._prepare(step.system)
@@ -175,11 +174,9 @@ class PseudoIrregularity(TrackInput):
             F[:] = 0.0
             return
         self._prepare(system)
-        phase = np.exp(1j * _sampled(self) * step.t)
-        vehicle_load = self._vehicle_load_as.get(F.dtype)
-        if vehicle_load is None:  # single precision: one product of complex64, no cast per element
-            vehicle_load = self._vehicle_load_as[F.dtype] = self._vehicle_load.astype(F.dtype)
-        np.multiply(vehicle_load, phase.astype(F.dtype), out=F[: system.n_vehicle_dof])
+        phase = np.exp(1j * _sampled(self) * step.t).astype(F.dtype)
+        vehicle_load, groups = self._constant_blocks_as(F.dtype)
+        np.multiply(vehicle_load, phase, out=F[: system.n_vehicle_dof])
         # the bridge rows of the vehicles with a wheelset on the bridge (a contiguous range of the
         # train): the others' Pb vanish
         on = np.flatnonzero(step.contact.on_bridge.any(axis=1))
@@ -187,8 +184,7 @@ class PseudoIrregularity(TrackInput):
             F[system.bridge_slice] = 0.0
             return
         first, last = int(on[0]), int(on[-1]) + 1
-        phase = phase.astype(F.dtype)
-        for columns, rows, stack in self._groups_as(F.dtype):
+        for columns, rows, stack in groups:
             Pb = step.matrices.Pb[first:last, :, rows].transpose(1, 0, 2).reshape(system.n_modes, -1)
             part = stack[first * rows.size:last * rows.size]  # rows vehicle-major, 12 per vehicle
             if isinstance(columns, slice):
@@ -198,10 +194,11 @@ class PseudoIrregularity(TrackInput):
             else:
                 F[system.bridge_slice, columns] = real_times(Pb, part) * phase[columns]
 
-    def _groups_as(self, dtype) -> list:
-        """The bridge rows' groups with their stacks in ``dtype``, the load block's precision."""
-        groups = self._groups_by_dtype.get(dtype)
-        if groups is None:
-            groups = self._groups_by_dtype[dtype] = [(columns, rows, stack.astype(dtype))
-                                                     for columns, rows, stack in self._groups]
-        return groups
+    def _constant_blocks_as(self, dtype) -> tuple:
+        """The vehicle rows and the bridge rows' groups in ``dtype``, the load block's precision
+        (single precision: products of complex64, no cast per element)."""
+        blocks = self._blocks_as.get(dtype)
+        if blocks is None:
+            blocks = self._blocks_as[dtype] = (self._vehicle_load.astype(dtype),
+                                               [(columns, rows, stack.astype(dtype)) for columns, rows, stack in self._groups])
+        return blocks

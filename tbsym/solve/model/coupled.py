@@ -288,10 +288,7 @@ class TrainBridgeSystem:
         owners, owner = np.unique(vehicle, return_inverse=True)  # the vehicles with points past the bridge
         rows = np.zeros((owners.size, N_FREE, N_WHEELSETS, 4))  # on [d; v] of each wheelset's point
         rows[owner, :, wheelset, :] = -np.concatenate([stiffness, damping], axis=2)
-        single = F.dtype in (np.float32, np.complex64)
-        ground = np.zeros((owners.size, N_WHEELSETS, 4, F.shape[1]),
-                          dtype=(np.complex64 if single else complex) if np.iscomplexobj(F) else
-                          (np.float32 if single else float))
+        ground = np.zeros((owners.size, N_WHEELSETS, 4, F.shape[1]), dtype=F.dtype)
         ground[owner, wheelset, :2] = motion[0][columns]
         ground[owner, wheelset, 2:] = motion[1][columns]
         per_vehicle = real_times(rows.reshape(owners.size, N_FREE, 4 * N_WHEELSETS),
