@@ -584,10 +584,7 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
                     raise grown
             if observe_outputs is not None:
                 y = state_view(state.outputs, is_complex)
-                if output_terms is None:
-                    observe_outputs(step, t_now, y)
-                else:
-                    observe_outputs(step, t_now, y, terms)
+                observe_outputs(step, t_now, y) if output_terms is None else observe_outputs(step, t_now, y, terms)
             if step + 1 < t.size:
                 state.advance(c_pred_u)
 
