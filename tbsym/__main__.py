@@ -1,5 +1,3 @@
-import sys
+from tbsym.cli import console_main
 
-from tbsym.cli import main
-
-sys.exit(main())
+console_main()

@@ -66,5 +66,25 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def console_main() -> None:
+    """The ``tbsym`` command: :func:`main`, then leave without the interpreter's teardown.
+
+    Why: once a command has written its results, tearing down the interpreter (every module's
+    objects, the BLAS thread pools of numpy and scipy) took 0.3–0.6 s of a 10 s ``tbsym run`` or
+    ``tbsym mc``. The exit handlers still run and the standard streams are flushed; every file
+    the commands write is closed before :func:`main` returns."""
+    import atexit
+    import os
+
+    code = main()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be told
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

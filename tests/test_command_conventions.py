@@ -202,3 +202,23 @@ def test_the_sweep_table_leaves_out_exactly_the_assessment_wheel_forces():
     assert contact_output_name(0, "w11L", CONTACT_KINDS[0]).endswith(WHEEL_FORCE_KINDS)
     assert not any(name.endswith(WHEEL_FORCE_KINDS) for name in
                    ("locomotive.lateral_acceleration", "bridge_midpoint.vertical_displacement"))
+
+
+def test_the_command_leaves_with_its_exit_code_its_whole_output_and_its_exit_handlers_run(tmp_path):
+    # `python -m tbsym` ends as the installed `tbsym` does (cli.console_main): no interpreter
+    # teardown, but the exit code, every line on a pipe and the registered exit handlers kept
+    import subprocess
+    import sys
+
+    marker = tmp_path / "exit handler ran"
+    program = ("import atexit, pathlib, runpy, sys; "
+               f"atexit.register(pathlib.Path({str(marker)!r}).touch); "
+               "sys.argv = ['tbsym'] + sys.argv[1:]; runpy.run_module('tbsym', run_name='__main__')")
+    done = subprocess.run([sys.executable, "-c", program, "case", "--json"], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["case"]["name"] == "sect61"  # the whole summary, flushed before the exit
+    assert marker.exists()
+    bad = subprocess.run([sys.executable, "-m", "tbsym", "case", str(tmp_path / "missing.toml")],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert bad.returncode == 2 and "missing.toml" in bad.stderr and "Traceback" not in bad.stderr

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tbsym.solve.engine.decoupled_step import BlockFormer, DecoupledStep
+from tbsym.solve.engine.decoupled_step import MAX_SPOKE_SIZE, BlockFormer, DecoupledStep, hub_of
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.linear_system import CallbackSystem, OutputMatrices
 from tbsym.solve.methods.analysis import pem
@@ -23,7 +23,8 @@ def _spd(rng, n, scale):
 
 
 def crossing_system(rng, ncols: int, complex_loads: bool = True):
-    """Parts that couple to the bridge one after another while 'on' it, with loads on every DOF."""
+    """Parts that couple to the bridge one after another while 'on' it (through M, C and K), with
+    loads on every DOF; up to three at a time, so that the bridge becomes their hub."""
     n = N_PARTS * PART + BRIDGE
     M0, C0, K0 = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
     for i in range(N_PARTS):
@@ -47,6 +48,8 @@ def crossing_system(rng, ncols: int, complex_loads: bool = True):
                 K[b, b] += 0.1 * k.T @ k
                 C[s, b] -= 0.01 * k
                 C[b, s] -= 0.01 * k.T
+                M[s, b] += 0.02 * coupling[i]  # the mass couples too (a hub's accelerations read by its parts)
+                M[b, s] += 0.02 * coupling[i].T
         return M, C, K
 
     def loads(t):
@@ -56,13 +59,14 @@ def crossing_system(rng, ncols: int, complex_loads: bool = True):
 
 
 def output_rows(rng, n):
-    """Rows reading part 0 (off the bridge at the end), the bridge, part 3, and a load."""
+    """Rows reading part 0 (off the bridge at the end), the bridge, part 3, and two loads."""
     rows = np.zeros((3, 4, n))
     rows[2, 0, 0] = 1.0                                   # acceleration of part 0
     rows[0, 1, N_PARTS * PART:] = rng.standard_normal(BRIDGE)  # a bridge displacement
     rows[1, 2, 3 * PART:4 * PART] = rng.standard_normal(PART)  # a velocity of part 3
     load_rows = np.zeros((4, n))
     load_rows[3, PART + 2] = 1.0                          # a load of part 1 fed through
+    load_rows[3, N_PARTS * PART + 1] = 0.5                # and one of the bridge
     return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2], load_rows=load_rows)
 
 
@@ -90,17 +94,42 @@ def test_decoupled_product_equals_the_dense_one_while_parts_couple_and_uncouple(
     assert np.max(np.abs(y_fast - y_dense) / scale) <= tolerance
 
 
-def test_the_layout_batches_the_parts_off_the_bridge_and_follows_them_on():
+def test_the_layout_batches_the_parts_off_the_bridge_and_makes_the_bridge_their_hub():
     rng = np.random.default_rng(4)
     system, n = crossing_system(rng, ncols=3, complex_loads=False)
+    bridge = set(range(N_PARTS * PART, n))
     former = BlockFormer(n, 0, 0.01, 0.5, 0.25, np.float64)
-    blocks = former.form(*system.matrices(0.05), None, 0.05)  # part 0 on the bridge, parts 1–3 off
-    assert (blocks.n_coupled, blocks.size, blocks.count) == (PART + BRIDGE, PART, 3)
-    assert set(blocks.order[: blocks.n_coupled]) == set(range(PART)) | set(range(N_PARTS * PART, n))
-    blocks = former.form(*system.matrices(0.2), None, 0.2)  # parts 0 and 1 on
-    assert (blocks.n_coupled, blocks.count) == (2 * PART + BRIDGE, 2)
-    blocks = former.form(*system.matrices(2.0), None, 2.0)  # all off: the largest part stays with the bridge, the others batched
-    assert (blocks.n_coupled, blocks.size, blocks.count) == (PART + BRIDGE, PART, N_PARTS - 1)
+
+    def layout(t):  # (spokes, their size, attached spokes, hub DOFs) and the hub's DOFs
+        blocks = former.form(*system.matrices(t), None, t)
+        return blocks.shape, set(blocks.order[blocks.count * blocks.size:])
+
+    # part 0 on the bridge, parts 1–3 off: the small coupled group is all hub
+    assert layout(0.05) == ((3, PART, 0, PART + BRIDGE), set(range(PART)) | bridge)
+    assert layout(0.2)[0] == (2, PART, 0, 2 * PART + BRIDGE)  # parts 0 and 1 on
+    # parts 0–2 on: more than MAX_SPOKE_SIZE coupled, cut by the bridge into parts
+    shape, hub = layout(0.32)
+    assert (shape, hub) == ((N_PARTS, PART, 3, BRIDGE), bridge)
+    assert MAX_SPOKE_SIZE < 3 * PART + BRIDGE
+    assert layout(2.0) == ((N_PARTS, PART, 0, BRIDGE), bridge)  # all off
+
+
+def test_the_hub_is_the_fewest_most_connected_dofs_that_cut_the_rest_small():
+    # a star of 6 chains of 9 DOFs around 2 hub DOFs joined to each other: the 2 DOFs
+    chains, length = 6, 9
+    n = 2 + chains * length
+    pattern = np.eye(n, dtype=bool)
+    pattern[0, 1] = pattern[1, 0] = True
+    for c in range(chains):
+        first = 2 + length * c
+        links = [(first + j, first + j + 1) for j in range(length - 1)] + [(0, first), (1, first + length - 1)]
+        for a, b in links:
+            pattern[a, b] = pattern[b, a] = True
+    assert hub_of(pattern, np.arange(n)).tolist() == [0, 1]
+    # a band (a beam's pattern) leaves pieces of a DOF or two: too small to batch, all hub
+    band = np.where(np.abs(np.subtract.outer(np.arange(80), np.arange(80))) <= 2, -1.0, 0.0) + 6.0 * np.eye(80)
+    blocks = BlockFormer(80, 0, 0.01, 0.5, 0.25, np.float64).form(np.eye(80), 0.01 * band, band, None, 0.0)
+    assert blocks.shape == (0, 0, 0, 80)
 
 
 def test_a_step_moves_its_state_to_the_order_of_new_blocks():
@@ -108,7 +137,7 @@ def test_a_step_moves_its_state_to_the_order_of_new_blocks():
     system, n = crossing_system(rng, ncols=3, complex_loads=False)
     former = BlockFormer(n, 0, 0.01, 0.5, 0.25, np.float64)
     X0 = rng.standard_normal((3 * n, 3))
-    state = DecoupledStep(X0, n, 0, 0.01)
+    state = DecoupledStep(X0, n, 0, 0.01, 0.5, 0.25)
     state.use(former.form(*system.matrices(0.05), None, 0.05))
     before = state.displacement_predictor()
     state.use(former.form(*system.matrices(0.2), None, 0.2))

@@ -1,36 +1,49 @@
-"""The Newmark step's product over the parts of a system that its matrices do not couple.
+"""The Newmark step's product over the parts of a system that its matrices do not couple, and
+over a hub that couples the others only through itself.
 
 Why: the dense step of :func:`~tbsym.solve.engine.engine.newmark` multiplies ``G = A⁻¹[I, −C, −K]``
-with every column, zeros included. A train–bridge system couples a vehicle to the others only
-through the bridge, and a vehicle before or past the bridge to nothing: its rows of ``G`` vanish
-outside its own coordinates. On the paper's case about 4.6 of 11 vehicles are off the bridge on
-average, and the dense product spends about half its operations on zeros.
+with every column, zeros included, and forms ``A⁻¹`` of the whole system at every change of the
+matrices. A train–bridge system couples a vehicle to the others only through the bridge, and a
+vehicle before or past the bridge to nothing: its rows of ``G`` vanish outside its own
+coordinates, and the vehicles on the bridge meet only in the bridge's modes.
 
-How: whenever the sparsity pattern of (M, C, K) changes, the DOFs are split into parts that no
-coupling joins (:func:`uncoupled_parts`). The parts of the size that occurs at least twice, has at
-least :data:`MIN_BATCHED_SIZE` DOFs and holds the most DOFs (the vehicles off the bridge) are
-*batched*; everything else (the bridge with the vehicles on it, lone or tiny parts) forms the
-*coupled group*. The state is held per DOF with its three rows side by side, in a DOF
-order that puts the coupled group first and each batched component after it, so that each is
-one contiguous block of rows:
+How: whenever the sparsity pattern of (M, C, K) changes, the DOFs are split
+(:meth:`BlockFormer._replan`) into
+
+* the *hub*: the DOFs whose removal cuts the largest connected component of the pattern into
+  small pieces (:func:`hub_of`, the bridge modes), with every part too small or too rare to batch;
+* the *spokes*: the parts of the one size that occurs at least twice, has at least
+  :data:`MIN_BATCHED_SIZE` DOFs and holds the most DOFs (the vehicles), each coupled to no other
+  spoke and, when *attached*, to the hub (a vehicle on the bridge).
+
+The state is held per DOF with its three rows side by side, in a DOF order that puts the
+detached spokes first, then the attached ones, then the hub, so that each is one contiguous block
+of rows:
 
     X[i] = [load coefficient; ṽ; ũ] of DOF order[i]          (n, 3, ncr)
 
-and per step
+With ``A = M + γΔt·C + βΔt²·K`` split as spokes ``s`` and hub ``h`` (no spoke–spoke blocks), the
+step ``A·a = F − C·ṽ − K·ũ`` is solved by block elimination of the spokes: with ``P = A_ss⁻¹[I, −C_ss, −K_ss]``
+(per spoke), the Schur complement ``S = A_hh − A_hs·A_ss⁻¹·A_sh`` and
+``G_h = S⁻¹·([0, −C_hs, −K_hs] − A_hs·P  |  [I, −(C_hh − T·C_sh), −(K_hh − T·K_sh)])``, ``T = A_hs·A_ss⁻¹``,
+per step
 
-    [a; y; checksum]_coupled = [G_D; H_D; 1ᵀG_D]·X_D          one gemm
-    [a; checksum]_c           = [G_c; 1ᵀG_c]·X_c               one batched matmul over c
-    y                        += H_c·X_c                        components the outputs read
+    [checksum; a_h]            = [1ᵀG_h; G_h]·X_attached+hub            one gemm
+    [v_h; u_h]                 = [ṽ_h + γΔt·a_h; ũ_h + βΔt²·a_h]         the hub's corrected state
+    [a; checksum]_c            = [P_c; 1ᵀP_c]·X_c                        one batched matmul over spokes c
+    a_c                       += Q_c·[(a_h); v_h; u_h]                   attached spokes, one gemm
+    y                          = R·[a_h; v_h; u_h] + Σ H_c·X_c           spokes the outputs read
 
-with ``H`` the output rows ``Ca_eff·G + [D, Cv, Cu]`` of the engine (module notes of
-:mod:`tbsym.solve.engine.engine`). The numbers are those of the dense step up to rounding (the
-sums run over fewer zeros; tests/test_engine_decoupled.py).
+with ``Q_c = −A_cc⁻¹[M_ch, C_ch, K_ch]`` (the a_h block only where M couples), ``H_c`` the output
+rows ``Ca_eff·P_c + [D, Cv, Cu]`` of a spoke and ``R = [Ca_h, Cv_h, Cu_h] + Σ Ca_eff,c·Q_c`` (module
+notes of :mod:`tbsym.solve.engine.engine`). The numbers are those of the dense step up to rounding
+(tests/test_engine_decoupled.py). A formation costs the spokes' small inverses (kept while their
+matrices stay as they were), a few products of the hub's size and one inverse of ``S``, instead of
+the inverse of the whole coupled group and two products of its cube.
 
-The velocity predictor is held as ``Δt·ṽ`` and the product gives ``Δt²·a`` (the columns of ``G``
-and ``H`` scaled once per formation), so that the predictors of the next step are two additions,
-``Δt·ṽ += Δt²·a`` and ``ũ += Δt·ṽ``, with no multiplication pass over the state. The vehicles
-off the bridge keep their matrices from step to step: their blocks are formed again only when
-those matrices (or the output rows that read them) change.
+The velocity predictor is held as ``Δt·ṽ`` and the products give ``Δt²·a`` (the blocks' columns
+scaled once per formation), so that the predictors of the next step are two additions,
+``Δt·ṽ += Δt²·a`` and ``ũ += Δt·ṽ``, with no multiplication pass over the state.
 
 Plain load blocks only (pattern identity): the load coefficient of DOF i is its load.
 """
@@ -41,39 +54,132 @@ import numpy as np
 
 from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
-__all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE"]
+__all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE", "MAX_SPOKE_SIZE"]
 
-#: Smallest component batched on its own; smaller ones (a bridge mode with no vehicle on the
-#: bridge is a component of one DOF) join the coupled group, where BLAS runs at its rate.
+#: Smallest part batched as a spoke; smaller ones (a bridge mode with no vehicle on the bridge is
+#: a part of one DOF) join the hub, where BLAS runs at its rate.
 MIN_BATCHED_SIZE = 8
+#: Largest piece the hub may leave of the largest component: the spokes are small blocks.
+MAX_SPOKE_SIZE = 32
+
+
+def _labels(pattern: np.ndarray) -> np.ndarray:
+    """The connected component of every DOF of a pattern."""
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import connected_components
+
+    return connected_components(csr_array(pattern), directed=False)[1]
+
+
+def _runs_of(dofs: np.ndarray, label: np.ndarray) -> list[np.ndarray]:
+    """``dofs`` (sorted) in runs: the smallest sequences of consecutive entries that hold whole
+    components (``label`` of each entry); a vehicle whose lateral and vertical motions are
+    separate components with interleaved coordinates is one run."""
+    if dofs.size == 0:
+        return []
+    position = np.arange(dofs.size)
+    _, dense_label = np.unique(label, return_inverse=True)
+    last = np.zeros(dense_label.max() + 1, dtype=int)
+    np.maximum.at(last, dense_label, position)
+    reach = np.maximum.accumulate(last[dense_label])  # the furthest position joined to any up to here
+    ends = np.flatnonzero(reach == position)  # a run closes where nothing reaches beyond it
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    return [dofs[a:b + 1] for a, b in zip(starts, ends)]
 
 
 def uncoupled_parts(M, C, K) -> list[np.ndarray]:
     """The DOFs of (M, C, K) as parts that no coupling joins: the largest connected component of
-    the matrices' pattern first, then the other DOFs in runs, in order.
+    the matrices' pattern first, then the other DOFs in runs (:func:`_runs_of`), in order.
 
-    A run is the smallest sequence of consecutive DOFs (the largest component's taken out) that
-    holds whole components: a vehicle off the bridge, whose lateral and vertical motions are
-    separate components with their coordinates interleaved, is one run; a bridge mode that
-    nothing couples is a run of one. The largest component (the bridge with the vehicles on it)
-    is taken out first because it spans the DOFs of the vehicles still before it.
+    A bridge mode that nothing couples is a run of one. The largest component (the bridge with
+    the vehicles on it) is taken out first because it spans the DOFs of the vehicles still before it.
     """
-    from scipy.sparse import csr_array
-    from scipy.sparse.csgraph import connected_components
-
-    _, label = connected_components(csr_array((M != 0.0) | (C != 0.0) | (K != 0.0)), directed=False)
+    label = _labels((M != 0.0) | (C != 0.0) | (K != 0.0))
     core = np.flatnonzero(label == np.argmax(np.bincount(label)))
     rest = np.setdiff1d(np.arange(M.shape[0]), core)
-    if rest.size == 0:
-        return [core]
-    position = np.arange(rest.size)
-    rest_label = label[rest]
-    last = np.zeros(label.max() + 1, dtype=int)
-    np.maximum.at(last, rest_label, position)
-    reach = np.maximum.accumulate(last[rest_label])  # the furthest position joined to any up to here
-    ends = np.flatnonzero(reach == position)  # a run closes where nothing reaches beyond it
-    starts = np.concatenate([[0], ends[:-1] + 1])
-    return [core] + [rest[a:b + 1] for a, b in zip(starts, ends)]
+    return [core] + _runs_of(rest, label[rest])
+
+
+def hub_of(pattern: np.ndarray, core: np.ndarray) -> np.ndarray:
+    """The hub of the component ``core`` of a symmetric ``pattern`` (sorted DOFs): what couples
+    the rest of it, the others only through itself.
+
+    The DOFs are taken out most connected first (degrees updated as they go) until the rest falls
+    into pieces (runs, :func:`_runs_of`) that :func:`cuts` accepts; the shortest such prefix is the
+    hub. A core that no prefix cuts so (one vehicle on a bridge) is all hub.
+    """
+    sub = pattern[np.ix_(core, core)].copy()
+    np.fill_diagonal(sub, False)
+    degree = sub.sum(axis=1).astype(float)
+    removal = []
+    for _ in range(max(core.size - 2, 0)):
+        i = int(np.argmax(degree))
+        removal.append(i)
+        degree -= sub[i]
+        degree[i] = -np.inf
+    removal = np.array(removal, dtype=int)
+
+    def piece_sizes(count: int) -> np.ndarray:
+        keep = np.ones(core.size, dtype=bool)
+        keep[removal[:count]] = False
+        return _piece_sizes(sub, core, keep)
+
+    # the smallest count that leaves no piece too large (bisection: taking more out only splits),
+    # then on until two pieces are large enough to batch, or none is
+    lo, hi = 0, removal.size
+    if hi == 0 or piece_sizes(hi).max() > MAX_SPOKE_SIZE:
+        return core
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if piece_sizes(mid).max() <= MAX_SPOKE_SIZE:
+            hi = mid
+        else:
+            lo = mid + 1
+    for count in range(hi, removal.size + 1):
+        sizes = piece_sizes(count)
+        if _cut(sizes):
+            return np.sort(core[removal[:count]])
+        if sizes.max() < MIN_BATCHED_SIZE:
+            break
+    return core
+
+
+def cuts(pattern: np.ndarray, core: np.ndarray, hub: np.ndarray) -> bool:
+    """Whether ``hub`` (DOFs of the component ``core`` of a symmetric ``pattern``) leaves the rest
+    of it in pieces of at most :data:`MAX_SPOKE_SIZE` DOFs, two or more of at least
+    :data:`MIN_BATCHED_SIZE`: the test :func:`hub_of` applies, for a hub found before."""
+    keep = ~np.isin(core, hub)
+    if keep.all() or not keep.any():
+        return False
+    sub = pattern[np.ix_(core, core)]
+    return _cut(_piece_sizes(sub, core, keep))
+
+
+def _piece_sizes(sub: np.ndarray, core: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Sizes of the runs of the kept DOFs of a core (``sub`` its pattern): interleaved motions
+    of a vehicle are one piece."""
+    return np.array([run.size for run in _runs_of(core[keep], _labels(sub[np.ix_(keep, keep)]))])
+
+
+def _cut(sizes: np.ndarray) -> bool:
+    return sizes.max() <= MAX_SPOKE_SIZE and np.count_nonzero(sizes >= MIN_BATCHED_SIZE) >= 2
+
+
+def _pairs(runs: list[np.ndarray]) -> list[np.ndarray]:
+    """Consecutive runs joined two by two."""
+    return [np.concatenate(runs[i:i + 2]) for i in range(0, len(runs), 2)]
+
+
+def _spoke_size(parts: list[np.ndarray]) -> tuple[int, int]:
+    """(DOFs held, size) of the size class of ``parts`` that holds the most DOFs among those of at
+    least :data:`MIN_BATCHED_SIZE` DOFs that occur at least twice; (0, 0) if none."""
+    sizes = np.array([p.size for p in parts], dtype=int)
+    best = (0, 0)
+    for size in np.unique(sizes):
+        count = int(np.sum(sizes == size))
+        if size >= MIN_BATCHED_SIZE and count >= 2 and count * size > best[0]:
+            best = (int(count * size), int(size))
+    return best
 
 
 def _runs(order: np.ndarray) -> list[tuple[int, int, int]]:
@@ -118,22 +224,33 @@ def _acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
 
 
 class DecoupledBlocks:
-    """The blocks of one formation (:class:`BlockFormer`): the DOF order and its runs, the sizes
-    of the coupled group and of the batched parts, and the rows of the step's product on the held
-    state. Never written after it is formed, so that a step can use it while the next is formed."""
+    """The blocks of one formation (:class:`BlockFormer`), on the held state: the DOF order and its
+    runs; ``count`` spokes of ``size`` DOFs, the last ``attached`` of them coupled to the ``hub``
+    DOFs that follow; the rows of the hub's product ``G_hub`` (checksum first), of the spokes'
+    ``P_spokes`` (k, size + 1, 3·size; checksum last), of their coupling ``Q`` (attached·size,
+    rows of [a_h; Δt·v_h; u_h] from ``q_first``), and the output rows ``R`` on those hub rows,
+    ``H_read`` (spoke, rows) and ``D_hub`` (the hub's load feed-through, or None). Never written
+    after it is formed, so that a step can use it while the next is formed."""
 
-    __slots__ = ("order", "runs", "n_coupled", "size", "count", "G_coupled", "G_batched", "H_read")
+    __slots__ = ("order", "runs", "count", "size", "attached", "hub", "G_hub", "P_spokes", "Q", "q_first",
+                 "R", "H_read", "D_hub")
 
-    def __init__(self, order, runs, n_coupled, size, count, G_coupled, G_batched, H_read):
+    def __init__(self, order, runs, count, size, attached, hub, G_hub, P_spokes, Q, q_first, R, H_read, D_hub):
         self.order, self.runs = order, runs
-        self.n_coupled, self.size, self.count = n_coupled, size, count
-        self.G_coupled, self.G_batched, self.H_read = G_coupled, G_batched, H_read
+        self.count, self.size, self.attached, self.hub = count, size, attached, hub
+        self.G_hub, self.P_spokes, self.Q, self.q_first = G_hub, P_spokes, Q, q_first
+        self.R, self.H_read, self.D_hub = R, H_read, D_hub
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """(spokes, their size, attached spokes, hub DOFs): what the step's work arrays depend on."""
+        return self.count, self.size, self.attached, self.hub
 
 
 class BlockFormer:
     """Forms the :class:`DecoupledBlocks` of a step from its matrices: plans the DOF order at
-    every change of their coupling pattern, and keeps the batched parts' blocks while their
-    matrices (and the output rows on them) stay as they were.
+    every change of their coupling pattern, keeps the spokes' inverses while their matrices stay
+    as they were, and eliminates the attached spokes onto the hub (module notes).
 
     ``n`` DOFs, ``n_out`` output rows, ``dt`` (s), ``gamma``, ``beta`` the Newmark parameters,
     ``work`` the dtype of the product (blocks formed in float64, rounded once)."""
@@ -142,102 +259,165 @@ class BlockFormer:
         self.n, self.n_out, self.work = n, n_out, work
         self.dt, self.gamma, self.beta = dt, gamma, beta
         self._pattern = None
-        self._plan = None  # (order, runs, n_coupled, size, count)
-        self._batched_inputs = None  # what the batched blocks were formed from
-        self._batched = (None, [])  # (G_batched, H_read)
+        self._plan = None  # (order, runs, count, size, attached, whether M couples them to the hub)
+        self._hub = None  # of the largest component, kept while it cuts
+        self._spoke_inputs = None  # what the spokes' blocks were formed from
+        self._spokes = None  # (A_ss⁻¹, P unscaled, P_spokes held)
 
     def _replan(self, M, C, K) -> None:
-        """The DOF order for the parts of (M, C, K): coupled group, then batched parts."""
+        """The DOF order for the parts of (M, C, K): detached spokes, attached spokes, hub."""
         pattern = (M != 0.0) | (C != 0.0) | (K != 0.0)
         if self._pattern is not None and np.array_equal(pattern, self._pattern):
             return
         self._pattern = pattern
-        core, *parts = uncoupled_parts(M, C, K)
-        sizes = np.array([p.size for p in parts], dtype=int)
-        batched_size, batched_dofs = 0, 0  # the size class holding the most DOFs
-        for size in np.unique(sizes):
-            count = int(np.sum(sizes == size))
-            if size >= MIN_BATCHED_SIZE and count >= 2 and count * size > batched_dofs:
-                batched_size, batched_dofs = int(size), int(count * size)
-        batched = [p for p in parts if p.size == batched_size]
-        coupled = np.sort(np.concatenate([core] + [p for p in parts if p.size != batched_size]))
-        order = np.concatenate([coupled, *batched]).astype(int)
+        core, *outside = uncoupled_parts(M, C, K)
+        if core.size <= MAX_SPOKE_SIZE:  # no hub: the core is a part like the others
+            hub, runs = core[:0], [core] + outside
+        else:
+            symmetric = pattern | pattern.T
+            hub = self._hub  # the hub found before, while it still cuts (the pattern changes as a
+            if hub is None or not np.isin(hub, core).all() or not cuts(symmetric, core, hub):  # wheelset
+                hub = self._hub = hub_of(symmetric, core)  # crosses a node where a mode shape is zero)
+            if hub.size == core.size:
+                runs = outside
+            else:  # the pieces the hub leaves, with the DOFs of theirs outside the core
+                rest = np.setdiff1d(np.arange(self.n), hub)
+                runs = _runs_of(rest, _labels(pattern[np.ix_(rest, rest)]))
+        # runs one by one, or in consecutive pairs (a vehicle whose last coordinate only the
+        # bridge couples is a run and a lone DOF): whichever batches more DOFs
+        (held, size), parts = max(((_spoke_size(parts), parts) for parts in (runs, _pairs(runs))),
+                                  key=lambda option: option[0][0])
+        spokes = [p for p in parts if p.size == size]
+        hub = np.sort(np.concatenate([hub] + [p for p in parts if p.size != size])).astype(int)
+        attached = [bool(np.any(pattern[np.ix_(p, hub)]) or np.any(pattern[np.ix_(hub, p)])) for p in spokes]
+        spokes = [p for p, on in zip(spokes, attached) if not on] + [p for p, on in zip(spokes, attached) if on]
+        order = np.concatenate(spokes + [hub]).astype(int)
         if self._plan is not None and np.array_equal(order, self._plan[0]):
             order = self._plan[0]  # the same array: a step sees at once that the order holds
-        self._plan = (order, _runs(order), coupled.size, batched_size, len(batched))
-        self._batched_inputs = None
+        ka = int(sum(attached))
+        mass_couples = bool(ka) and bool(np.any(M[np.ix_(np.concatenate(spokes[len(spokes) - ka:]), hub)]))
+        self._plan = (order, _runs(order), len(spokes), size, ka, mass_couples)
+        self._spoke_inputs = None
 
     def form(self, M, C, K, output_blocks, t: float) -> DecoupledBlocks:
-        """The blocks of ``G`` and of the output rows at the matrices of time t (s)."""
+        """The blocks of the hub, the spokes and the output rows at the matrices of time t (s)."""
         self._replan(M, C, K)
-        order, runs, nc, s, k = self._plan
-        dt, gamma, beta, n_out = self.dt, self.gamma, self.beta, self.n_out
-        coupled = order[:nc]
-        grid = np.ix_(coupled, coupled)
-        C_c, K_c = C[grid], K[grid]
-        A = M[grid] + (gamma * dt) * C_c + (beta * dt * dt) * K_c
-        G = _interleaved(explicit_inverse(A, t), C_c, K_c)
-        G_coupled = np.empty((nc + n_out + 1, 3 * nc), dtype=self.work)
-        if n_out:
-            G_coupled[nc:nc + n_out] = _on_held_state(_output_block(output_blocks, coupled, G, dt, gamma, beta), dt)
-        _acceleration_rows(G, dt)
-        G_coupled[:nc] = G
-        G_coupled[-1] = G.sum(axis=0)
-        if k:
-            self._form_batched(M, C, K, output_blocks, t)
-        return DecoupledBlocks(order, runs, nc, s, k, G_coupled, *self._batched)
-
-    def _form_batched(self, M, C, K, output_blocks, t: float) -> None:
-        """The blocks of the batched parts, formed again only when their matrices or the output
-        rows on them changed (the vehicles off the bridge keep theirs)."""
+        order, runs, k, s, ka, mass_couples = self._plan
         dt, gamma, beta = self.dt, self.gamma, self.beta
-        order, _, nc, s, k = self._plan
-        dofs = order[nc:].reshape(k, s)
-        index = dofs[:, :, None], dofs[:, None, :]
+        gd, bd = gamma * dt, beta * dt * dt
+        spoke_dofs = order[: k * s].reshape(k, s)
+        hub = order[k * s:]
+        h = hub.size
+        inverse, P, P_spokes = self._form_spokes(M, C, K, spoke_dofs, t) if k else (None, None, None)
+        grid = np.ix_(hub, hub)
+        C_hh, K_hh = C[grid], K[grid]
+        A_hh = M[grid] + gd * C_hh + bd * K_hh
+        Q, q_first, coupling = None, 1, None
+        if ka:
+            flat = spoke_dofs[k - ka:].ravel()
+            across, back = np.ix_(hub, flat), np.ix_(flat, hub)
+            C_hs, K_hs = C[across], K[across]
+            A_hs = M[across] + gd * C_hs + bd * K_hs
+            C_sh, K_sh = C[back], K[back]
+            M_sh = M[back] if mass_couples else None
+            A_sh = gd * C_sh + bd * K_sh if M_sh is None else M_sh + gd * C_sh + bd * K_sh
+            per_spoke = lambda block: block.reshape(h, ka, s).transpose(1, 0, 2)  # (ka, h, s)
+            T = (per_spoke(A_hs) @ inverse[k - ka:]).transpose(1, 0, 2).reshape(h, ka * s)
+            schur = A_hh - T @ A_sh
+            C_eff, K_eff = C_hh - T @ C_sh, K_hh - T @ K_sh
+            spoke_columns = -(per_spoke(A_hs) @ P[k - ka:])  # (ka, h, 3s)
+            spoke_columns[:, :, 1::3] -= per_spoke(C_hs)
+            spoke_columns[:, :, 2::3] -= per_spoke(K_hs)
+            schur_inverse = explicit_inverse(schur, t)
+            G = np.concatenate([schur_inverse @ spoke_columns.transpose(1, 0, 2).reshape(h, 3 * ka * s),
+                                _interleaved(schur_inverse, C_eff, K_eff)], axis=1)
+            # Q on the true [a_h; v_h; u_h] (its first block zero unless the mass couples), then on the held rows
+            q_first = 1 if mass_couples else 1 + h
+            coupling = np.zeros((ka, s, 3 * h))
+            read = coupling[:, :, q_first - 1:]
+            np.matmul(inverse[k - ka:], -np.concatenate(([M_sh] if mass_couples else []) + [C_sh, K_sh], axis=1)
+                      .reshape(ka, s, read.shape[2]), out=read)
+            coupling = coupling.reshape(ka * s, 3 * h)
+            Q = np.concatenate([coupling[:, :h], coupling[:, h:2 * h] * dt, coupling[:, 2 * h:] * (dt * dt)],
+                               axis=1)[:, q_first - 1:].astype(self.work)
+        else:
+            G = _interleaved(explicit_inverse(A_hh, t), C_hh, K_hh) if h else np.zeros((0, 0))
+        R, H_read, D_hub = self._output_rows(output_blocks, spoke_dofs, hub, P, coupling, ka)
+        _acceleration_rows(G, dt)
+        G_hub = np.empty((h + 1, G.shape[1]), dtype=self.work)
+        G_hub[1:] = G
+        G_hub[0] = G.sum(axis=0)
+        return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, q_first, R, H_read, D_hub)
+
+    def _form_spokes(self, M, C, K, spoke_dofs: np.ndarray, t: float):
+        """The spokes' ``A_ss⁻¹`` and ``P = A_ss⁻¹[I, −C_ss, −K_ss]`` (unscaled, and on the held
+        state with the checksum row), formed again only when their matrices changed."""
+        index = spoke_dofs[:, :, None], spoke_dofs[:, None, :]
         inputs = [M[index], C[index], K[index]]
-        if self.n_out:
-            inputs += [block[:, dofs] for block in output_blocks]
-        if self._batched_inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._batched_inputs)):
-            return
-        self._batched_inputs = inputs
+        if self._spoke_inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._spoke_inputs)):
+            return self._spokes
+        self._spoke_inputs = inputs
+        dt, gamma, beta = self.dt, self.gamma, self.beta
         A = inputs[0] + (gamma * dt) * inputs[1] + (beta * dt * dt) * inputs[2]
         try:
             inverse = np.linalg.inv(A)
         except np.linalg.LinAlgError:  # name the time as the dense step does
             inverse = np.array([explicit_inverse(block, t) for block in A])
-        G_all = _interleaved(inverse, inputs[1], inputs[2])
-        H_read = []  # (component index, its output rows) of the components the outputs read
-        if self.n_out:
-            Cu, Cv, Ca, D = output_blocks
-            reads = np.abs(Cu) + np.abs(Cv) + np.abs(Ca) + np.abs(D)
-            for c in range(k):
-                if np.any(reads[:, dofs[c]]):
-                    H = _output_block(output_blocks, dofs[c], G_all[c], dt, gamma, beta)
-                    H_read.append((c, _on_held_state(H, dt).astype(self.work)))
-        _acceleration_rows(G_all, dt)
-        G_batched = np.empty((k, s + 1, 3 * s), dtype=self.work)
-        G_batched[:, :s] = G_all
-        G_batched[:, s] = G_all.sum(axis=1)
-        self._batched = (G_batched, H_read)
+        P = _interleaved(inverse, inputs[1], inputs[2])
+        held = _acceleration_rows(P.copy(), dt)
+        k, s = spoke_dofs.shape
+        P_spokes = np.empty((k, s + 1, 3 * s), dtype=self.work)
+        P_spokes[:, :s] = held
+        P_spokes[:, s] = held.sum(axis=1)
+        self._spokes = (inverse, P, P_spokes)
+        return self._spokes
+
+    def _output_rows(self, output_blocks, spoke_dofs, hub, P, coupling, ka: int):
+        """``R`` on the hub's held rows [a_h; Δt·v_h; u_h], the read spokes' ``H_read`` and the
+        hub's load feed-through (module notes); (None, [], None) without outputs."""
+        if not self.n_out:
+            return None, [], None
+        dt, gamma, beta = self.dt, self.gamma, self.beta
+        Cu, Cv, Ca, D = output_blocks
+        Ca_eff = Ca + (beta * dt * dt) * Cu + (gamma * dt) * Cv
+        R = np.concatenate([Ca[:, hub], Cv[:, hub], Cu[:, hub]], axis=1)
+        k, s = spoke_dofs.shape
+        if ka:
+            R += Ca_eff[:, spoke_dofs[k - ka:].ravel()] @ coupling
+        h = hub.size
+        R[:, :h] *= 1.0 / (dt * dt)
+        R[:, h:2 * h] *= 1.0 / dt
+        column_read = np.any(Cu != 0.0, axis=0) | np.any(Cv != 0.0, axis=0) | np.any(Ca != 0.0, axis=0) \
+            | np.any(D != 0.0, axis=0)
+        H_read = []  # (spoke, its output rows) of the spokes the outputs read
+        for c in np.flatnonzero(column_read[spoke_dofs].any(axis=1)) if k else ():
+            H = _output_block(output_blocks, spoke_dofs[c], P[c], dt, gamma, beta)
+            H_read.append((int(c), _on_held_state(H, dt).astype(self.work)))
+        D_hub = D[:, hub].astype(self.work) if np.any(D[:, hub]) else None
+        return R.astype(self.work), H_read, D_hub
 
 
 class DecoupledStep:
     """The state and the per-step product of :func:`~tbsym.solve.engine.engine.newmark` over the
-    uncoupled parts of its matrices (module notes), on the blocks of a :class:`BlockFormer`.
+    spokes and the hub of its matrices (module notes), on the blocks of a :class:`BlockFormer`.
 
     ``X0`` the stacked predictor block of the dense engine, rows [loads (n); ṽ (n); ũ (n)], real
-    columns in the work precision; ``n_out`` output rows; ``dt`` (s) the step.
+    columns in the work precision; ``n_out`` output rows; ``dt`` (s) the step; ``gamma``, ``beta``
+    the Newmark parameters.
     """
 
-    def __init__(self, X0: np.ndarray, n: int, n_out: int, dt: float):
+    def __init__(self, X0: np.ndarray, n: int, n_out: int, dt: float, gamma: float, beta: float):
         self.n, self.n_out = n, n_out
         self.ncr = X0.shape[1]
         self.work = X0.dtype
         self.dt = dt
+        self.gamma, self.beta = self.work.type(gamma), self.work.type(beta)
         self.order = np.arange(n)
         self.X = np.ascontiguousarray(X0.reshape(3, n, self.ncr).transpose(1, 0, 2))
         self.X[:, 1] *= dt  # held as Δt·ṽ (module notes)
         self.blocks = None
+        self.y = np.empty((n_out, self.ncr), dtype=self.work)
+        self._y_part = np.empty_like(self.y)
 
     def use(self, blocks: DecoupledBlocks) -> None:
         """Multiply with ``blocks`` from this step on, moving the state to their DOF order."""
@@ -247,10 +427,11 @@ class DecoupledStep:
             old_position[self.order] = np.arange(self.n)
             self.X = self.X[old_position[blocks.order]]
         self.order = blocks.order
-        if previous is None or (previous.n_coupled, previous.size, previous.count) != \
-                (blocks.n_coupled, blocks.size, blocks.count):
-            self.Z_coupled = np.empty((blocks.n_coupled + self.n_out + 1, self.ncr), dtype=self.work)
-            self.Z_batched = np.empty((blocks.count, blocks.size + 1, self.ncr), dtype=self.work)
+        if previous is None or previous.shape != blocks.shape:
+            k, s, ka, h = blocks.shape
+            self.W = np.zeros((3 * h + 1, self.ncr), dtype=self.work)  # [checksum; a_h; Δt·v_h; u_h]
+            self.Z_spokes = np.empty((k, s + 1, self.ncr), dtype=self.work)
+            self.coupled = np.empty((ka * s, self.ncr), dtype=self.work)
         self.blocks = blocks
 
     # -- the step ---------------------------------------------------------------------------
@@ -260,34 +441,56 @@ class DecoupledStep:
             self.X[first:first + length, 0, :] = coefficients[source:source + length]
 
     def product(self) -> None:
-        b = self.blocks
-        nc, s, k = b.n_coupled, b.size, b.count
-        np.matmul(b.G_coupled, self.X[:nc].reshape(3 * nc, self.ncr), out=self.Z_coupled)
+        b, X, W = self.blocks, self.X, self.W
+        k, s, ka, h = b.shape
+        if h:
+            np.matmul(b.G_hub, X[(k - ka) * s:].reshape(-1, self.ncr), out=W[:h + 1])
+            if ka or self.n_out:
+                hub = X[k * s:]
+                corrected = W[h + 1:2 * h + 1]
+                np.multiply(W[1:h + 1], self.gamma, out=corrected)
+                np.add(corrected, hub[:, 1], out=corrected)
+                corrected = W[2 * h + 1:]
+                np.multiply(W[1:h + 1], self.beta, out=corrected)
+                np.add(corrected, hub[:, 2], out=corrected)
         if k:
-            batched = self.X[nc:].reshape(k, 3 * s, self.ncr)
-            np.matmul(b.G_batched, batched, out=self.Z_batched)
-            y = self.Z_coupled[nc : nc + self.n_out]
+            spokes = X[: k * s].reshape(k, 3 * s, self.ncr)
+            np.matmul(b.P_spokes, spokes, out=self.Z_spokes)
+            if ka:
+                np.matmul(b.Q, W[b.q_first:], out=self.coupled)
+                accelerations = self.Z_spokes[k - ka:, :s]
+                np.add(accelerations, self.coupled.reshape(ka, s, self.ncr), out=accelerations)
+        if self.n_out:
+            y = self.y
+            if h:
+                np.matmul(b.R, W[1:], out=y)
+            else:
+                y.fill(0.0)
             for c, H in b.H_read:
-                y += H @ batched[c]
+                np.matmul(H, spokes[c], out=self._y_part)
+                np.add(y, self._y_part, out=y)
+            if b.D_hub is not None:
+                np.matmul(b.D_hub, X[k * s:, 0], out=self._y_part)
+                np.add(y, self._y_part, out=y)
 
     def finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.Z_coupled[-1])) and np.all(np.isfinite(self.Z_batched[:, -1])))
+        return bool(np.all(np.isfinite(self.W[0])) and np.all(np.isfinite(self.Z_spokes[:, -1])))
 
     @property
     def outputs(self) -> np.ndarray:
-        nc = self.blocks.n_coupled
-        return self.Z_coupled[nc : nc + self.n_out]
+        return self.y
 
     def advance(self, extra_u: float) -> None:
         """ũ, ṽ of the next step from this step's accelerations (``extra_u`` = (γ − ½)Δt², the
-        coefficient of a in ũ): the coupled group, then every batched part in one pass."""
-        b = self.blocks
-        nc, s, k = b.n_coupled, b.size, b.count
+        coefficient of a in ũ): the hub, then every spoke in one pass."""
+        k, s, _, h = self.blocks.shape
         held_extra = extra_u / (self.dt * self.dt)  # the coefficient of the product's Δt²·a
-        advance_held_predictors(self.Z_coupled[:nc], self.X[:nc, 1], self.X[:nc, 2], held_extra)
+        if h:
+            hub = self.X[k * s:]
+            advance_held_predictors(self.W[1:h + 1], hub[:, 1], hub[:, 2], held_extra)
         if k:
-            batched = self.X[nc:].reshape(k, s, 3, self.ncr)
-            advance_held_predictors(self.Z_batched[:, :s], batched[:, :, 1], batched[:, :, 2], held_extra)
+            spokes = self.X[: k * s].reshape(k, s, 3, self.ncr)
+            advance_held_predictors(self.Z_spokes[:, :s], spokes[:, :, 1], spokes[:, :, 2], held_extra)
 
     # -- the state in the original DOF order ----------------------------------------------
     def _original(self, permuted: np.ndarray) -> np.ndarray:
@@ -297,9 +500,8 @@ class DecoupledStep:
 
     def acceleration(self) -> np.ndarray:
         """(n, ncr) this step's accelerations in the original DOF order."""
-        b = self.blocks
-        nc, s, k = b.n_coupled, b.size, b.count
-        permuted = np.concatenate([self.Z_coupled[:nc], self.Z_batched[:, :s].reshape(k * s, self.ncr)])
+        k, s, _, h = self.blocks.shape
+        permuted = np.concatenate([self.Z_spokes[:, :s].reshape(k * s, self.ncr), self.W[1:h + 1]])
         return self._original(permuted) * (1.0 / (self.dt * self.dt))
 
     def loads(self) -> np.ndarray:

@@ -50,15 +50,11 @@ How the work per step is kept to one factorisation and one matrix product
 * ``precision="single"`` runs the state and the product in float32 (twice the
   gemm rate); the inverse and ``G`` are still formed in float64.
 
-Structure ("constant blocks + a time-varying coupling block"): what pays is
-done — one inverse per *change* of the matrices (none while e.g. a train is
-still on rigid ground), and a per-step cost of one inverse (n³) plus one
-``n × (m + 2n)`` product over the columns. With thousands of columns the
-product dominates (at n = 225 and 2000 complex columns about 80 % of a
-time-invariant and 60 % of a time-varying step, ``bench/bench_engine.py``);
-a block elimination of the constant blocks would cut the product by about a
-quarter only, at the price of a system-specific layout, so it is left to
-callers that know their block structure. A plain ``(n_dof, ncols)`` load
+Structure ("constant blocks + a time-varying coupling block"): one inverse per *change* of the
+matrices (none while e.g. a train is still on rigid ground); with the default structure the parts
+that nothing couples are batched and the vehicles on a bridge are eliminated onto it
+(:mod:`~tbsym.solve.engine.decoupled_step`), so that a step costs the bridge's inverse and a
+product of about half the dense one's operations. A plain ``(n_dof, ncols)`` load
 block costs a product with ``m = n`` (``3n`` instead of ``m + 2n`` columns in
 ``G``): return a :class:`~tbsym.solve.engine.linear_system.FactoredLoad` when the loads have few
 components.
@@ -560,7 +556,7 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
     ahead = bool(prefetch) and t.size > 2
     prepare = _StepPreparation(system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
                                time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead)
-    state = DecoupledStep(X, n, n_out, dt)
+    state = DecoupledStep(X, n, n_out, dt, gamma, beta)
     del X
     c_pred_u = (gamma - 0.5) * dt * dt
     with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
