@@ -172,12 +172,17 @@ def test_sample_extremes_round_trip_through_results_nc(two_sources, tmp_path):
 # ---------------------------------------------------------------------------------------
 
 
-def test_wilson_interval_is_the_score_interval_by_hand():
+def test_wilson_interval_is_the_score_interval_by_hand_and_scipys():
+    from scipy.stats import binomtest
+
     z = norm.ppf(0.975)
-    for k, n in ((0, 20), (7, 20), (20, 20), (130, 512)):
+    for k, n in ((0, 20), (7, 20), (20, 20), (130, 512), (3, 5000)):
         centre = (k + z * z / 2) / (n + z * z)
         half = z / (n + z * z) * math.sqrt(k * (n - k) / n + z * z / 4)
         assert wilson_interval(k, n) == pytest.approx((centre - half, centre + half), rel=1e-12, abs=1e-15)
+        for level in (0.95, 0.999):
+            reference = binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+            assert wilson_interval(k, n, level) == pytest.approx((reference.low, reference.high), rel=1e-12, abs=1e-15)
 
 
 def synthetic_monte_carlo(exceed: dict[tuple[int, str], tuple[set, set]], n=40, static=7.0e4, c=0.8, u=0.6,

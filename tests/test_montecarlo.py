@@ -66,6 +66,17 @@ def test_chi_square_band_covers_a_known_sd_95_percent_of_the_time():
     assert np.mean(sigma < lower) == pytest.approx(np.mean(sigma > upper), abs=0.005)
 
 
+def test_chi_square_band_uses_the_chi_square_quantiles():
+    from scipy.stats import chi2
+
+    for n in (2, 10, 500, 5000):
+        for level in (0.9, 0.95, 0.999):
+            lower, upper = chi_square_band(1.0, n, level)
+            tail = (1.0 - level) / 2.0
+            assert lower == pytest.approx(math.sqrt(n / chi2.ppf(1.0 - tail, n)), rel=1e-12)
+            assert upper == pytest.approx(math.sqrt(n / chi2.ppf(tail, n)), rel=1e-12)
+
+
 def test_band_half_width_follows_one_over_root_2n_and_inverts():
     for n in (50, 500, 5000):  # the asymptotic width, with an O(1/N) correction
         assert relative_half_width(n) == pytest.approx(norm.ppf(0.975) / math.sqrt(2 * n), rel=2.5 / n)

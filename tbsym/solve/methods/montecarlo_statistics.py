@@ -90,12 +90,12 @@ def _vertex(left: np.ndarray, middle: np.ndarray, right: np.ndarray) -> np.ndarr
 def chi_square_band(sd, n_samples: int, level: float = CONFIDENCE_LEVEL):
     """``level`` two-sided confidence bounds ``(lower, upper)`` of an SD estimated about a known zero
     mean from ``n_samples`` Gaussian samples (any unit, any shape): χ² with N degrees of freedom."""
-    from scipy.stats import chi2
+    from scipy.special import gammaincinv  # χ²_N quantile q = 2·P⁻¹(N/2, q): no scipy.stats import (0.7 s)
 
     alpha = 1.0 - level
     sd = np.asarray(sd, dtype=float)
-    return (sd * math.sqrt(n_samples / chi2.ppf(1.0 - alpha / 2.0, n_samples)),
-            sd * math.sqrt(n_samples / chi2.ppf(alpha / 2.0, n_samples)))
+    return (sd * math.sqrt(n_samples / (2.0 * gammaincinv(0.5 * n_samples, 1.0 - alpha / 2.0))),
+            sd * math.sqrt(n_samples / (2.0 * gammaincinv(0.5 * n_samples, alpha / 2.0))))
 
 
 def relative_half_width(n_samples: int, level: float = CONFIDENCE_LEVEL) -> float:

@@ -243,11 +243,16 @@ def sample_extremes(dataset: "xarray.Dataset", names, source: str = COMBINED) ->
 
 def wilson_interval(exceeded: int, n_samples: int, level: float = CONFIDENCE_LEVEL) -> tuple[float, float]:
     """Two-sided ``level`` Wilson score interval of a probability estimated as ``exceeded`` of
-    ``n_samples`` independent trials (dimensionless; scipy's ``binomtest(...).proportion_ci``)."""
-    from scipy.stats import binomtest
+    ``n_samples`` independent trials (dimensionless; the interval of scipy's
+    ``binomtest(...).proportion_ci(method="wilson")``, in closed form: importing scipy.stats costs
+    0.7 s of a command)."""
+    from scipy.special import ndtri
 
-    interval = binomtest(int(exceeded), int(n_samples)).proportion_ci(confidence_level=level, method="wilson")
-    return float(interval.low), float(interval.high)
+    k, n = int(exceeded), int(n_samples)
+    z = float(ndtri(0.5 + 0.5 * level))
+    center = (k + 0.5 * z * z) / (n + z * z)
+    half = z / (n + z * z) * math.sqrt(k * (n - k) / n + 0.25 * z * z)
+    return max(0.0, center - half), min(1.0, center + half)
 
 
 def _empirical(kind: str, exceeded: np.ndarray) -> dict:
@@ -384,12 +389,12 @@ def _thresholds(dataset, assessment: Assessment, notes: list[str]) -> dict:
     levels = np.array([assessment.thresholds[name] for name in names])
     units = dict(zip(outputs, map(str, dataset["unit"].values)))
     if has_sample_extremes(dataset):
-        from scipy.stats import norm
+        from scipy.special import ndtri  # the normal quantile, without scipy.stats
 
         maxima, minima = sample_extremes(dataset, names)
         peaks = np.maximum(maxima, -minima)  # max |y| of every sample, (n, N)
         n = peaks.shape[1]
-        z = float(norm.ppf(0.5 + CONFIDENCE_LEVEL / 2))
+        z = float(ndtri(0.5 + CONFIDENCE_LEVEL / 2))
         out = {}
         for i, name in enumerate(names):
             se = float(np.std(peaks[i], ddof=1) / math.sqrt(n)) if n > 1 else math.inf
