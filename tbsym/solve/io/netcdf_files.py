@@ -2,7 +2,7 @@
 attributes and units, writing them, and reading them with the toolkit's error conventions.
 
 Writing (:func:`write_netcdf`): netCDF4/HDF5 through xarray's h5netcdf engine, every numeric
-variable but the dimension coordinates gzip-compressed (level 4) with the shuffle filter,
+variable but the dimension coordinates gzip-compressed (level 1) with the shuffle filter,
 strings as variable-length strings, no ``_FillValue`` on coordinates nor on data variables
 without missing values (a data variable that holds NaN, e.g. the padding of ``sweep.nc``, keeps NaN as its fill value). HDF5 keeps no
 object time stamps here (h5py creates datasets without ``track_times``), so a file depends on its
@@ -52,7 +52,9 @@ CONVENTIONS = "CF-1.10"
 REFERENCES = ("Zhang, Z.C., Zhang, Y.H., Lin, J.H., Zhao, Y., Howson, W.P., Williams, F.W.: Random vibration "
               "of a train traversing a bridge subjected to traveling seismic waves. Engineering Structures "
               "33 (2011) 3546-3558, doi:10.1016/j.engstruct.2011.07.018")
-COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+#: Level 1 behind the shuffle filter: the Sect. 6.1 results.nc (21.6 MB) is 0.7 % larger than at
+#: level 4 and written in 0.40 s instead of 0.48–0.58 s.
+COMPRESSION = {"zlib": True, "complevel": 1, "shuffle": True}
 _SUPERSCRIPTS = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
 # tbsym's unit words that UDUNITS spells otherwise or reads as something else ("g" is the gram)
 _UNIT_WORDS = {"g": "9.80665 m s-2"}
