@@ -275,9 +275,11 @@ class BlockFormer:
             hub, runs = core[:0], [core] + outside
         else:
             symmetric = pattern | pattern.T
-            hub = self._hub  # the hub found before, while it still cuts (the pattern changes as a
-            if hub is None or not np.isin(hub, core).all() or not cuts(symmetric, core, hub):  # wheelset
-                hub = self._hub = hub_of(symmetric, core)  # crosses a node where a mode shape is zero)
+            # the hub found before, while it still cuts: the pattern changes whenever a wheelset
+            # crosses a node where a mode shape vanishes, the hub hardly ever
+            hub = self._hub
+            if hub is None or not np.isin(hub, core).all() or not cuts(symmetric, core, hub):
+                hub = self._hub = hub_of(symmetric, core)
             if hub.size == core.size:
                 runs = outside
             else:  # the pieces the hub leaves, with the DOFs of theirs outside the core
@@ -285,8 +287,8 @@ class BlockFormer:
                 runs = _runs_of(rest, _labels(pattern[np.ix_(rest, rest)]))
         # runs one by one, or in consecutive pairs (a vehicle whose last coordinate only the
         # bridge couples is a run and a lone DOF): whichever batches more DOFs
-        (held, size), parts = max(((_spoke_size(parts), parts) for parts in (runs, _pairs(runs))),
-                                  key=lambda option: option[0][0])
+        (_, size), parts = max(((_spoke_size(parts), parts) for parts in (runs, _pairs(runs))),
+                               key=lambda option: option[0][0])
         spokes = [p for p in parts if p.size == size]
         hub = np.sort(np.concatenate([hub] + [p for p in parts if p.size != size])).astype(int)
         attached = [bool(np.any(pattern[np.ix_(p, hub)]) or np.any(pattern[np.ix_(hub, p)])) for p in spokes]
@@ -303,18 +305,33 @@ class BlockFormer:
         """The blocks of the hub, the spokes and the output rows at the matrices of time t (s)."""
         self._replan(M, C, K)
         order, runs, k, s, ka, mass_couples = self._plan
-        dt, gamma, beta = self.dt, self.gamma, self.beta
-        gd, bd = gamma * dt, beta * dt * dt
         spoke_dofs = order[: k * s].reshape(k, s)
         hub = order[k * s:]
         h = hub.size
         inverse, P, P_spokes = self._form_spokes(M, C, K, spoke_dofs, t) if k else (None, None, None)
+        G, Q, q_first, coupling = self._hub_rows(M, C, K, spoke_dofs[k - ka:], hub, inverse, P, mass_couples, t)
+        R, H_read, D_hub = self._output_rows(output_blocks, spoke_dofs, hub, P, coupling, ka)
+        _acceleration_rows(G, self.dt)
+        G_hub = np.empty((h + 1, G.shape[1]), dtype=self.work)
+        G_hub[1:] = G
+        G_hub[0] = G.sum(axis=0)
+        return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, q_first, R, H_read, D_hub)
+
+    def _hub_rows(self, M, C, K, attached: np.ndarray, hub: np.ndarray, inverse, P, mass_couples: bool, t: float):
+        """The hub's rows ``G_h`` with the ``attached`` spokes (ka, s) eliminated onto it, and
+        their coupling ``Q`` on the held hub rows from ``q_first`` (module notes; Q None without
+        attached spokes); also the coupling on the true [a_h; v_h; u_h] for the output rows."""
+        dt, gamma, beta = self.dt, self.gamma, self.beta
+        gd, bd = gamma * dt, beta * dt * dt
+        ka, s = attached.shape
+        h = hub.size
+        inverse_a, P_a = (inverse[inverse.shape[0] - ka:], P[P.shape[0] - ka:]) if ka else (None, None)
         grid = np.ix_(hub, hub)
         C_hh, K_hh = C[grid], K[grid]
         A_hh = M[grid] + gd * C_hh + bd * K_hh
         Q, q_first, coupling = None, 1, None
         if ka:
-            flat = spoke_dofs[k - ka:].ravel()
+            flat = attached.ravel()
             across, back = np.ix_(hub, flat), np.ix_(flat, hub)
             C_hs, K_hs = C[across], K[across]
             A_hs = M[across] + gd * C_hs + bd * K_hs
@@ -322,10 +339,10 @@ class BlockFormer:
             M_sh = M[back] if mass_couples else None
             A_sh = gd * C_sh + bd * K_sh if M_sh is None else M_sh + gd * C_sh + bd * K_sh
             per_spoke = lambda block: block.reshape(h, ka, s).transpose(1, 0, 2)  # (ka, h, s)
-            T = (per_spoke(A_hs) @ inverse[k - ka:]).transpose(1, 0, 2).reshape(h, ka * s)
+            T = (per_spoke(A_hs) @ inverse_a).transpose(1, 0, 2).reshape(h, ka * s)
             schur = A_hh - T @ A_sh
             C_eff, K_eff = C_hh - T @ C_sh, K_hh - T @ K_sh
-            spoke_columns = -(per_spoke(A_hs) @ P[k - ka:])  # (ka, h, 3s)
+            spoke_columns = -(per_spoke(A_hs) @ P_a)  # (ka, h, 3s)
             spoke_columns[:, :, 1::3] -= per_spoke(C_hs)
             spoke_columns[:, :, 2::3] -= per_spoke(K_hs)
             schur_inverse = explicit_inverse(schur, t)
@@ -335,19 +352,14 @@ class BlockFormer:
             q_first = 1 if mass_couples else 1 + h
             coupling = np.zeros((ka, s, 3 * h))
             read = coupling[:, :, q_first - 1:]
-            np.matmul(inverse[k - ka:], -np.concatenate(([M_sh] if mass_couples else []) + [C_sh, K_sh], axis=1)
+            np.matmul(inverse_a, -np.concatenate(([M_sh] if mass_couples else []) + [C_sh, K_sh], axis=1)
                       .reshape(ka, s, read.shape[2]), out=read)
             coupling = coupling.reshape(ka * s, 3 * h)
             Q = np.concatenate([coupling[:, :h], coupling[:, h:2 * h] * dt, coupling[:, 2 * h:] * (dt * dt)],
                                axis=1)[:, q_first - 1:].astype(self.work)
         else:
             G = _interleaved(explicit_inverse(A_hh, t), C_hh, K_hh) if h else np.zeros((0, 0))
-        R, H_read, D_hub = self._output_rows(output_blocks, spoke_dofs, hub, P, coupling, ka)
-        _acceleration_rows(G, dt)
-        G_hub = np.empty((h + 1, G.shape[1]), dtype=self.work)
-        G_hub[1:] = G
-        G_hub[0] = G.sum(axis=0)
-        return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, q_first, R, H_read, D_hub)
+        return G, Q, q_first, coupling
 
     def _form_spokes(self, M, C, K, spoke_dofs: np.ndarray, t: float):
         """The spokes' ``A_ss⁻¹`` and ``P = A_ss⁻¹[I, −C_ss, −K_ss]`` (unscaled, and on the held

@@ -260,32 +260,39 @@ class SampledIrregularity(TrackInput):
         self._blocks = None
         if positions is not None and np.size(positions):
             positions = np.asarray(positions, dtype=float)
-            points = positions[0].size
-            self._blocks = StepBlocks(positions, self._read_steps, points * profiles.series.rows * 3 * 8, axis=1)
+            nv = positions.shape[1]
+            self._blocks = StepBlocks(positions, self._read_steps, 3 * nv * N_CONTACT * self.n_columns * 8)
 
     def track(self, step):
         return self.at(step.contact.x)
 
     def at(self, x: np.ndarray):
         """(r, ṙ, r̈) (Nv, 12, width) under wheelsets at positions ``x`` (Nv, 4) m."""
-        nv, count = x.shape[0], self.profiles.n_samples
         values = None if self._blocks is None else self._blocks.values(x)
-        if values is None:
-            values = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
+        if values is not None:
+            return tuple(values)
+        read = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
+        return tuple(part[0] for part in self._laid_out(read, 1, x.shape[0]))
+
+    def _laid_out(self, values, steps: int, nv: int) -> list[np.ndarray]:
+        """The three orders as the engine reads them, (steps, Nv, 12, width) each, times V^k and
+        padded: ``values`` the interpolated rows (3s + c, (steps, Nv, 4)) of :meth:`_read_steps`."""
+        count = self.profiles.n_samples
         out = []
         for order, part in enumerate(values):
-            padded = np.zeros((nv, N_CONTACT, self.n_columns))
-            lined = part.reshape(count, N_WHEELSET_COORDINATES, nv, N_WHEELSETS).transpose(2, 3, 1, 0)
-            lined = lined.reshape(nv, N_CONTACT, count)
-            np.multiply(lined, self.speed**order, out=padded[:, :, self.offset : self.offset + count])
+            padded = np.zeros((steps, nv, N_CONTACT, self.n_columns))
+            lined = part.reshape(count, N_WHEELSET_COORDINATES, steps, nv, N_WHEELSETS).transpose(2, 3, 4, 1, 0)
+            np.multiply(lined.reshape(steps, nv, N_CONTACT, count), self.speed**order,
+                        out=padded[..., self.offset : self.offset + count])
             out.append(padded)
-        return tuple(out)
+        return out
 
     def _read_steps(self, first: int, stop: int) -> list[np.ndarray]:
-        """The three orders at the wheelsets of steps first … stop − 1: (rows, steps, points) each."""
+        """The three orders under the wheelsets of steps first … stop − 1, laid out as
+        :meth:`at` returns them: (steps, Nv, 12, width) each."""
         positions = self._blocks.keys[first:stop]
         values = self.profiles.series.interpolate(positions.ravel(), (0, 1, 2))
-        return [v.reshape(v.shape[0], stop - first, -1) for v in values]
+        return self._laid_out(values, stop - first, positions.shape[1])
 
 
 class HarmonicLines(TrackInput):
