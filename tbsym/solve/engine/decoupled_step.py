@@ -259,6 +259,7 @@ class BlockFormer:
         self.n, self.n_out, self.work = n, n_out, work
         self.dt, self.gamma, self.beta = dt, gamma, beta
         self._pattern = None
+        self._pattern_buffers = (np.empty((n, n), dtype=bool), np.empty((n, n), dtype=bool))
         self._plan = None  # (order, runs, count, size, attached, whether M couples them to the hub)
         self._hub = None  # of the largest component, kept while it cuts
         self._spoke_inputs = None  # what the spokes' blocks were formed from
@@ -266,10 +267,13 @@ class BlockFormer:
 
     def _replan(self, M, C, K) -> None:
         """The DOF order for the parts of (M, C, K): detached spokes, attached spokes, hub."""
-        pattern = (M != 0.0) | (C != 0.0) | (K != 0.0)
+        pattern, scratch = self._pattern_buffers  # every step: no temporaries of n² values
+        np.not_equal(M, 0.0, out=pattern)
+        for matrix in (C, K):
+            np.logical_or(pattern, np.not_equal(matrix, 0.0, out=scratch), out=pattern)
         if self._pattern is not None and np.array_equal(pattern, self._pattern):
             return
-        self._pattern = pattern
+        self._pattern, self._pattern_buffers = pattern, (np.empty_like(pattern), scratch)
         core, *outside = uncoupled_parts(M, C, K)
         if core.size <= MAX_SPOKE_SIZE:  # no hub: the core is a part like the others
             hub, runs = core[:0], [core] + outside
@@ -299,6 +303,8 @@ class BlockFormer:
         ka = int(sum(attached))
         mass_couples = bool(ka) and bool(np.any(M[np.ix_(np.concatenate(spokes[len(spokes) - ka:]), hub)]))
         self._plan = (order, _runs(order), len(spokes), size, ka, mass_couples)
+        spoke_dofs = order[: len(spokes) * size].reshape(len(spokes), size)
+        self._spoke_index = spoke_dofs[:, :, None] * self.n + spoke_dofs[:, None, :]  # flat, into an n × n matrix
         self._spoke_inputs = None
 
     def form(self, M, C, K, output_blocks, t: float) -> DecoupledBlocks:
@@ -364,8 +370,7 @@ class BlockFormer:
     def _form_spokes(self, M, C, K, spoke_dofs: np.ndarray, t: float):
         """The spokes' ``A_ss⁻¹`` and ``P = A_ss⁻¹[I, −C_ss, −K_ss]`` (unscaled, and on the held
         state with the checksum row), formed again only when their matrices changed."""
-        index = spoke_dofs[:, :, None], spoke_dofs[:, None, :]
-        inputs = [M[index], C[index], K[index]]
+        inputs = [np.take(matrix, self._spoke_index) for matrix in (M, C, K)]  # (k, s, s) each
         if self._spoke_inputs is not None and all(np.array_equal(a, b) for a, b in zip(inputs, self._spoke_inputs)):
             return self._spokes
         self._spoke_inputs = inputs
