@@ -94,9 +94,14 @@ def uncoupled_parts(M, C, K) -> list[np.ndarray]:
     A bridge mode that nothing couples is a run of one. The largest component (the bridge with
     the vehicles on it) is taken out first because it spans the DOFs of the vehicles still before it.
     """
-    label = _labels((M != 0.0) | (C != 0.0) | (K != 0.0))
+    return _parts_of((M != 0.0) | (C != 0.0) | (K != 0.0))
+
+
+def _parts_of(pattern: np.ndarray) -> list[np.ndarray]:
+    """:func:`uncoupled_parts` of a pattern."""
+    label = _labels(pattern)
     core = np.flatnonzero(label == np.argmax(np.bincount(label)))
-    rest = np.setdiff1d(np.arange(M.shape[0]), core)
+    rest = np.setdiff1d(np.arange(pattern.shape[0]), core)
     return [core] + _runs_of(rest, label[rest])
 
 
@@ -274,7 +279,7 @@ class BlockFormer:
         if self._pattern is not None and np.array_equal(pattern, self._pattern):
             return
         self._pattern, self._pattern_buffers = pattern, (np.empty_like(pattern), scratch)
-        core, *outside = uncoupled_parts(M, C, K)
+        core, *outside = _parts_of(pattern)
         if core.size <= MAX_SPOKE_SIZE:  # no hub: the core is a part like the others
             hub, runs = core[:0], [core] + outside
         else:

@@ -59,17 +59,16 @@ class StepBlocks:
 
     ``keys`` (nt, …): what identifies each step of the run (its time, or its wheelset
     positions); ``read(first, stop)``: the values of steps first … stop − 1, a list of arrays
-    whose axis ``axis`` runs over those steps; ``bytes_per_step``: their size for one step.
+    whose first axis runs over those steps; ``bytes_per_step``: their size for one step.
     A key equal to the step a marching run asks for next (or the last one again) is served from
     the block; any other key gets None (the caller reads it alone). The values are read point by
     point, so a block gives a step the values of a read of that step alone, bit for bit.
     """
 
-    def __init__(self, keys: np.ndarray, read, bytes_per_step: int, axis: int = 0):
+    def __init__(self, keys: np.ndarray, read, bytes_per_step: int):
         self.keys = keys
         self.read = read
         self.block_steps = int(max(1, READ_AHEAD_BYTES // max(int(bytes_per_step), 1)))
-        self.axis = axis
         self._held = range(0)
         self._values: list[np.ndarray] = []
         self._expected = 0
@@ -86,8 +85,7 @@ class StepBlocks:
             for values in self._values:
                 values.flags.writeable = False  # the steps get views of the block
         self._expected = index + 1
-        at = (slice(None),) * self.axis + (index - self._held.start,)
-        return [values[at] for values in self._values]
+        return [values[index - self._held.start] for values in self._values]
 
     def _step_of(self, key: np.ndarray) -> int | None:
         if key.shape != self.keys.shape[1:]:

@@ -308,10 +308,8 @@ class TrainBridgeSystem:
         if self.n_vehicles == 0:
             F[...] = 0.0
             return F
-        rates = np.concatenate([r, rd], axis=1)  # (Nv, 24, k), in the precision of the block
-        if F.dtype in (np.float32, np.complex64):
-            rates = rates.astype(np.complex64 if np.iscomplexobj(rates) else np.float32)
-        F[: self.n_vehicle_dof] = real_times(self._vehicle_input_rows, rates).reshape(-1, k)
+        real_times(self._vehicle_input_rows, np.concatenate([r, rd], axis=1),  # (Nv, 24, k)
+                   out=F[: self.n_vehicle_dof].reshape(self.n_vehicles, N_FREE, k))
         vehicles = slice(None) if contact is None else on_bridge_range(contact)
         if vehicles is None:
             F[self.bridge_slice] = 0.0
