@@ -514,6 +514,27 @@ def test_irregularity_seeds_and_tables_are_reproducible():
     assert not np.allclose(track.sample(2, seed=5).evaluate(x), part.evaluate(x))
 
 
+def test_float32_tables_give_the_float64_values_to_float32_rounding():
+    # a run in single precision reads float32 tables: the FFT in complex64 and the interpolation in
+    # float32 round at a few 1e-7 of the sup; a table or weight in the wrong place would be far off
+    x = np.random.default_rng(0).uniform(-400.0, 900.0, 3000)
+    track = TrackIrregularity("german_high")
+    double, single = track.sample(4, seed=9), track.sample(4, seed=9, dtype=np.float32)
+    for derivative in (0, 1, 2):
+        reference, values = double.evaluate(x, derivative), single.evaluate(x, derivative)
+        assert values.dtype == np.float32
+        assert np.all(np.abs(values - reference).max(axis=-1) <= 2e-6 * np.abs(reference).max(axis=-1))
+    gm = GroundMotion.paper(coherence=0.6, apparent_velocity=600.0)
+    t = np.arange(0.0, 20.0, 0.01)
+    double, single = gm.sample(t, [0.0, 100.0], 3, seed=2), gm.sample(t, [0.0, 100.0], 3, seed=2, dtype=np.float32)
+    for quantity in ("acceleration", "velocity", "displacement"):
+        reference, values = getattr(double, quantity), getattr(single, quantity)
+        assert values.dtype == np.float32
+        assert np.all(np.abs(values - reference).max(axis=-1) <= 2e-6 * np.abs(reference).max(axis=-1))
+    with pytest.raises(InputError, match="float64 or float32"):
+        HarmonicSeries(np.array([1.0, 2.0]), np.ones((1, 2)), np.ones((1, 2)), dtype=np.float16)
+
+
 def test_quintic_hermite_weights_reproduce_quintics():
     rng = np.random.default_rng(2)
     coefficients = rng.normal(size=6)

@@ -175,6 +175,26 @@ def test_chunk_columns_do_not_depend_on_the_run_width_or_on_their_neighbours(pla
     np.testing.assert_array_equal(narrow.v0[:, irr], wide.v0[:, 128 + 3 : 128 + 7])
 
 
+def test_samples_take_the_precision_of_the_run(plan):
+    # single precision reads float32 tables (the loads are float32 anyway), double float64 ones:
+    # the same samples to float32 rounding
+    precisions = {}
+    for precision in ("single", "double"):
+        case = dataclasses.replace(plan.case, precision=precision)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            precisions[precision] = chunk_inputs(plan_case(case), seed=5, first=3, count=4, width=64).input_sets
+    x = plan.model.train.wheelset_x(0.7)
+    for kind, expected in (("single", np.float32), ("double", np.float64)):
+        ground, track = precisions[kind]
+        assert all(part.dtype == expected for part in ground.at_lags(0.8, np.array([0.0, 0.1])) + track.at(x))
+    for single, double in ((precisions["single"][0].at_lags(0.8, np.array([0.0, 0.1])),
+                            precisions["double"][0].at_lags(0.8, np.array([0.0, 0.1]))),
+                           (precisions["single"][1].at(x), precisions["double"][1].at(x))):
+        for a, b in zip(single, double):
+            assert np.abs(a - b).max() <= 2e-6 * np.abs(b).max()
+
+
 def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, monkeypatch):
     from tbsym.solve.excitation import samples
 

@@ -386,11 +386,13 @@ class GroundMotion:
         first_sample: int = 0,
         n_frequencies: int = DEFAULT_EARTHQUAKE_LINES,
         tolerance: float = 1e-6,
+        dtype=np.float64,
     ) -> HarmonicSeries:
         """The unmodulated accelerations x(τ) (m/s², τ in s) of the samples, before lags and ge.
 
         Rows ``2·s + c`` = sample ``first_sample + s``, component c (0 lateral, 1 vertical);
-        orders −1 and −2 are the harmonic-wise velocity (m/s) and displacement (m).
+        orders −1 and −2 are the harmonic-wise velocity (m/s) and displacement (m); ``dtype``
+        (float64 or float32) that of the tables and values.
         """
         n_samples, seed, first_sample, n_frequencies = check_sampling(n_samples, seed, first_sample, n_frequencies)
         tolerance = check_number("tolerance", tolerance, minimum=1e-14, maximum=1e-1)
@@ -400,7 +402,7 @@ class GroundMotion:
         normals = standard_normals(seed, first_sample, n_samples, EARTHQUAKE_STREAM, (2, 2, n_frequencies))
         cos_amplitude = np.einsum("ncm,smn->scn", factor, normals[:, 0]).reshape(2 * n_samples, n_frequencies)
         sin_amplitude = np.einsum("ncm,smn->scn", factor, normals[:, 1]).reshape(2 * n_samples, n_frequencies)
-        return HarmonicSeries(omega, cos_amplitude, sin_amplitude, tolerance)
+        return HarmonicSeries(omega, cos_amplitude, sin_amplitude, tolerance, dtype)
 
     def sample(
         self,
@@ -413,6 +415,7 @@ class GroundMotion:
         quantities=QUANTITIES,
         tolerance: float = 1e-6,
         out: dict | None = None,
+        dtype=np.float64,
     ) -> GroundMotionSamples:
         """Ground acceleration, velocity and displacement samples at every foundation.
 
@@ -432,8 +435,8 @@ class GroundMotion:
         x is interpolated from an FFT table (:class:`HarmonicSeries`); relative to the sup of
         each stationary quantity the error is at most ``tolerance`` (default 1e-6).
         ``quantities`` selects the arrays computed (the others are None); ``out`` optionally
-        maps them to preallocated C-contiguous ``(n_samples, N, 2, nt)`` float64 arrays (for
-        repeated calls). Sample s of the result is global sample ``first_sample + s`` (see
+        maps them to preallocated C-contiguous ``(n_samples, N, 2, nt)`` arrays of ``dtype``
+        (float64 or float32, the precision of the tables and values; for repeated calls). Sample s of the result is global sample ``first_sample + s`` (see
         :mod:`tbsym.solve.excitation.spectral_sampling` on seeds).
         """
         n_samples, seed, first_sample, n_frequencies = check_sampling(n_samples, seed, first_sample, n_frequencies)
@@ -463,22 +466,23 @@ class GroundMotion:
             )
         n_found, nt = tau.shape
         shape = (n_samples, n_found, 2, nt)
+        dtype = np.dtype(dtype)
         outputs = {}
         for q in quantities:
             given = None if out is None else out.get(q)
             bad = given is not None and (
-                given.shape != shape or not given.flags.c_contiguous or given.dtype != np.float64
+                given.shape != shape or not given.flags.c_contiguous or given.dtype != dtype
             )
             if bad:
-                raise InputError(f"out[{q!r}]: expected a C-contiguous float64 array of shape {shape}")
-            outputs[q] = np.empty(shape) if given is None else given
+                raise InputError(f"out[{q!r}]: expected a C-contiguous {dtype} array of shape {shape}")
+            outputs[q] = np.empty(shape, dtype) if given is None else given
         chunk = int(max(1, BYTES_PER_BLOCK // (8 * 2 * max(tau.size, 1))))
-        buffers = [np.empty((2 * min(chunk, n_samples), tau.size)) for _ in quantities]
+        buffers = [np.empty((2 * min(chunk, n_samples), tau.size), dtype) for _ in quantities]
         for s0 in range(0, n_samples, chunk):
             count = min(chunk, n_samples - s0)
-            series = self.stationary_series(count, seed, first_sample + s0, n_frequencies, tolerance)
+            series = self.stationary_series(count, seed, first_sample + s0, n_frequencies, tolerance, dtype)
             if buffers[0].shape[0] != 2 * count:
-                buffers = [np.empty((2 * count, tau.size)) for _ in quantities]
+                buffers = [np.empty((2 * count, tau.size), dtype) for _ in quantities]
             for q, values in zip(quantities, series.interpolate(tau, orders, out=buffers)):
                 # values: (2·count, N·nt) -> (count, N, 2, nt), modulated with the lag
                 lagged = values.reshape(count, 2, n_found, nt).transpose(0, 2, 1, 3)

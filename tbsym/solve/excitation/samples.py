@@ -128,7 +128,7 @@ class _SampledGround(GroundInput):
             motion = self.read_times(times.ravel(), np.tile(np.arange(n), stop - first))
             return [part.reshape(stop - first, n, 2, self.n_columns) for part in motion]
 
-        self._blocks = StepBlocks(run_times, read, 3 * n * 2 * self.n_columns * 8)
+        self._blocks = StepBlocks(run_times, read, 3 * n * 2 * self.n_columns * self.histories[0].itemsize)
 
 
 class LaggedGroundSamples(_SampledGround):
@@ -185,9 +185,11 @@ def _modulated_reads(samples, times: np.ndarray, pick) -> tuple[np.ndarray, ...]
     base = np.clip(np.floor(position).astype(int), 1, nt - 3)
     weights = cubic_weights(position - base)[:, :, None, None]  # (n, 4, 1, 1)
     envelope = np.asarray(samples.modulation(times), dtype=float)[:, None, None]
+    dtype = samples.histories[0].dtype  # float32 tables: float32 arithmetic, no cast per element
+    weights, envelope = weights.astype(dtype, copy=False), envelope.astype(dtype, copy=False)
     out = []
     for history in samples.histories:
-        values = np.zeros((times.size, 2, samples.n_columns))
+        values = np.zeros((times.size, 2, samples.n_columns), dtype)
         live = values[:, :, samples.offset : samples.offset + samples.n_samples]
         term = np.empty_like(live)
         for j, offset in enumerate(range(-1, 3)):
@@ -259,7 +261,8 @@ class SampledIrregularity(TrackInput):
         if positions is not None and np.size(positions):
             positions = np.asarray(positions, dtype=float)
             nv = positions.shape[1]
-            self._blocks = StepBlocks(positions, self._read_steps, 3 * nv * N_CONTACT * self.n_columns * 8)
+            itemsize = profiles.series.dtype.itemsize
+            self._blocks = StepBlocks(positions, self._read_steps, 3 * nv * N_CONTACT * self.n_columns * itemsize)
 
     def track(self, step):
         return self.at(step.contact.x)
@@ -278,7 +281,7 @@ class SampledIrregularity(TrackInput):
         count = self.profiles.n_samples
         out = []
         for order, part in enumerate(values):
-            padded = np.zeros((steps, nv, N_CONTACT, self.n_columns))
+            padded = np.zeros((steps, nv, N_CONTACT, self.n_columns), part.dtype)
             lined = part.reshape(count, N_WHEELSET_COORDINATES, steps, nv, N_WHEELSETS).transpose(2, 3, 4, 1, 0)
             np.multiply(lined.reshape(steps, nv, N_CONTACT, count), self.speed**order,
                         out=padded[..., self.offset : self.offset + count])

@@ -92,8 +92,9 @@ class RandomSource(ABC):
         the input set and each column's node index (columns sorted by node)."""
 
     @abstractmethod
-    def sampler(self, system, time: np.ndarray) -> SourceSampler:
-        """A :class:`SourceSampler` on the uniform times ``time`` (s)."""
+    def sampler(self, system, time: np.ndarray, dtype=np.float64) -> SourceSampler:
+        """A :class:`SourceSampler` on the uniform times ``time`` (s) whose sample tables and
+        values are of ``dtype`` (float64, or float32 for a run in single precision)."""
 
     def attrs(self) -> dict:
         """What a result records of the source (e.g. which earthquake input)."""
@@ -143,8 +144,8 @@ class EarthquakeSource(RandomSource):
             self.spatial.lags(), self.spatial.modulation, ve)
         return columns, node
 
-    def sampler(self, system, time, n_lines: int = DEFAULT_EARTHQUAKE_LINES) -> "EarthquakeSampler":
-        return EarthquakeSampler(self, system, np.asarray(time, dtype=float), n_lines)
+    def sampler(self, system, time, dtype=np.float64, n_lines: int = DEFAULT_EARTHQUAKE_LINES) -> "EarthquakeSampler":
+        return EarthquakeSampler(self, system, np.asarray(time, dtype=float), n_lines, dtype)
 
     def attrs(self) -> dict:
         return {"earthquake_input": "spatially varying (2N x 2N)" if self.spatial is not None else "wave passage"}
@@ -155,8 +156,9 @@ class EarthquakeSampler(SourceSampler):
     left abutment (or, spatially varying, of every foundation), drawn on the run's times from
     before t0 by the largest lag, read by every ground point at its own lag."""
 
-    def __init__(self, source: EarthquakeSource, system, time: np.ndarray, n_lines: int):
+    def __init__(self, source: EarthquakeSource, system, time: np.ndarray, n_lines: int, dtype=np.float64):
         self.motion = source.motion
+        self.dtype = np.dtype(dtype)  # of the wave-passage tables (the spatial ones are float64)
         # a fully coherent spatial table (γ ≡ 1, one site) is exactly the wave-passage input
         spatial = source.spatial
         self.spatial = None if spatial is None or spatial.is_fully_coherent else spatial
@@ -182,15 +184,15 @@ class EarthquakeSampler(SourceSampler):
                                         self.spatial.modulation, width, offset, apparent_velocity=ve,
                                         run_times=self.run_times)
         stationary = replace(self.motion, modulation=Unmodulated())
-        samples = stationary.sample(self.times, [0.0], count, seed, first, self.n_lines)
+        samples = stationary.sample(self.times, [0.0], count, seed, first, self.n_lines, dtype=self.dtype)
         histories = [np.ascontiguousarray(samples[q][:, 0].transpose(2, 1, 0))  # (nt, 2, count)
                      for q in ("displacement", "velocity", "acceleration")]
         return LaggedGroundSamples(self.times[0], self.dt, histories, self.motion.modulation, width, offset,
                                    foundation_x=self.foundation_x, apparent_velocity=ve, run_times=self.run_times)
 
     def bytes_per_sample(self) -> int:
-        processes = 1 if self.spatial is None else self.spatial.n_foundations
-        return 2 * 3 * 2 * processes * self.times.size * 8  # the samples and their time-major copy
+        processes, itemsize = (1, self.dtype.itemsize) if self.spatial is None else (self.spatial.n_foundations, 8)
+        return 2 * 3 * 2 * processes * self.times.size * itemsize  # the samples and their time-major copy
 
     def attrs(self) -> dict:
         return {"n_lines_earthquake": self.n_lines}
@@ -227,16 +229,17 @@ class IrregularitySource(RandomSource):
                                      wheelset_lag=system.train.wheelset_lag)
         return columns, node
 
-    def sampler(self, system, time, n_lines: int = DEFAULT_IRREGULARITY_LINES) -> "IrregularitySampler":
-        return IrregularitySampler(self, system, np.asarray(time, dtype=float), n_lines)
+    def sampler(self, system, time, dtype=np.float64, n_lines: int = DEFAULT_IRREGULARITY_LINES) -> "IrregularitySampler":
+        return IrregularitySampler(self, system, np.asarray(time, dtype=float), n_lines, dtype)
 
 
 class IrregularitySampler(SourceSampler):
     """Irregularity samples: three profiles per sample, each a finite sum of spectral lines
     (:meth:`TrackIrregularity.sample`), tabulated over the wheelsets' range of the run."""
 
-    def __init__(self, source: IrregularitySource, system, time: np.ndarray, n_lines: int):
+    def __init__(self, source: IrregularitySource, system, time: np.ndarray, n_lines: int, dtype=np.float64):
         self.irregularity = source.irregularity
+        self.dtype = np.dtype(dtype)
         self.speed = float(source.speed)
         self.n_lines = int(n_lines)
         x = system.train.wheelset_x(time)
@@ -246,7 +249,7 @@ class IrregularitySampler(SourceSampler):
             self.steady_lines = HarmonicLines(self.irregularity.spectral_lines(self.n_lines)[0], self.speed)
 
     def inputs(self, seed, first, count, width, offset):
-        profiles = self.irregularity.sample(count, seed, first, self.n_lines)
+        profiles = self.irregularity.sample(count, seed, first, self.n_lines, dtype=self.dtype)
         profiles.prepare(*self.x_range)
         return SampledIrregularity(profiles, self.speed, width, offset, positions=self.positions)
 
@@ -263,7 +266,7 @@ class IrregularitySampler(SourceSampler):
     def bytes_per_sample(self) -> int:
         step = self.irregularity.sample(1, 0, n_frequencies=self.n_lines).grid_step
         n_nodes = int((self.x_range[1] - self.x_range[0]) / step) + 8
-        tables = 5 * 3 * 8 * n_nodes  # interpolation tables of orders 0…4, 3 components
+        tables = 5 * 3 * self.dtype.itemsize * n_nodes  # interpolation tables of orders 0…4, 3 components
         return int(tables + 2 * 3 * self.n_lines * 8)  # and the line coefficients (steady start)
 
     def attrs(self) -> dict:

@@ -117,14 +117,22 @@ class HarmonicSeries:
     inequality for a series band-limited to ω_max): ``|error| ≤ error_bound · sup_x |f^(k)|``
     with ``error_bound = (ω_max·h)⁶/46080 ≤ tolerance``. :meth:`exact` sums the lines
     directly. The series repeats with period ``2π/Δω`` up to a phase.
+
+    ``dtype``: float64 (default) or float32, the tables' and the interpolated values' precision.
+    float32 halves the tables and their FFTs cost a third (complex64) for a run in single
+    precision, whose loads are float32 anyway: the rounding, about 1e-7 of the RMS, is an order
+    under the interpolation bound at the default tolerance.
     """
 
     _ROW_BLOCK = 96  # rows per table block: keeps the table rows a point reads in cache (tuned)
     _POINT_BLOCK = 1024
 
-    def __init__(self, frequencies, cos_amplitude, sin_amplitude, tolerance: float = 1e-6):
+    def __init__(self, frequencies, cos_amplitude, sin_amplitude, tolerance: float = 1e-6, dtype=np.float64):
         from scipy.fft import next_fast_len
 
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise InputError(f"HarmonicSeries: dtype = {self.dtype}: expected float64 or float32")
         self.frequencies = np.asarray(frequencies, dtype=float)
         self.cos_amplitude = np.asarray(cos_amplitude, dtype=float)
         self.sin_amplitude = np.asarray(sin_amplitude, dtype=float)
@@ -189,11 +197,11 @@ class HarmonicSeries:
         orders = list(orders)
         flat = np.asarray(x, dtype=float).ravel()
         if flat.size == 0:
-            return [np.zeros((self.rows, 0)) for _ in orders]
+            return [np.zeros((self.rows, 0), self.dtype) for _ in orders]
         self.prepare(flat.min(), flat.max(), orders)
         h, m = self.grid_step, self._n_nodes
         if out is None:
-            out = [np.empty((self.rows, flat.size)) for _ in orders]
+            out = [np.empty((self.rows, flat.size), self.dtype) for _ in orders]
         # points in chunks so that each (points × block rows) product is transposed in cache
         for p0 in range(0, flat.size, self._POINT_BLOCK):
             s = flat[p0 : p0 + self._POINT_BLOCK] / h
@@ -202,7 +210,7 @@ class HarmonicSeries:
             left = node.astype(np.int64) - self._first_node
             # columns in the stacked table [f; h·f'; h²·f''], two bracketing nodes each
             columns = np.stack([left, left + 1, m + left, m + left + 1, 2 * m + left, 2 * m + left + 1], axis=1)
-            data = np.stack([w[0], w[3], h * w[1], h * w[4], h * h * w[2], h * h * w[5]], axis=1)
+            data = np.stack([w[0], w[3], h * w[1], h * w[4], h * h * w[2], h * h * w[5]], axis=1).astype(self.dtype, copy=False)
             weights = csr_array((data.ravel(), columns.ravel(), np.arange(0, 6 * s.size + 1, 6)), shape=(s.size, 3 * m))
             p1 = p0 + s.size
             for b, stack in enumerate(self._blocks):
@@ -225,19 +233,25 @@ class HarmonicSeries:
         nodes = self._first_node + np.arange(self._n_nodes)
         columns = np.mod(nodes, length)
         contiguous = columns[-1] - columns[0] == self._n_nodes - 1
-        carrier = np.exp(1j * self.frequencies[0] * (nodes * self.grid_step))
+        complex_type = np.result_type(self.dtype, np.complex64)
+        scaled_carrier = (np.exp(1j * self.frequencies[0] * (nodes * self.grid_step)) * length).astype(complex_type)
         orders = range(self._orders[0], self._orders[1] + 1)
         factors = [(1j * self.frequencies) ** k for k in orders]
-        fft_rows = max(1, min(self._ROW_BLOCK, BYTES_PER_BLOCK // (16 * length)))
+        nf = self.frequencies.size
+        fft_rows = max(1, min(self._ROW_BLOCK, BYTES_PER_BLOCK // (complex_type.itemsize * length)))
+        # the lines written into a zero-padded buffer: ifft(…, n=length) would pad a copy per call
+        padded = np.zeros((fft_rows, length), complex_type)
         self._blocks = []
         for r0 in range(0, self.rows, self._ROW_BLOCK):
             r1 = min(r0 + self._ROW_BLOCK, self.rows)
-            stack = np.empty((len(factors), self._n_nodes, r1 - r0))
+            stack = np.empty((len(factors), self._n_nodes, r1 - r0), self.dtype)
             for f0 in range(r0, r1, fft_rows):
                 f1 = min(f0 + fft_rows, r1)
                 base = self.cos_amplitude[f0:f1] - 1j * self.sin_amplitude[f0:f1]
+                lines = padded[: f1 - f0]
                 for j, factor in enumerate(factors):
-                    g = ifft(base * factor, n=length, axis=-1, workers=-1)
+                    np.multiply(base, factor, out=lines[:, :nf], casting="same_kind")
+                    g = ifft(lines, axis=-1, workers=-1)
                     g = g[:, columns[0] : columns[0] + self._n_nodes] if contiguous else g[:, columns]
-                    stack[j, :, f0 - r0 : f1 - r0] = (g * (carrier * length)).real.T
+                    stack[j, :, f0 - r0 : f1 - r0] = (g * scaled_carrier).real.T
             self._blocks.append(stack)

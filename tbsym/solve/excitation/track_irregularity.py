@@ -82,8 +82,9 @@ class IrregularitySamples:
         """``d^k r/dx^k`` at ``x`` (m, any shape), interpolated: ``(n_samples, 3, *x.shape)``.
 
         Units m/m^k (alignment, vertical profile) and rad/m^k (cross level); time derivatives
-        along a train at speed V are V^k times these (Eq. 33). ``out``: optional C-contiguous
-        float array of the result's shape to write into (saves page faults when called in a loop).
+        along a train at speed V are V^k times these (Eq. 33), in the series' dtype. ``out``:
+        optional C-contiguous array of the result's shape and dtype to write into (saves page
+        faults when called in a loop).
         Each call has a fixed cost per block of 96 rows: ask for many positions at once (for
         example all wheelsets over a few hundred time steps) rather than one step at a time.
         """
@@ -92,8 +93,9 @@ class IrregularitySamples:
         if not np.all(np.isfinite(x)):
             raise InputError("x: expected finite positions (m)")
         shape = (self.n_samples, 3) + x.shape
-        if out is not None and (out.shape != shape or not out.flags.c_contiguous or out.dtype != np.float64):
-            raise InputError(f"out: expected a C-contiguous float64 array of shape {shape}")
+        dtype = self.series.dtype
+        if out is not None and (out.shape != shape or not out.flags.c_contiguous or out.dtype != dtype):
+            raise InputError(f"out: expected a C-contiguous {dtype} array of shape {shape}")
         buffers = None if out is None else [out.reshape(self.series.rows, x.size)]
         (values,) = self.series.interpolate(x, (k,), out=buffers)
         return values.reshape(shape)
@@ -179,12 +181,14 @@ class TrackIrregularity:
         first_sample: int = 0,
         n_frequencies: int = DEFAULT_IRREGULARITY_LINES,
         tolerance: float = 1e-6,
+        dtype=np.float64,
     ) -> IrregularitySamples:
         """Seeded profiles of the three components (see :class:`IrregularitySamples`).
 
         The profiles repeat every 2π·n_frequencies/(Ω_high − Ω_low) metres (≈ 5.4 km by
         default): keep the route shorter. ``tolerance`` bounds the interpolation error of
-        :meth:`IrregularitySamples.evaluate` relative to the sup of the quantity.
+        :meth:`IrregularitySamples.evaluate` relative to the sup of the quantity; ``dtype``
+        (float64 or float32) that of its tables and values (:class:`HarmonicSeries`).
         """
         n_samples, seed, first_sample, n_frequencies = check_sampling(n_samples, seed, first_sample, n_frequencies)
         tolerance = check_number("tolerance", tolerance, minimum=1e-14, maximum=1e-1)
@@ -196,5 +200,6 @@ class TrackIrregularity:
             (normals[:, 0] * amplitude).reshape(3 * n_samples, n_frequencies),
             (normals[:, 1] * amplitude).reshape(3 * n_samples, n_frequencies),
             tolerance,
+            dtype,
         )
         return IrregularitySamples(series, seed, first_sample)

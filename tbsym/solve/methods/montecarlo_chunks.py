@@ -159,7 +159,9 @@ def plan_case(case: Case, sources: list[RandomSource] | None = None) -> McPlan:
 
 
 def _plan(case: Case, model: Model, t: np.ndarray) -> McPlan:
-    samplers = [source.sampler(model.system, t) for source in model.sources]
+    # single precision: float32 sample tables, as the loads they feed
+    dtype = np.float32 if case.precision == "single" else np.float64
+    samplers = [source.sampler(model.system, t, dtype) for source in model.sources]
     plan = McPlan(case, model, t, samplers, [None] * len(samplers))
     plan.steady_gains = [steady_gains(plan, sampler.steady_lines) if sampler.steady_lines is not None else None
                          for sampler in samplers]
