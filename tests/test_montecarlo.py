@@ -195,12 +195,15 @@ def test_samples_take_the_precision_of_the_run(plan):
             assert np.abs(a - b).max() <= 2e-6 * np.abs(b).max()
 
 
-def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, monkeypatch):
+@pytest.mark.parametrize("background", [False, True])
+def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, monkeypatch, background):
     from tbsym.solve.excitation import samples
 
     monkeypatch.setattr(samples, "READ_AHEAD_BYTES", 40_000)  # blocks of a few steps: many block edges
     inputs = chunk_inputs(plan, seed=5, first=3, count=4, width=64)
     ground, track = inputs.input_sets
+    ground.read_in_background(background)
+    track.read_in_background(background)
     assert ground._blocks.block_steps < plan.time.size and track._blocks.block_steps < plan.time.size
     lags = plan.case.earthquake.lags(plan.model.bridge.foundation_x)
     positions = plan.model.train.wheelset_x(plan.time)
@@ -215,6 +218,22 @@ def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, 
     for ahead, alone in zip(ground.foundation_motion(0.0123), ground.at_lags(0.0123, lags)):
         np.testing.assert_array_equal(ahead, alone)
     assert track._blocks.values(positions[3] + 0.01) is None
+
+
+def test_a_block_read_in_the_background_that_fails_raises_at_the_step_that_needs_it():
+    from tbsym.solve.excitation.samples import StepBlocks
+
+    def read(first, stop):
+        if first >= 6:
+            raise RuntimeError(f"cannot read steps {first}…{stop - 1}")
+        return [np.arange(first, stop, dtype=float)[:, None] * np.ones((1, 2))]
+
+    blocks = StepBlocks(np.arange(10.0), read, bytes_per_step=2**30)  # one step per block
+    blocks.background = True
+    for step in range(6):
+        np.testing.assert_array_equal(blocks.values(float(step))[0], [step, step])
+    with pytest.raises(RuntimeError, match="steps 6…6"):
+        blocks.values(6.0)
 
 
 # ---------------------------------------------------------------- the steady start

@@ -44,6 +44,8 @@ Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from tbsym.solve.excitation.inputs import GroundInput, TrackInput, cubic_weights, lags_of
@@ -63,15 +65,22 @@ class StepBlocks:
     A key equal to the step a marching run asks for next (or the last one again) is served from
     the block; any other key gets None (the caller reads it alone). The values are read point by
     point, so a block gives a step the values of a read of that step alone, bit for bit.
+
+    ``background = True``: while a block is served, the next one is read in a thread of its
+    own (two blocks in memory), for a run whose steps are prepared in a thread that would
+    otherwise wait for the reads (:meth:`read_in_background`). ``read`` must then be safe to
+    call from another thread; a read that failed raises at the step that needs it.
     """
 
     def __init__(self, keys: np.ndarray, read, bytes_per_step: int):
         self.keys = keys
         self.read = read
         self.block_steps = int(max(1, READ_AHEAD_BYTES // max(int(bytes_per_step), 1)))
+        self.background = False
         self._held = range(0)
         self._values: list[np.ndarray] = []
         self._expected = 0
+        self._next: _BlockRead | None = None
 
     def values(self, key) -> list[np.ndarray] | None:
         """The values of the run's step whose key is exactly ``key``, or None."""
@@ -79,13 +88,24 @@ class StepBlocks:
         if index is None:
             return None
         if index not in self._held:
-            self._held = range(index, min(index + self.block_steps, self.keys.shape[0]))
-            self._values = []  # one block in memory at a time, as the chunk plan counts
-            self._values = self.read(self._held.start, self._held.stop)
-            for values in self._values:
-                values.flags.writeable = False  # the steps get views of the block
+            self._held = self._block_at(index)
+            self._values = []  # the block before is let go before the next is read
+            pending, self._next = self._next, None
+            self._values = pending.result() if pending is not None and pending.steps == self._held \
+                else self._read(self._held)
+            if self.background and self._held.stop < self.keys.shape[0]:
+                self._next = _BlockRead(self._read, self._block_at(self._held.stop))
         self._expected = index + 1
         return [values[index - self._held.start] for values in self._values]
+
+    def _block_at(self, index: int) -> range:
+        return range(index, min(index + self.block_steps, self.keys.shape[0]))
+
+    def _read(self, steps: range) -> list[np.ndarray]:
+        values = self.read(steps.start, steps.stop)
+        for part in values:
+            part.flags.writeable = False  # the steps get views of the block
+        return values
 
     def _step_of(self, key: np.ndarray) -> int | None:
         if key.shape != self.keys.shape[1:]:
@@ -96,13 +116,47 @@ class StepBlocks:
         return None
 
 
-class _SampledGround(GroundInput):
+class _BlockRead:
+    """One block of :class:`StepBlocks` read in a thread of its own."""
+
+    def __init__(self, read, steps: range):
+        self.steps = steps
+        self._values = self._error = None
+        self._thread = threading.Thread(target=self._run, args=(read,), name="tbsym-read-ahead", daemon=True)
+        self._thread.start()
+
+    def _run(self, read) -> None:
+        try:
+            self._values = read(self.steps)
+        except BaseException as error:  # raised where the block is needed
+            self._error = error
+
+    def result(self) -> list[np.ndarray]:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._values
+
+
+class SteppedReads:
+    """Sample inputs that read a run's steps in blocks (:class:`StepBlocks`)."""
+
+    _blocks: "StepBlocks | None" = None
+
+    def read_in_background(self, enabled: bool = True) -> None:
+        """Read each next block of steps in a thread of its own (:class:`StepBlocks`): for a run
+        prepared in a second thread on two or more cores, where the reads would keep that
+        thread from the rest of a step's work."""
+        if self._blocks is not None:
+            self._blocks.background = bool(enabled)
+
+
+class _SampledGround(SteppedReads, GroundInput):
     """What the earthquake sample inputs share: the foundations read at their lags
     ``foundation_lags`` (N,) s through :meth:`read_times`, a block of the run's steps at a time
     when the run's times are known (:class:`StepBlocks`)."""
 
     foundation_lags: np.ndarray
-    _blocks: "StepBlocks | None" = None
 
     def read_times(self, times: np.ndarray, processes: np.ndarray) -> tuple[np.ndarray, ...]:
         """(disp, vel, acc) of process ``processes[p]`` at ``times[p]`` (s), (P, 2, width) each."""
@@ -237,7 +291,7 @@ class SpatialGroundSamples(_SampledGround):
         return self.read_times(t - lags, np.full(lags.size, self.n_foundations - 1))
 
 
-class SampledIrregularity(TrackInput):
+class SampledIrregularity(SteppedReads, TrackInput):
     """Irregularity profiles read by every wheelset at its own position, ``width`` columns.
 
     ``profiles`` (:class:`~tbsym.solve.excitation.track_irregularity.IrregularitySamples`, c samples) and the speed V

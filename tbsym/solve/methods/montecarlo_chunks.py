@@ -77,7 +77,7 @@ from tbsym.solve.config.sources import case_sources
 from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
 from tbsym.solve.engine.prefetch import prefetch_pays
-from tbsym.solve.excitation.samples import READ_AHEAD_BYTES
+from tbsym.solve.excitation.samples import READ_AHEAD_BYTES, SteppedReads
 from tbsym.solve.excitation.sources import RandomSource, SourceSampler
 from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import Model, build_model, frequency_grids, time_axis
@@ -143,11 +143,12 @@ class McPlan:
 
     def bytes_per_run(self, width: int) -> int:
         """Estimated memory (bytes) of an engine run ``width`` samples wide, besides the samples
-        (with each sampler's read-ahead block, :data:`~tbsym.solve.excitation.samples.READ_AHEAD_BYTES`)."""
+        (with each sampler's two read-ahead blocks, :data:`~tbsym.solve.excitation.samples.READ_AHEAD_BYTES`
+        each: the one served and the next, read in the background)."""
         columns = len(self.samplers) * width
         n = self.model.system.n_dof
         gains = sum(g.nbytes for g in self.steady_gains if g is not None)
-        return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains + len(self.samplers) * READ_AHEAD_BYTES)
+        return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains + 2 * len(self.samplers) * READ_AHEAD_BYTES)
 
 
 def plan_case(case: Case, sources: list[RandomSource] | None = None) -> McPlan:
@@ -285,12 +286,16 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
         if progress is not None:
             progress(step_offset + step, total)
 
+    ahead = prefetch_pays() if prefetch is None else prefetch
+    for input_set in inputs.input_sets:
+        if isinstance(input_set, SteppedReads):  # the preparing thread then waits for no read
+            input_set.read_in_background(ahead)
     n = problem.n_dof
     u0 = np.hstack([inputs.u0, np.zeros((n, 1))])
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
     newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
             output_terms=terms, gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision,
-            prefetch=prefetch_pays() if prefetch is None else prefetch)
+            prefetch=ahead)
     write_recent()
     return histories, mean
 
