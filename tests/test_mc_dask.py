@@ -24,8 +24,8 @@ from tbsym.errors import InputError
 from tbsym.solve.methods import montecarlo, montecarlo_tasks
 from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
 from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
-from tbsym.solve.methods.montecarlo_chunks import plan_case
-from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, peak_between_steps
+from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case, run_chunk, run_chunk_sums
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, StepwiseSums, peak_between_steps
 from tbsym.solve.methods.task_execution import choose_executor
 
 REPO = Path(__file__).resolve().parents[1]
@@ -95,6 +95,54 @@ def test_merged_segment_sums_are_the_one_pass_sums_and_keep_every_sample_extreme
     combined = (mean + samples.sum(axis=1)).reshape(-1, 5)  # the peaks of the summed records
     np.testing.assert_array_equal(whole.maximum[2], peak_between_steps(combined).reshape(9, 3).T)
     assert np.all(whole.maximum[2] >= np.max(mean + samples.sum(axis=1), axis=-1).T)
+
+
+def test_sums_accumulated_step_by_step_are_those_of_sample_after_sample():
+    # the march reduces a chunk as it goes (StepwiseSums): the extremes are those of the records
+    # bit for bit, the sums the same to rounding; harmonics sampled coarsely make many vertices count
+    rng = np.random.default_rng(4)
+    nt = 40
+    t = np.arange(nt)
+    samples = (np.cos(rng.uniform(0.5, 1.4, (7, 2, 3, 1)) * t + rng.uniform(0, 6.3, (7, 2, 3, 1)))
+               + 0.3 * rng.standard_normal((7, 2, 3, nt)))  # sample, source, output, time
+    mean = rng.standard_normal((3, nt))
+    whole = EnsembleSums(("a", "b"), 3, nt, capacity=7)
+    for y in samples:
+        whole.add_sample(list(y), mean)
+    stepwise = StepwiseSums(("a", "b"), 3, nt, 7)
+    for step in range(nt):
+        stepwise.add_step(step, [samples[:, source, :, step].T for source in range(2)], mean[:, step])
+    sums = stepwise.finish()
+    assert sums.count == 7
+    np.testing.assert_array_equal(sums.maximum, whole.maximum)
+    np.testing.assert_array_equal(sums.minimum, whole.minimum)
+    assert np.any(sums.maximum[0] > np.max(mean + samples[:, 0], axis=-1).T)  # vertices between the steps
+    for name in ("a", "b", "combined"):
+        np.testing.assert_allclose(sums.square[name], whole.square[name], rtol=1e-14)
+        np.testing.assert_allclose(sums.linear[name], whole.linear[name], rtol=1e-13, atol=1e-14)
+    with pytest.raises(ValueError, match="expected 0"):
+        StepwiseSums(("a",), 3, nt, 7).add_step(1, [samples[:, 0, :, 1].T], mean[:, 1])
+    with pytest.raises(ValueError, match="1 steps added of 40"):
+        early = StepwiseSums(("a",), 3, nt, 7)
+        early.add_step(0, [samples[:, 0, :, 0].T], mean[:, 0])
+        early.finish()
+
+
+def test_a_chunk_reduced_as_it_marches_is_its_histories_reduced(case_and_plan):
+    _, plan = case_and_plan
+    inputs = chunk_inputs(plan, seed=3, first=0, count=6, width=64)
+    histories, mean = run_chunk(plan, inputs)
+    segments, marched_mean = run_chunk_sums(plan, inputs, [(0, 2), (2, 6)])
+    np.testing.assert_array_equal(marched_mean, mean)
+    for (start, stop), sums in zip([(0, 2), (2, 6)], segments):
+        reference = EnsembleSums(plan.sources, *mean.shape, capacity=stop - start)
+        for j in range(start, stop):
+            reference.add_sample([histories[source][j] for source in plan.sources], mean)
+        np.testing.assert_array_equal(sums.maximum, reference.maximum)
+        np.testing.assert_array_equal(sums.minimum, reference.minimum)
+        for name in reference.names:
+            scale = np.abs(reference.square[name]).max()
+            np.testing.assert_allclose(sums.square[name], reference.square[name], rtol=1e-13, atol=1e-15 * scale)
 
 
 def test_checkpoint_counts_are_segments_of_one_engine_run(case_and_plan, monkeypatch):

@@ -50,6 +50,14 @@ class SourceSampler(ABC):
     """
 
     steady_lines: InputSet | None = None
+    #: The precision of the samples' tables and values (:meth:`set_precision`).
+    dtype = np.dtype(np.float64)
+
+    def set_precision(self, dtype) -> None:
+        """Draw the samples' tables and values in ``dtype``: float64, or float32 for a run in
+        single precision (whose loads are float32). A sampler may keep float64 where its
+        samples cost little."""
+        self.dtype = np.dtype(dtype)
 
     @abstractmethod
     def inputs(self, seed: int, first: int, count: int, width: int, offset: int) -> InputSet:
@@ -92,9 +100,8 @@ class RandomSource(ABC):
         the input set and each column's node index (columns sorted by node)."""
 
     @abstractmethod
-    def sampler(self, system, time: np.ndarray, dtype=np.float64) -> SourceSampler:
-        """A :class:`SourceSampler` on the uniform times ``time`` (s) whose sample tables and
-        values are of ``dtype`` (float64, or float32 for a run in single precision)."""
+    def sampler(self, system, time: np.ndarray) -> SourceSampler:
+        """A :class:`SourceSampler` on the uniform times ``time`` (s)."""
 
     def attrs(self) -> dict:
         """What a result records of the source (e.g. which earthquake input)."""
@@ -144,8 +151,8 @@ class EarthquakeSource(RandomSource):
             self.spatial.lags(), self.spatial.modulation, ve)
         return columns, node
 
-    def sampler(self, system, time, dtype=np.float64, n_lines: int = DEFAULT_EARTHQUAKE_LINES) -> "EarthquakeSampler":
-        return EarthquakeSampler(self, system, np.asarray(time, dtype=float), n_lines, dtype)
+    def sampler(self, system, time, n_lines: int = DEFAULT_EARTHQUAKE_LINES) -> "EarthquakeSampler":
+        return EarthquakeSampler(self, system, np.asarray(time, dtype=float), n_lines)
 
     def attrs(self) -> dict:
         return {"earthquake_input": "spatially varying (2N x 2N)" if self.spatial is not None else "wave passage"}
@@ -156,9 +163,8 @@ class EarthquakeSampler(SourceSampler):
     left abutment (or, spatially varying, of every foundation), drawn on the run's times from
     before t0 by the largest lag, read by every ground point at its own lag."""
 
-    def __init__(self, source: EarthquakeSource, system, time: np.ndarray, n_lines: int, dtype=np.float64):
+    def __init__(self, source: EarthquakeSource, system, time: np.ndarray, n_lines: int):
         self.motion = source.motion
-        self.dtype = np.dtype(dtype)  # of the wave-passage tables (the spatial ones are float64)
         # a fully coherent spatial table (γ ≡ 1, one site) is exactly the wave-passage input
         spatial = source.spatial
         self.spatial = None if spatial is None or spatial.is_fully_coherent else spatial
@@ -191,6 +197,7 @@ class EarthquakeSampler(SourceSampler):
                                    foundation_x=self.foundation_x, apparent_velocity=ve, run_times=self.run_times)
 
     def bytes_per_sample(self) -> int:
+        # the spatial tables are float64 whatever the precision asked
         processes, itemsize = (1, self.dtype.itemsize) if self.spatial is None else (self.spatial.n_foundations, 8)
         return 2 * 3 * 2 * processes * self.times.size * itemsize  # the samples and their time-major copy
 
@@ -229,17 +236,16 @@ class IrregularitySource(RandomSource):
                                      wheelset_lag=system.train.wheelset_lag)
         return columns, node
 
-    def sampler(self, system, time, dtype=np.float64, n_lines: int = DEFAULT_IRREGULARITY_LINES) -> "IrregularitySampler":
-        return IrregularitySampler(self, system, np.asarray(time, dtype=float), n_lines, dtype)
+    def sampler(self, system, time, n_lines: int = DEFAULT_IRREGULARITY_LINES) -> "IrregularitySampler":
+        return IrregularitySampler(self, system, np.asarray(time, dtype=float), n_lines)
 
 
 class IrregularitySampler(SourceSampler):
     """Irregularity samples: three profiles per sample, each a finite sum of spectral lines
     (:meth:`TrackIrregularity.sample`), tabulated over the wheelsets' range of the run."""
 
-    def __init__(self, source: IrregularitySource, system, time: np.ndarray, n_lines: int, dtype=np.float64):
+    def __init__(self, source: IrregularitySource, system, time: np.ndarray, n_lines: int):
         self.irregularity = source.irregularity
-        self.dtype = np.dtype(dtype)
         self.speed = float(source.speed)
         self.n_lines = int(n_lines)
         x = system.train.wheelset_x(time)

@@ -53,8 +53,8 @@ because a sample meets the same floating-point operations in every chunking:
 * a sample's extremes are exact (max/min of the element-wise ``mean + y``;
   :class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums`).
 
-The sums of squares are accumulated sample by sample within a chunk and the chunks' sums added
-in chunk order (each chunk may run on another worker): the same chunk plan gives the same bits,
+The sums of squares are accumulated a step at a time over a chunk's samples (the chunk reduced as
+it marches, :func:`run_chunk_sums`) and the chunks' sums added in chunk order (each chunk may run on another worker): the same chunk plan gives the same bits,
 another chunk size the same numbers to rounding (a relative 1e-16 per chunk). Two runs that
 differ in N (hence in width), or in the number of workers the width was chosen for
 (:func:`chunk_plan`'s ``slots``), agree to rounding only: relative differences of order 1e-6 of
@@ -79,6 +79,7 @@ from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_stat
 from tbsym.solve.engine.prefetch import prefetch_pays
 from tbsym.solve.excitation.samples import READ_AHEAD_BYTES, SteppedReads
 from tbsym.solve.excitation.sources import RandomSource, SourceSampler
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, StepwiseSums
 from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import Model, build_model, frequency_grids, time_axis
 from tbsym.solve.model.output_evaluator import OutputEvaluator
@@ -131,10 +132,12 @@ class McPlan:
         return self.time.size - 1
 
     def bytes_per_sample(self) -> int:
-        """Estimated memory (bytes) of one sample of a chunk: its inputs and output histories (and
-        the block of recent steps they are gathered in)."""
-        histories = len(self.samplers) * len(self.model.outputs) * (self.time.size + HISTORY_BLOCK_STEPS) * 8
-        return int(histories + sum(sampler.bytes_per_sample() for sampler in self.samplers))
+        """Estimated memory (bytes) of one sample of a chunk reduced as it marches
+        (:func:`run_chunk_sums`): its inputs, its outputs at a step per source and the running
+        sums' five arrays per source and combined."""
+        names = len(self.samplers) + (len(self.samplers) > 1)
+        running = (len(self.samplers) + 5 * names) * len(self.model.outputs) * 8
+        return int(running + sum(sampler.bytes_per_sample() for sampler in self.samplers))
 
     def with_case(self, case: Case) -> "McPlan":
         """This plan's model and time axis with the sources of ``case``, a case of the same
@@ -160,9 +163,9 @@ def plan_case(case: Case, sources: list[RandomSource] | None = None) -> McPlan:
 
 
 def _plan(case: Case, model: Model, t: np.ndarray) -> McPlan:
-    # single precision: float32 sample tables, as the loads they feed
-    dtype = np.float32 if case.precision == "single" else np.float64
-    samplers = [source.sampler(model.system, t, dtype) for source in model.sources]
+    samplers = [source.sampler(model.system, t) for source in model.sources]
+    for sampler in samplers:  # single precision: float32 sample tables, as the loads they feed
+        sampler.set_precision(np.float32 if case.precision == "single" else np.float64)
     plan = McPlan(case, model, t, samplers, [None] * len(samplers))
     plan.steady_gains = [steady_gains(plan, sampler.steady_lines) if sampler.steady_lines is not None else None
                          for sampler in samplers]
@@ -247,18 +250,11 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     """Integrate one chunk with the gravity column: per source the outputs (count, n_out, nt) of
     its samples, and the gravity mean (n_out, nt), in the outputs' units. ``prefetch`` the
     engine's (None: where :func:`~tbsym.solve.engine.prefetch.prefetch_pays`)."""
-    case, t, outputs = plan.case, plan.time, plan.model.outputs
-    problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True,
-                                 precision=case.precision)
-    evaluator = OutputEvaluator(plan.model.system, outputs)
-    problem.start(float(t[0]))
-    histories = {source: np.empty((inputs.count, len(outputs), t.size)) for source in inputs.columns}
-    mean = np.empty((len(outputs), t.size))
-    total = t.size if total_steps is None else total_steps
-    gravity = problem.gravity_column
+    n_out, nt = len(plan.model.outputs), plan.time.size
+    histories = {source: np.empty((inputs.count, n_out, nt)) for source in inputs.columns}
     # steps gathered time-major and written sample-major in blocks: a step's values scattered one
     # by one across the (count, n_out, nt) histories would miss the cache at every value
-    recent = {source: np.empty((HISTORY_BLOCK_STEPS, len(outputs), inputs.count)) for source in inputs.columns}
+    recent = {source: np.empty((HISTORY_BLOCK_STEPS, n_out, inputs.count)) for source in inputs.columns}
     held = []  # the steps in ``recent``, in order
 
     def write_recent():
@@ -268,21 +264,64 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
                 histories[source][:, :, steps] = block[: len(held)].transpose(2, 1, 0)
             held.clear()
 
+    def observe(step, parts, mean):
+        if held and (step != held[-1] + 1 or len(held) == HISTORY_BLOCK_STEPS):
+            write_recent()
+        for source, part in parts.items():
+            recent[source][len(held)] = part
+        held.append(step)
+
+    mean = _march(plan, inputs, observe, progress, step_offset, total_steps, prefetch)
+    write_recent()
+    return histories, mean
+
+
+def run_chunk_sums(plan: McPlan, inputs: ChunkInputs, segments: list[tuple[int, int]], progress=None,
+                   step_offset: int = 0, total_steps: int | None = None,
+                   prefetch: bool | None = None) -> tuple[list[EnsembleSums], np.ndarray]:
+    """Integrate one chunk as :func:`run_chunk` does and reduce it as it marches, keeping no
+    histories: the :class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums` of each of
+    ``segments`` (``(start, stop)`` sample ranges of the chunk, in order; each accumulated step
+    by step by :class:`~tbsym.solve.methods.montecarlo_statistics.StepwiseSums`, its extremes
+    those of ``mean + y``) and the gravity mean (n_out, nt), in the outputs' units."""
+    n_out, nt = len(plan.model.outputs), plan.time.size
+    accumulators = [StepwiseSums(plan.sources, n_out, nt, stop - start) for start, stop in segments]
+
+    def observe(step, parts, mean):
+        for (start, stop), accumulator in zip(segments, accumulators):
+            accumulator.add_step(step, [parts[source][:, start:stop] for source in plan.sources], mean)
+
+    mean = _march(plan, inputs, observe, progress, step_offset, total_steps, prefetch)
+    return [accumulator.finish() for accumulator in accumulators], mean
+
+
+def _march(plan: McPlan, inputs: ChunkInputs, observe, progress, step_offset: int, total_steps: int | None,
+           prefetch: bool | None) -> np.ndarray:
+    """The engine run of a chunk: ``observe(step, parts, mean)`` at every step in turn, ``parts``
+    the samples' outputs per source (n_out, count; valid during the call), ``mean`` the gravity
+    mean (n_out,); returns the gravity mean (n_out, nt). Units: the outputs'."""
+    case, t, outputs = plan.case, plan.time, plan.model.outputs
+    problem = TrainBridgeProblem(plan.model.system, inputs.input_sets, gravity=True,
+                                 precision=case.precision)
+    evaluator = OutputEvaluator(plan.model.system, outputs)
+    problem.start(float(t[0]))
+    mean = np.empty((len(outputs), t.size))
+    total = t.size if total_steps is None else total_steps
+    gravity = problem.gravity_column
+    parts = {source: np.empty((len(outputs), inputs.count)) for source in inputs.columns}
+
     def terms(step, time):  # what the outputs add at the time besides the state's response
         return problem.input_outputs(evaluator, time), problem.mean_offset(evaluator, time)
 
-    def observe(step, time, y, terms):
+    def observe_outputs(step, time, y, terms):
         extra, offset = terms
         mean[:, step] = y[:, gravity] + offset
-        if held and (step != held[-1] + 1 or len(held) == HISTORY_BLOCK_STEPS):
-            write_recent()
-        slot = len(held)
         for source, columns in inputs.columns.items():
             if extra is None:
-                recent[source][slot] = y[:, columns]
+                parts[source][...] = y[:, columns]
             else:
-                np.add(y[:, columns], extra[:, columns], out=recent[source][slot])
-        held.append(step)
+                np.add(y[:, columns], extra[:, columns], out=parts[source])
+        observe(step, parts, mean[:, step])
         if progress is not None:
             progress(step_offset + step, total)
 
@@ -293,11 +332,10 @@ def run_chunk(plan: McPlan, inputs: ChunkInputs, progress=None, step_offset: int
     n = problem.n_dof
     u0 = np.hstack([inputs.u0, np.zeros((n, 1))])
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
-    newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe,
+    newmark(problem, t, u0, v0, outputs=problem.output_rows(evaluator), observe_outputs=observe_outputs,
             output_terms=terms, gamma=case.newmark_gamma, beta=case.newmark_beta, precision=case.precision,
             prefetch=ahead)
-    write_recent()
-    return histories, mean
+    return mean
 
 
 # ------------------------------------------------------------------------------------------

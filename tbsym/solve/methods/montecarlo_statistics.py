@@ -120,7 +120,8 @@ def samples_for_half_width(target: float, level: float = CONFIDENCE_LEVEL) -> in
 class EnsembleSums:
     """Sums over samples of y and y² (n_out, nt) per source and for the combined response, and
     (while ``capacity`` lasts) every sample's extremes over time of the whole output ``mean + y``,
-    accumulated one sample at a time in sample order.
+    accumulated one sample at a time in sample order (:meth:`add_sample`), or a step at a time
+    over a segment of samples as the engine marches (:class:`StepwiseSums`).
 
     ``maximum``/``minimum`` (len(names), n_out, capacity): row k of ``names`` (the sources, then
     "combined" when there are several), column i sample i; the unit of each output.
@@ -222,6 +223,75 @@ class EnsembleSums:
         shape = self.square[self.names[0]].shape
         self._square, self._total, self._whole = np.empty(shape), np.empty(shape), np.empty(shape)
         self._peak_scratch = _peak_scratch(*shape)
+
+
+class StepwiseSums:
+    """The :class:`EnsembleSums` of ``count`` consecutive samples accumulated a step at a time
+    as the engine marches (:meth:`add_step`), without their histories: at each step the sums
+    over the samples of y and y², and every sample's running extremes of ``mean + y``, each
+    interior local maximum raised to its parabola's vertex as :func:`peak_between_steps` raises
+    it (the same extremes bit for bit; the sums the same to rounding, summed over the samples
+    at each step instead of sample after sample). :meth:`finish` returns the sums.
+
+    Memory: five (len(names), n_out, count) arrays instead of the count × n_out × nt histories.
+    """
+
+    def __init__(self, sources: tuple[str, ...], n_out: int, nt: int, count: int):
+        self.sums = EnsembleSums(sources, n_out, nt, capacity=count)
+        self.count = int(count)
+        shape = (len(self.sums.names), n_out, self.count)
+        self._whole = [np.empty(shape) for _ in range(3)]  # mean + y at the last three steps
+        self._largest = np.full(shape, -np.inf)
+        self._smallest = np.full(shape, np.inf)
+        self._total = np.empty((n_out, self.count))
+        self._step = 0
+
+    def add_step(self, step: int, parts: list[np.ndarray], mean: np.ndarray) -> None:
+        """Step ``step`` (0, 1, 2, … in turn): ``parts`` the samples' responses to each source,
+        (n_out, count) each in the order of ``sources``; ``mean`` the gravity mean (n_out,); the
+        outputs' units."""
+        if step != self._step:
+            raise ValueError(f"StepwiseSums.add_step: step {step} after {self._step - 1}; expected {self._step}")
+        sums, whole = self.sums, self._whole[step % 3]
+        responses = list(parts)
+        if len(parts) > 1:
+            np.copyto(self._total, parts[0])
+            for y in parts[1:]:
+                self._total += y
+            responses.append(self._total)
+        for row, (name, y) in enumerate(zip(sums.names, responses)):
+            sums.linear[name][:, step] = y.sum(axis=1)
+            sums.square[name][:, step] = np.einsum("ij,ij->i", y, y)
+            np.add(mean[:, None], y, out=whole[row])  # element-wise, as EnsembleSums forms it
+        np.maximum(self._largest, whole, out=self._largest)
+        np.minimum(self._smallest, whole, out=self._smallest)
+        if step >= 2:
+            self._raise_to_vertices(self._whole[(step - 2) % 3], self._whole[(step - 1) % 3], whole)
+        self._step += 1
+
+    def _raise_to_vertices(self, left: np.ndarray, middle: np.ndarray, right: np.ndarray) -> None:
+        # a vertex rises above its middle by at most curvature/8 (see peak_between_steps): only
+        # where that bound passes the extreme so far can it change it
+        bound = np.subtract(middle, left)
+        bound -= right - middle  # the curvature, formed as peak_between_steps forms it
+        bound *= 0.125
+        bound += middle
+        for candidates, extreme, sign in ((bound > self._largest, self._largest, 1.0),
+                                          (bound < self._smallest, self._smallest, -1.0)):
+            index = np.nonzero(candidates)
+            if index[0].size:
+                vertex = sign * _vertex(sign * left[index], sign * middle[index], sign * right[index])
+                extreme[index] = np.maximum(extreme[index], vertex) if sign > 0 else np.minimum(extreme[index], vertex)
+
+    def finish(self) -> EnsembleSums:
+        """The sums of the steps added (every step of the record: their count is nt)."""
+        sums = self.sums
+        if self._step != sums.square[sums.names[0]].shape[1]:
+            raise ValueError(f"StepwiseSums.finish: {self._step} steps added of {sums.square[sums.names[0]].shape[1]}")
+        sums.maximum[...] = self._largest
+        sums.minimum[...] = self._smallest
+        sums.count = self.count
+        return sums
 
 
 def _peak_scratch(n_out: int, nt: int) -> tuple[np.ndarray, np.ndarray] | None:

@@ -1,8 +1,8 @@
 """Monte Carlo chunks as tasks: one chunk integrated and reduced to its ensemble sums, in-process or on a worker.
 
 A task (:class:`ChunkTask`) integrates samples ``first … first + count − 1`` as one engine run
-(:func:`~tbsym.solve.methods.montecarlo_chunks.run_chunk`) and returns, instead of their
-histories (count × n_out × nt numbers, too many to ship), the ensemble sums of
+reduced as it marches (:func:`~tbsym.solve.methods.montecarlo_chunks.run_chunk_sums`) and returns,
+instead of the samples' histories (count × n_out × nt numbers, never held), the ensemble sums of
 :class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums` of each of its *segments*: the
 chunk cut at the sample counts a run reports (``run_mc_checkpoints([50, 500, 5000])``), so that
 the statistics of the first n samples are sums of whole segments without an engine run being
@@ -25,7 +25,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.config.case import Case
 from tbsym.solve.engine.newmark_stability import NonFiniteStateError
-from tbsym.solve.methods.montecarlo_chunks import McPlan, chunk_inputs, plan_case, run_chunk
+from tbsym.solve.methods.montecarlo_chunks import McPlan, chunk_inputs, plan_case, run_chunk_sums
 from tbsym.solve.methods.montecarlo_statistics import EnsembleSums
 from tbsym.solve.methods.runner import integration_guard
 
@@ -72,18 +72,10 @@ def chunk_sums(plan: McPlan, task: ChunkTask, progress=None, step_offset: int = 
     sample's extremes included; ``mean + y`` with the chunk's own gravity mean). ``progress`` as
     for :func:`run_chunk`. A blow-up is an InputError of one line naming the time and DOF."""
     inputs = chunk_inputs(plan, task.seed, task.first, task.count, task.width)
-    with integration_guard(plan.model, float(plan.time[1] - plan.time[0])):
-        histories, mean = run_chunk(plan, inputs, progress, step_offset, total_steps)
-    del inputs
     ends = [cut - task.first for cut in task.cuts] + [task.count]
-    segments, start = [], 0
-    n_out, nt = mean.shape
-    for end in ends:
-        sums = EnsembleSums(plan.sources, n_out, nt, capacity=end - start)
-        for j in range(start, end):
-            sums.add_sample([histories[source][j] for source in plan.sources], mean)
-        segments.append(sums)
-        start = end
+    ranges = list(zip([0] + ends[:-1], ends))
+    with integration_guard(plan.model, float(plan.time[1] - plan.time[0])):
+        segments, mean = run_chunk_sums(plan, inputs, ranges, progress, step_offset, total_steps)
     return ChunkResult(task.index, segments, mean)
 
 
