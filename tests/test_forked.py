@@ -1,4 +1,4 @@
-"""Work split with a forked child (tbsym.solve.io.forked): the child's jobs land, its failures
+"""Work shared with a forked child (tbsym.solve.io.forked): the jobs land, each once, its failures
 are raised in the parent, an interrupt of the parent stops the child (tests/test_figures.py:
 figures drawn in two processes are the bytes of figures drawn in one)."""
 
@@ -15,12 +15,29 @@ from tbsym.solve.io import forked
 pytestmark = pytest.mark.skipif(not forked.can_fork(), reason="needs os.fork and two cores")
 
 
-def test_the_child_does_its_jobs_while_the_parent_does_its_own(tmp_path):
+def test_the_child_does_jobs_while_the_parent_does_its_own(tmp_path):
     order = []
     forked.run_alongside([lambda: (tmp_path / "a").write_text("child"), lambda: (tmp_path / "b").write_text("too")],
                          lambda: order.append(os.getpid()))
-    assert order == [os.getpid()]  # the parent's share ran here
+    assert order == [os.getpid()]  # the parent's own work ran here
     assert (tmp_path / "a").read_text() == "child" and (tmp_path / "b").read_text() == "too"
+
+
+def test_each_job_is_done_once_by_whichever_process_is_free(tmp_path):
+    def job(k):
+        def draw():
+            time.sleep(0.2)
+            (tmp_path / f"job{k}").write_text(str(os.getpid()))
+        return draw
+
+    def own():  # the parent is busy for about two jobs, then takes its share of the rest
+        time.sleep(0.35)
+        (tmp_path / "own").write_text(str(os.getpid()))
+
+    forked.run_alongside([job(k) for k in range(8)], own)
+    takers = [int((tmp_path / f"job{k}").read_text()) for k in range(8)]
+    assert int((tmp_path / "own").read_text()) == os.getpid()
+    assert 1 <= takers.count(os.getpid()) <= 4 and len(set(takers)) == 2  # both took jobs
 
 
 @pytest.mark.parametrize("error", [RuntimeError("figure step failed"), InputError("figure outputs ['x']: not outputs")])

@@ -220,6 +220,24 @@ def test_samples_read_ahead_along_the_run_equal_a_read_of_each_step_alone(plan, 
     assert track._blocks.values(positions[3] + 0.01) is None
 
 
+def test_the_steady_gains_solved_beside_the_tables_are_those_solved_in_line(plan):
+    from tbsym.solve.io.background import Background
+    from tbsym.solve.methods.montecarlo_chunks import steady_gains
+
+    for sampler, gains in zip(plan.samplers, plan.steady_gains):
+        if sampler.steady_lines is None:
+            assert gains is None
+        else:
+            np.testing.assert_array_equal(gains, steady_gains(plan, sampler.steady_lines))
+    assert plan.bytes_per_run(64) > sum(g.nbytes for g in plan.steady_gains if g is not None)
+
+    def singular():
+        raise np.linalg.LinAlgError("singular matrix")
+
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        Background(singular).result()
+
+
 def test_a_block_read_in_the_background_that_fails_raises_at_the_step_that_needs_it():
     from tbsym.solve.excitation.samples import StepBlocks
 

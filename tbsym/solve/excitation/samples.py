@@ -44,11 +44,10 @@ Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), variances
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 
 from tbsym.solve.excitation.inputs import GroundInput, TrackInput, cubic_weights, lags_of
+from tbsym.solve.io.background import Background
 from tbsym.vehicle_schema import N_CONTACT, N_WHEELSET_COORDINATES, N_WHEELSETS
 
 #: Values a sample input reads ahead in one pass (bytes): about 20 steps of 500 irregularity
@@ -80,7 +79,7 @@ class StepBlocks:
         self._held = range(0)
         self._values: list[np.ndarray] = []
         self._expected = 0
-        self._next: _BlockRead | None = None
+        self._next: tuple[range, Background] | None = None
 
     def values(self, key) -> list[np.ndarray] | None:
         """The values of the run's step whose key is exactly ``key``, or None."""
@@ -91,10 +90,11 @@ class StepBlocks:
             self._held = self._block_at(index)
             self._values = []  # the block before is let go before the next is read
             pending, self._next = self._next, None
-            self._values = pending.result() if pending is not None and pending.steps == self._held \
+            self._values = pending[1].result() if pending is not None and pending[0] == self._held \
                 else self._read(self._held)
             if self.background and self._held.stop < self.keys.shape[0]:
-                self._next = _BlockRead(self._read, self._block_at(self._held.stop))
+                steps = self._block_at(self._held.stop)
+                self._next = (steps, Background(self._read, steps, name="tbsym-read-ahead"))
         self._expected = index + 1
         return [values[index - self._held.start] for values in self._values]
 
@@ -114,28 +114,6 @@ class StepBlocks:
             if 0 <= index < self.keys.shape[0] and np.array_equal(self.keys[index], key):
                 return index
         return None
-
-
-class _BlockRead:
-    """One block of :class:`StepBlocks` read in a thread of its own."""
-
-    def __init__(self, read, steps: range):
-        self.steps = steps
-        self._values = self._error = None
-        self._thread = threading.Thread(target=self._run, args=(read,), name="tbsym-read-ahead", daemon=True)
-        self._thread.start()
-
-    def _run(self, read) -> None:
-        try:
-            self._values = read(self.steps)
-        except BaseException as error:  # raised where the block is needed
-            self._error = error
-
-    def result(self) -> list[np.ndarray]:
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._values
 
 
 class SteppedReads:

@@ -147,9 +147,9 @@ def draw_result_figures(
     times, log scale; ``psd_at`` (s) replaces the time of each output's maximum SD). ``outputs``
     default: every output. ``notify(text)``, if given, is told when the drawing starts and how
     long it took. ``alongside``: a callable without arguments (writing the other result files,
-    say) run in this process after its share of the figures while a forked child draws the
-    others (:func:`~tbsym.solve.io.forked.run_alongside`); without it the figures are drawn
-    here, in order. Returns the paths written, in order."""
+    say) run in this process while a forked child draws the figures, this process drawing the
+    ones left once it is done (:func:`~tbsym.solve.io.forked.run_alongside`); without it the
+    figures are drawn here, in order. Returns the paths written, in order."""
     import time
 
     from tbsym.solve.io.forked import can_fork, run_alongside
@@ -167,10 +167,7 @@ def draw_result_figures(
         import importlib
 
         importlib.import_module("matplotlib.backends.backend_agg")  # imported once, before the fork
-        drawers = [draw for _, draw in jobs]
-        # every second figure to the child: the kinds alternate, so the shares are near equal
-        own = drawers[1::2]
-        run_alongside(drawers[0::2], lambda: [draw() for draw in own] + [alongside()])
+        run_alongside([draw for _, draw in jobs], alongside)
     if notify is not None:
         beside = "" if alongside is None else ", the other files written beside them"
         notify(f"drew {len(jobs)} figures in {time.perf_counter() - started:.1f} s{beside}")

@@ -1,10 +1,10 @@
-"""Work split between this process and one forked child: the child takes some jobs while this
-process does its own share.
+"""Work shared between this process and one forked child: each job is taken by whichever is free.
 
 Why: drawing a result's figures is matplotlib's Python, one core's work (about 3 s of the
 default ``tbsym run``), while the analysis before it used every core; on a machine with two
-cores, a forked child draws part of them while this process draws the rest and writes the
-result files.
+cores, a forked child draws figures while this process writes the result files and then draws
+too. The jobs are claimed one at a time from a pipe holding their numbers (a read of one byte
+from a pipe is atomic), so the two finish close together whatever each job costs.
 
 What keeps it safe:
 
@@ -34,6 +34,7 @@ from tbsym.errors import InputError
 __all__ = ["run_alongside", "can_fork"]
 
 _MESSAGE_BYTES = 4000
+_MOST_JOBS = 256  # job numbers are single bytes
 
 
 def can_fork() -> bool:
@@ -43,15 +44,19 @@ def can_fork() -> bool:
             and threading.current_thread() is threading.main_thread())
 
 
-def run_alongside(child_jobs: Sequence[Callable[[], object]], own: Callable[[], object]) -> None:
-    """Run ``child_jobs`` (callables without arguments, in order) in a forked child while
-    ``own()`` runs here; return when both are done. A failure of either is raised here (module
-    notes); without a fork (:func:`can_fork`), the jobs then ``own`` run here in order."""
-    if not child_jobs or not can_fork():
-        for job in child_jobs:
-            job()
+def run_alongside(jobs: Sequence[Callable[[], object]], own: Callable[[], object]) -> None:
+    """Run ``own()`` here while a forked child takes ``jobs`` (callables without arguments) one
+    after the other, this process taking the rest once ``own()`` is done; return when all are
+    done. A failure of any is raised here (module notes); without a fork (:func:`can_fork`),
+    ``own`` then the jobs run here in order."""
+    if not jobs or not can_fork() or len(jobs) > _MOST_JOBS:
         own()
+        for job in jobs:
+            job()
         return
+    claims, offers = os.pipe()
+    os.write(offers, bytes(range(len(jobs))))
+    os.close(offers)  # all numbers are in the pipe: an empty read means no job is left
     read_end, write_end = os.pipe()
     parent = os.getpid()
     with warnings.catch_warnings():
@@ -60,10 +65,12 @@ def run_alongside(child_jobs: Sequence[Callable[[], object]], own: Callable[[], 
         warnings.simplefilter("ignore", DeprecationWarning)
         child = os.fork()
     if child == 0:  # pragma: no cover - runs in the child, reported through the pipe
-        _child(child_jobs, parent, read_end, write_end)
+        _child(jobs, claims, parent, read_end, write_end)
     os.close(write_end)
     try:
         own()
+        for job in _claimed(jobs, claims):
+            job()
         message = _read_all(read_end)
         _, status = os.waitpid(child, 0)
         child = None
@@ -72,6 +79,7 @@ def run_alongside(child_jobs: Sequence[Callable[[], object]], own: Callable[[], 
         raise
     finally:
         os.close(read_end)
+        os.close(claims)
     if status != 0:
         kind, _, text = message.partition(":")
         if kind == "InputError":
@@ -79,12 +87,21 @@ def run_alongside(child_jobs: Sequence[Callable[[], object]], own: Callable[[], 
         raise RuntimeError(text.strip() or f"the forked child that drew part of the work stopped (status {status})")
 
 
-def _child(jobs, parent: int, read_end: int, write_end: int) -> None:  # pragma: no cover - see above
+def _claimed(jobs, claims: int):
+    """The jobs whose numbers this process reads from the pipe ``claims``, until it is empty."""
+    while True:
+        number = os.read(claims, 1)
+        if not number:
+            return
+        yield jobs[number[0]]
+
+
+def _child(jobs, claims: int, parent: int, read_end: int, write_end: int) -> None:  # pragma: no cover - see above
     status = 1
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         os.close(read_end)
-        for job in jobs:
+        for job in _claimed(jobs, claims):
             if os.getppid() != parent:  # the parent is gone: nobody will publish the work
                 status = 0
                 break

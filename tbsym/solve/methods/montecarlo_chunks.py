@@ -79,6 +79,7 @@ from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_stat
 from tbsym.solve.engine.prefetch import prefetch_pays
 from tbsym.solve.excitation.samples import READ_AHEAD_BYTES, SteppedReads
 from tbsym.solve.excitation.sources import RandomSource, SourceSampler
+from tbsym.solve.io.background import Background
 from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, StepwiseSums
 from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.methods.runner import Model, build_model, frequency_grids, time_axis
@@ -114,13 +115,22 @@ def run_width(n_samples: int) -> int:
 class McPlan:
     """What every chunk of a Monte Carlo run shares: the model of the case, PEM's time axis (s),
     the sources (in the model's order), their samplers and, for each steady-start sampler, the
-    steady-start gains (:func:`steady_gains`; None where the samples start from rest)."""
+    steady-start gains (:func:`steady_gains`; None where the samples start from rest).
+    ``gains``: those gains, or the :class:`~tbsym.solve.io.background.Background` solving them
+    (:attr:`steady_gains` waits for it)."""
 
     case: Case
     model: Model
     time: np.ndarray
     samplers: list[SourceSampler]
-    steady_gains: list[np.ndarray | None]
+    gains: "list[np.ndarray | None] | Background"
+
+    @property
+    def steady_gains(self) -> list[np.ndarray | None]:
+        """Per sampler its steady-start gains, (2·n_dof, 2L) (None: the samples start from rest)."""
+        if isinstance(self.gains, Background):
+            self.gains = self.gains.result()
+        return self.gains
 
     @property
     def sources(self) -> tuple[str, ...]:
@@ -150,7 +160,8 @@ class McPlan:
         each: the one served and the next, read in the background)."""
         columns = len(self.samplers) * width
         n = self.model.system.n_dof
-        gains = sum(g.nbytes for g in self.steady_gains if g is not None)
+        lines = [sampler.steady_lines for sampler in self.samplers if sampler.steady_lines is not None]
+        gains = sum(2 * n * 2 * line.n_columns * 8 for line in lines)  # the (2n, 2L) float64 gains
         return int(columns * 8 * _ENGINE_ROWS_PER_DOF * n + gains + 2 * len(self.samplers) * READ_AHEAD_BYTES)
 
 
@@ -167,8 +178,10 @@ def _plan(case: Case, model: Model, t: np.ndarray) -> McPlan:
     for sampler in samplers:  # single precision: float32 sample tables, as the loads they feed
         sampler.set_precision(np.float32 if case.precision == "single" else np.float64)
     plan = McPlan(case, model, t, samplers, [None] * len(samplers))
-    plan.steady_gains = [steady_gains(plan, sampler.steady_lines) if sampler.steady_lines is not None else None
-                         for sampler in samplers]
+    # solved while the first chunk draws its sample tables: they share nothing but the plan's
+    # read-only model (the tables are the samplers', the gains a problem of their own)
+    plan.gains = Background(lambda: [steady_gains(plan, sampler.steady_lines) if sampler.steady_lines is not None
+                                     else None for sampler in samplers], name="tbsym-steady-gains")
     return plan
 
 
