@@ -163,6 +163,42 @@ def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_sa
     assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))
 
 
+def test_a_busy_product_leaves_the_blocks_to_the_preparation(monkeypatch):
+    from tbsym.solve.engine import engine
+
+    rng = np.random.default_rng(17)
+    system, n = crossing_system(rng, ncols=3)
+    formed_by = []
+    form = engine._StepPreparation.form
+
+    def logged(self, *inputs):
+        formed_by.append(threading.current_thread())
+        return form(self, *inputs)
+
+    monkeypatch.setattr(engine._StepPreparation, "form", logged)
+
+    def busy(step, _t, y):
+        time.sleep(0.002)  # the product's side slower than the preparation: it never waits long
+
+    t = np.linspace(0.0, 1.0, 201)
+    newmark(system, t, outputs=output_rows(rng, n), observe_outputs=busy, prefetch=True)
+    assert len(formed_by) > 20
+    # only while the product waited at the start (for the first steps) may it form blocks
+    assert formed_by.count(threading.current_thread()) <= 3
+
+
+def test_the_caller_slack_is_a_running_average_of_its_waits():
+    from tbsym.solve.engine.prefetch import CallerSlack
+
+    slack = CallerSlack()
+    for _ in range(40):
+        slack.record(0.004)
+    assert slack.per_step == pytest.approx(0.004, rel=1e-3)
+    for _ in range(10):
+        slack.record(0.0)
+    assert slack.per_step < 0.004 * 0.8**10 * 1.01  # forgets a past wait within a few steps
+
+
 def test_a_system_that_reuses_its_arrays_gets_the_numbers_of_a_run_in_line():
     # matrices and loads written into the same arrays at every call: what is prepared ahead (or
     # left to the product) must not be the array the next call overwrites

@@ -81,6 +81,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from contextlib import closing, nullcontext
 from dataclasses import dataclass
 from typing import Callable
@@ -94,13 +95,9 @@ from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, 
                                          state_view)
 from tbsym.solve.engine.newmark_stability import (BOUND_CHECK_INTERVAL, grown_past_bound, locate_non_finite,
                                            run_displacement_bound)
-from tbsym.solve.engine.prefetch import PREPARED_AHEAD, prepared_steps, single_threaded_blas
+from tbsym.solve.engine.prefetch import PREPARED_AHEAD, CallerSlack, prepared_steps, single_threaded_blas
 
-__all__ = [
-    "NewmarkResult",
-    "newmark",
-    "validate_time_grid",
-]
+__all__ = ["NewmarkResult", "newmark", "validate_time_grid"]
 
 
 @dataclass(frozen=True)
@@ -472,9 +469,10 @@ class _StepPreparation:
     and the blocks when the matrices or the output rows changed, in the order the steps come
     (:mod:`~tbsym.solve.engine.prefetch`). ``rotate``: copy the loads into one of
     :data:`~tbsym.solve.engine.prefetch.PREPARED_AHEAD` buffers (the system's own array is
-    reused by its next call), needed when prepared ahead. Prepared ahead, a step whose product
-    is already waiting for it hands its matrices on unformed (:class:`_Unformed`): the product's
-    thread forms them, so that the two threads share the work whichever side is the slower."""
+    reused by its next call), needed when prepared ahead. Prepared ahead, a step hands its
+    matrices on unformed (:class:`_Unformed`) while the product has time to spare (it waits for
+    this step, or lately waited half a formation per step): the product's thread forms them, so
+    that the two threads share the work whichever side is the slower."""
 
     def __init__(self, system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
                  time_invariant, ncols, is_complex, work, ncr, rotate: bool):
@@ -489,14 +487,21 @@ class _StepPreparation:
         self.formed = False
         self.n_factorisations = 0
         self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
-        self.waiting = threading.Event()  # set while the product waits for a step (prepared ahead)
+        self.slack = CallerSlack()  # the product's waits for its steps (prepared ahead)
+        self.forming_time = 0.0  # s per formation lately (exponential average)
         self._forming = threading.Lock()
 
     def form(self, M, C, K, output_blocks, t_now: float):
         """The blocks at time t_now (s), from this thread or the product's: the former's caches
         compare inputs, so its blocks do not depend on which thread formed the step before."""
         with self._forming:
-            return self.former.form(M, C, K, output_blocks, t_now)
+            started = time.perf_counter()
+            blocks = self.former.form(M, C, K, output_blocks, t_now)
+            self.forming_time += 0.2 * (time.perf_counter() - started - self.forming_time)
+            return blocks
+
+    def _product_has_time(self) -> bool:
+        return self.slack.waiting.is_set() or self.slack.per_step >= 0.5 * self.forming_time
 
     def __call__(self, step: int):
         """``(step, t, loads, blocks or None, output terms or None)`` of a step."""
@@ -527,7 +532,7 @@ class _StepPreparation:
             if self.n_out and not isinstance(self.outputs, OutputMatrices):
                 self.blocks_prev = blocks = tuple(x.copy() for x in blocks)
             self.formed = True
-            if self.waiting.is_set():  # the product waits for this step: it forms the blocks itself,
+            if self._product_has_time():  # it forms the blocks itself,
                 formed = _Unformed(*self.matrices_prev, blocks)  # from copies that no later call changes
             else:
                 formed = self.form(M, C, K, blocks, t_now)
@@ -560,7 +565,7 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
     del X
     c_pred_u = (gamma - 0.5) * dt * dt
     with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
-            closing(prepared_steps(prepare, range(1, t.size), ahead, waiting=prepare.waiting)) as steps:
+            closing(prepared_steps(prepare, range(1, t.size), ahead, slack=prepare.slack)) as steps:
         for step, t_now, loads, blocks, terms in steps:
             if isinstance(blocks, _Unformed):
                 blocks = prepare.form(*blocks.inputs, t_now)

@@ -22,10 +22,11 @@ from __future__ import annotations
 import os
 import queue
 import threading
+import time
 from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator
 
-__all__ = ["PREPARED_AHEAD", "prefetch_pays", "prepared_steps", "single_threaded_blas"]
+__all__ = ["PREPARED_AHEAD", "CallerSlack", "prefetch_pays", "prepared_steps", "single_threaded_blas"]
 
 #: Steps that exist at once while prepared ahead: the caller's, the queued one, the one in
 #: preparation (a preparation that reuses buffers rotates through this many).
@@ -63,14 +64,28 @@ class _Failed:
         self.error = error
 
 
+class CallerSlack:
+    """How much time the caller of :func:`prepared_steps` has to spare: whether it waits for a
+    step now (:attr:`waiting`) and its wait per step lately (:attr:`per_step`, s; an exponential
+    average over about the last five steps), so that a preparation slower than the caller can
+    leave part of its work to it for as long as the caller has the time."""
+
+    def __init__(self):
+        self.waiting = threading.Event()
+        self.per_step = 0.0
+
+    def record(self, waited: float) -> None:
+        """The caller waited ``waited`` seconds for its last step."""
+        self.per_step += 0.2 * (waited - self.per_step)
+
+
 def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool,
-                   waiting: threading.Event | None = None) -> Iterator:
+                   slack: CallerSlack | None = None) -> Iterator:
     """``prepare(step)`` for every step, in order; with ``ahead``, each formed in a second thread
     while the caller works on the one before (module notes). An exception of ``prepare`` is raised
     to the caller at the step it failed on, after the steps before it. Close the generator
     (``contextlib.closing``) so that the second thread stops when the caller leaves early.
-    ``waiting``: set while the caller waits for a step that is not ready, so that a preparation
-    slower than the caller can leave part of its work to it."""
+    ``slack``: told how long the caller waits for each step."""
     if not ahead:
         for step in steps:
             yield prepare(step)
@@ -100,11 +115,15 @@ def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool,
     worker.start()
     try:
         while True:
-            if waiting is not None and ready.empty():
-                waiting.set()
-            item = ready.get()
-            if waiting is not None:
-                waiting.clear()
+            if slack is None:
+                item = ready.get()
+            else:
+                asked = time.perf_counter()
+                if ready.empty():
+                    slack.waiting.set()
+                item = ready.get()
+                slack.waiting.clear()
+                slack.record(time.perf_counter() - asked)
             if item is _DONE:
                 return
             if isinstance(item, _Failed):
