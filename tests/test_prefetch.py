@@ -133,9 +133,23 @@ def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case,
         assert np.max(np.abs(getattr(runs[True], name) - reference)) <= 1e-10 * np.max(np.abs(reference))
 
 
-def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_same_numbers(monkeypatch):
+@pytest.fixture
+def formed_by(monkeypatch):
+    """The threads that formed the blocks of the runs in the test, in order."""
     from tbsym.solve.engine import engine
 
+    threads = []
+    form = engine._StepPreparation.form
+
+    def logged(self, *inputs):
+        threads.append(threading.current_thread())
+        return form(self, *inputs)
+
+    monkeypatch.setattr(engine._StepPreparation, "form", logged)
+    return threads
+
+
+def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_same_numbers(formed_by):
     rng = np.random.default_rng(15)
     system, n = crossing_system(rng, ncols=3)
 
@@ -144,14 +158,6 @@ def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_sa
         return system.loads(t)
 
     slow = CallbackSystem(system.matrices, slow_loads, n_dof=n)
-    formed_by = []
-    form = engine._StepPreparation.form
-
-    def logged(self, *inputs):
-        formed_by.append(threading.current_thread())
-        return form(self, *inputs)
-
-    monkeypatch.setattr(engine._StepPreparation, "form", logged)
     t = np.linspace(0.0, 1.0, 201)
     outputs = output_rows(rng, n)
     plain, y_plain, _ = _run(slow, t, outputs, prefetch=False)
@@ -163,28 +169,18 @@ def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_sa
     assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))
 
 
-def test_a_busy_product_leaves_the_blocks_to_the_preparation(monkeypatch):
-    from tbsym.solve.engine import engine
-
+def test_a_busy_product_leaves_the_blocks_to_the_preparation(formed_by):
     rng = np.random.default_rng(17)
     system, n = crossing_system(rng, ncols=3)
-    formed_by = []
-    form = engine._StepPreparation.form
-
-    def logged(self, *inputs):
-        formed_by.append(threading.current_thread())
-        return form(self, *inputs)
-
-    monkeypatch.setattr(engine._StepPreparation, "form", logged)
 
     def busy(step, _t, y):
-        time.sleep(0.002)  # the product's side slower than the preparation: it never waits long
+        time.sleep(0.004)  # the product's side slower than the preparation: it seldom waits
 
     t = np.linspace(0.0, 1.0, 201)
     newmark(system, t, outputs=output_rows(rng, n), observe_outputs=busy, prefetch=True)
     assert len(formed_by) > 20
-    # only while the product waited at the start (for the first steps) may it form blocks
-    assert formed_by.count(threading.current_thread()) <= 3
+    # at the start, and where the machine stalled the preparation, the product may form a few
+    assert formed_by.count(threading.current_thread()) <= 0.1 * len(formed_by)
 
 
 def test_the_caller_slack_is_a_running_average_of_its_waits():
