@@ -53,9 +53,10 @@ because a sample meets the same floating-point operations in every chunking:
 * a sample's extremes are exact (max/min of the element-wise ``mean + y``;
   :class:`~tbsym.solve.methods.montecarlo_statistics.EnsembleSums`).
 
-The sums of squares are accumulated a step at a time over a chunk's samples (the chunk reduced as
-it marches, :func:`run_chunk_sums`) and the chunks' sums added in chunk order (each chunk may run on another worker): the same chunk plan gives the same bits,
-another chunk size the same numbers to rounding (a relative 1e-16 per chunk). Two runs that
+The sums of squares are accumulated a step at a time over a chunk's samples (the chunk reduced
+as it marches, :func:`run_chunk_sums`) and the chunks' sums added in chunk order (each chunk may
+run on another worker): the same chunk plan gives the same bits, another chunk size the same
+numbers to rounding (a relative 1e-16 per chunk). Two runs that
 differ in N (hence in width), or in the number of workers the width was chosen for
 (:func:`chunk_plan`'s ``slots``), agree to rounding only: relative differences of order 1e-6 of
 an output's peak SD in single precision, 1e-13 in double.
