@@ -63,7 +63,9 @@ class SourceSampler(ABC):
     def inputs(self, seed: int, first: int, count: int, width: int, offset: int) -> InputSet:
         """Samples ``first … first + count − 1`` in columns ``offset …`` of ``width`` real columns,
         the other columns zero, every value formed element-wise (a column's values must not
-        depend on the width: see :mod:`tbsym.solve.methods.montecarlo_chunks`)."""
+        depend on the width: see :mod:`tbsym.solve.methods.montecarlo_chunks`). Called from a
+        thread of its own beside the other samplers' (:func:`~tbsym.solve.methods.montecarlo_chunks.chunk_inputs`):
+        it may share no mutable state with them."""
 
     @abstractmethod
     def bytes_per_sample(self) -> int:

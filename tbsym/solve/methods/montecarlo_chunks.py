@@ -244,14 +244,19 @@ def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) ->
     offset = first % width
     if offset + count > width:
         raise ValueError(f"chunk_inputs: samples {first}…{first + count - 1} wrap the run width {width}")
-    input_sets, columns = [], {}
+    columns = {name: slice(index * width + offset, index * width + offset + count)
+               for index, name in enumerate(plan.sources)}
+    # the sources' samples drawn side by side (their tables are their own; FFTs and array
+    # arithmetic leave the interpreter to the other thread), the plan's steady-start gains
+    # solved beside them until they are needed
+    drawn = [Background(sampler.inputs, seed, first, count, width, offset, name="tbsym-samples")
+             for sampler in plan.samplers[1:]]
+    input_sets = [plan.samplers[0].inputs(seed, first, count, width, offset)] + [d.result() for d in drawn] \
+        if plan.samplers else []
     u0 = np.zeros((n, width * len(plan.samplers)))
     v0 = np.zeros_like(u0)
-    for index, (name, sampler, gains) in enumerate(zip(plan.sources, plan.samplers, plan.steady_gains)):
+    for index, (sampler, inputs, gains) in enumerate(zip(plan.samplers, input_sets, plan.steady_gains)):
         start = index * width
-        columns[name] = slice(start + offset, start + offset + count)
-        inputs = sampler.inputs(seed, first, count, width, offset)
-        input_sets.append(inputs)
         if gains is not None:
             state = gains @ sampler.line_coefficients(inputs, width)  # fixed width: see the module notes
             u0[:, start : start + width] = state[:n]
