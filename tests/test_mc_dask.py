@@ -128,6 +128,29 @@ def test_sums_accumulated_step_by_step_are_those_of_sample_after_sample():
         early.finish()
 
 
+def test_each_worker_thread_builds_its_own_plan(case_and_plan):
+    # a worker process may run tasks in several threads (a threaded Dask worker): a plan's system
+    # and its coupled-matrix buffers serve one engine run at a time, so no two threads share one
+    import threading
+
+    case, _ = case_and_plan
+    task = montecarlo_tasks.ChunkTask(0, 0, 2, 64, 1, (), case, None, "token-of-this-test")
+    plans = {}
+
+    def look_up(name):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            plans[name] = (montecarlo_tasks.worker_plan(task), montecarlo_tasks.worker_plan(task))
+
+    for name in ("a", "b"):  # one after the other: the second finds the first's plan if they share
+        thread = threading.Thread(target=look_up, args=(name,))
+        thread.start()
+        thread.join()
+    assert plans["a"][0] is plans["a"][1] and plans["b"][0] is plans["b"][1]  # built once per thread
+    assert plans["a"][0] is not plans["b"][0]
+    assert plans["a"][0].model.system is not plans["b"][0].model.system
+
+
 def test_a_chunk_reduced_as_it_marches_is_its_histories_reduced(case_and_plan):
     _, plan = case_and_plan
     inputs = chunk_inputs(plan, seed=3, first=0, count=6, width=64)

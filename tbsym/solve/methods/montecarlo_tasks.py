@@ -9,7 +9,7 @@ the statistics of the first n samples are sums of whole segments without an engi
 cut there. Each segment's sums start from zero; the run adds them in sample order.
 
 On a worker (:func:`run_chunk_task`) the plan is rebuilt from the case (a plan holds solver
-factorisations that do not pickle) once per worker process and kept for the run's next chunks
+factorisations that do not pickle) once per worker thread and kept for the run's next chunks
 (:data:`_WORKER_PLANS`, keyed by the run's plan token); its warnings were shown by the client.
 
 Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), sums of squares in unit².
@@ -17,6 +17,7 @@ Units: SI; times in s, outputs in their own unit (m, m/s², rad, …), sums of s
 
 from __future__ import annotations
 
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -29,8 +30,10 @@ from tbsym.solve.methods.montecarlo_chunks import McPlan, chunk_inputs, plan_cas
 from tbsym.solve.methods.montecarlo_statistics import EnsembleSums
 from tbsym.solve.methods.runner import integration_guard
 
-# The plans a worker process built, by plan token: the last run's only.
-_WORKER_PLANS: dict[str, McPlan] = {}
+# The plans a worker built, by plan token, the last run's only: one per thread, since a worker
+# process may run tasks in several threads at once and a plan's system (its coupled-matrix
+# buffers, its caches) serves one engine run at a time.
+_WORKER_PLANS = threading.local()
 
 
 @dataclass(frozen=True)
@@ -80,16 +83,25 @@ def chunk_sums(plan: McPlan, task: ChunkTask, progress=None, step_offset: int = 
 
 
 def run_chunk_task(task: ChunkTask) -> ChunkResult:
-    """:func:`chunk_sums` on a worker: the plan of ``task.token`` built here once. A blow-up
-    comes back as a plain InputError (its message kept), which pickles."""
-    plan = _WORKER_PLANS.get(task.token)
+    """:func:`chunk_sums` on a worker: the plan of ``task.token`` built here once
+    (:func:`worker_plan`). A blow-up comes back as a plain InputError (its message kept), which
+    pickles."""
+    try:
+        return chunk_sums(worker_plan(task), task)
+    except NonFiniteStateError as error:
+        raise InputError(str(error)) from None
+
+
+def worker_plan(task: ChunkTask) -> McPlan:
+    """This thread's plan of ``task.token``, built at its first task (:data:`_WORKER_PLANS`)."""
+    plans = getattr(_WORKER_PLANS, "by_token", None)
+    if plans is None:
+        plans = _WORKER_PLANS.by_token = {}
+    plan = plans.get(task.token)
     if plan is None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the client showed them when it planned the run
             plan = plan_case(task.case, task.sources)
-        _WORKER_PLANS.clear()
-        _WORKER_PLANS[task.token] = plan
-    try:
-        return chunk_sums(plan, task)
-    except NonFiniteStateError as error:
-        raise InputError(str(error)) from None
+        plans.clear()
+        plans[task.token] = plan
+    return plan
