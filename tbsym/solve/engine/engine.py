@@ -501,7 +501,7 @@ class _StepPreparation:
             return blocks
 
     def _product_has_time(self) -> bool:
-        return self.slack.waiting.is_set() or self.slack.per_step >= 0.5 * self.forming_time
+        return self.slack.waiting.is_set() or self.slack.per_step > 0.5 * self.forming_time  # in line: never
 
     def __call__(self, step: int):
         """``(step, t, loads, blocks or None, output terms or None)`` of a step."""

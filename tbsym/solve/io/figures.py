@@ -148,8 +148,9 @@ def draw_result_figures(
     default: every output. ``notify(text)``, if given, is told when the drawing starts and how
     long it took. ``alongside``: a callable without arguments (writing the other result files,
     say) run in this process while a forked child draws the figures, this process drawing the
-    ones left once it is done (:func:`~tbsym.solve.io.forked.run_alongside`); without it the
-    figures are drawn here, in order. Returns the paths written, in order."""
+    ones left once it is done (:func:`~tbsym.solve.io.forked.run_alongside`; where no child is
+    forked, it runs first); without it the figures are drawn here, in order. Returns the paths
+    written, in order."""
     import time
 
     from tbsym.solve.io.forked import can_fork, run_alongside
@@ -158,15 +159,14 @@ def draw_result_figures(
     jobs = result_figure_jobs(dataset, folder, outputs, psd_outputs, groups, psd_at, suffix)
     if notify is not None:
         notify("drawing figures…")
-    if alongside is None or not can_fork():
+    if alongside is None:
         for _, draw in jobs:
             draw()
-        if alongside is not None:
-            alongside()
     else:
-        import importlib
+        if can_fork():
+            import importlib
 
-        importlib.import_module("matplotlib.backends.backend_agg")  # imported once, before the fork
+            importlib.import_module("matplotlib.backends.backend_agg")  # imported once, before the fork
         run_alongside([draw for _, draw in jobs], alongside)
     if notify is not None:
         beside = "" if alongside is None else ", the other files written beside them"

@@ -251,8 +251,8 @@ def chunk_inputs(plan: McPlan, seed: int, first: int, count: int, width: int) ->
     # solved beside them until they are needed
     drawn = [Background(sampler.inputs, seed, first, count, width, offset, name="tbsym-samples")
              for sampler in plan.samplers[1:]]
-    input_sets = [plan.samplers[0].inputs(seed, first, count, width, offset)] + [d.result() for d in drawn] \
-        if plan.samplers else []
+    input_sets = [sampler.inputs(seed, first, count, width, offset) for sampler in plan.samplers[:1]] \
+        + [d.result() for d in drawn]
     u0 = np.zeros((n, width * len(plan.samplers)))
     v0 = np.zeros_like(u0)
     for index, (sampler, inputs, gains) in enumerate(zip(plan.samplers, input_sets, plan.steady_gains)):
