@@ -557,6 +557,21 @@ def test_harmonic_series_orders_are_derivatives_and_integrals():
         np.testing.assert_allclose(difference, series.exact(x, order + 1), rtol=1e-6, atol=1e-6)
 
 
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_harmonic_series_read_point_by_point_gives_the_same_values(dtype):
+    rng = np.random.default_rng(4)
+    rows = 2 * HarmonicSeries._ROW_BLOCK + 7  # several row blocks, the last one short
+    frequencies = 1.0 + 0.25 * np.arange(40)
+    series = HarmonicSeries(frequencies, rng.normal(size=(rows, 40)), rng.normal(size=(rows, 40)), dtype=dtype)
+    x = rng.uniform(-50.0, 80.0, size=HarmonicSeries._POINT_BLOCK + 300)  # two point blocks
+    by_row = series.interpolate(x, (0, 1, 2))
+    by_point = series.interpolate_by_point(x, (0, 1, 2))
+    for row_major, point_major in zip(by_row, by_point):
+        assert point_major.shape == (x.size, rows) and point_major.dtype == dtype
+        assert np.array_equal(point_major, row_major.T)
+    assert np.abs(by_row[0] - series.exact(x, 0)).max() <= 10 * series.error_bound * np.abs(by_row[0]).max() + 1e-5
+
 @pytest.mark.slow
 def test_large_batch_pointwise_statistics_of_the_paper_earthquake():
     """2000 samples at all 8 foundations: pointwise variances and Eq. (9) covariance over the record."""

@@ -304,27 +304,27 @@ class SampledIrregularity(SteppedReads, TrackInput):
         values = None if self._blocks is None else self._blocks.values(x)
         if values is not None:
             return tuple(values)
-        read = self.profiles.series.interpolate(x.ravel(), (0, 1, 2))  # rows 3s + c, columns (Nv, 4)
+        read = self.profiles.series.interpolate_by_point(x.ravel(), (0, 1, 2))  # rows (Nv, 4), columns 3s + c
         return tuple(part[0] for part in self._laid_out(read, 1, x.shape[0]))
 
     def _laid_out(self, values, steps: int, nv: int) -> list[np.ndarray]:
         """The three orders as the engine reads them, (steps, Nv, 12, width) each, times V^k and
-        padded: ``values`` the interpolated rows (3s + c, (steps, Nv, 4)) of :meth:`_read_steps`."""
+        padded: ``values`` the interpolated points ((steps, Nv, 4), 3s + c) of :meth:`_read_steps`,
+        each point's samples and components swapped in place of a transpose of the whole."""
         count = self.profiles.n_samples
         out = []
         for order, part in enumerate(values):
-            padded = np.zeros((steps, nv, N_CONTACT, self.n_columns), part.dtype)
-            lined = part.reshape(count, N_WHEELSET_COORDINATES, steps, nv, N_WHEELSETS).transpose(2, 3, 4, 1, 0)
-            np.multiply(lined.reshape(steps, nv, N_CONTACT, count), self.speed**order,
-                        out=padded[..., self.offset : self.offset + count])
-            out.append(padded)
+            padded = np.zeros((steps, nv, N_WHEELSETS, N_WHEELSET_COORDINATES, self.n_columns), part.dtype)
+            lined = part.reshape(steps, nv, N_WHEELSETS, count, N_WHEELSET_COORDINATES).swapaxes(-1, -2)
+            np.multiply(lined, self.speed**order, out=padded[..., self.offset : self.offset + count])
+            out.append(padded.reshape(steps, nv, N_CONTACT, self.n_columns))
         return out
 
     def _read_steps(self, first: int, stop: int) -> list[np.ndarray]:
         """The three orders under the wheelsets of steps first … stop − 1, laid out as
         :meth:`at` returns them: (steps, Nv, 12, width) each."""
         positions = self._blocks.keys[first:stop]
-        values = self.profiles.series.interpolate(positions.ravel(), (0, 1, 2))
+        values = self.profiles.series.interpolate_by_point(positions.ravel(), (0, 1, 2))
         return self._laid_out(values, stop - first, positions.shape[1])
 
 

@@ -192,16 +192,33 @@ class HarmonicSeries:
 
         ``out``: optional list of such arrays (C-contiguous) to write into.
         """
+        flat = np.asarray(x, dtype=float).ravel()
+        if out is None:
+            out = [np.empty((self.rows, flat.size), self.dtype) for _ in orders]
+        for values, (points, rows, block) in self._interpolated_blocks(flat, orders, len(out)):
+            out[values][rows, points] = block.T
+        return out
+
+    def interpolate_by_point(self, x, orders=(0,)) -> list[np.ndarray]:
+        """:meth:`interpolate`'s values laid out point by point: one ``(x.size, rows)`` array per
+        order (the same values, bit for bit), for a caller that wants the rows of each point
+        side by side."""
+        flat = np.asarray(x, dtype=float).ravel()
+        out = [np.empty((flat.size, self.rows), self.dtype) for _ in orders]
+        for values, (points, rows, block) in self._interpolated_blocks(flat, orders, len(out)):
+            out[values][points, rows] = block
+        return out
+
+    def _interpolated_blocks(self, flat: np.ndarray, orders, count: int):
+        """``(order index, (points, rows, values))`` for blocks of the points ``flat`` and of the
+        rows, ``values`` (points, rows) of the block."""
         from scipy.sparse import csr_array
 
         orders = list(orders)
-        flat = np.asarray(x, dtype=float).ravel()
         if flat.size == 0:
-            return [np.zeros((self.rows, 0), self.dtype) for _ in orders]
+            return
         self.prepare(flat.min(), flat.max(), orders)
         h, m = self.grid_step, self._n_nodes
-        if out is None:
-            out = [np.empty((self.rows, flat.size), self.dtype) for _ in orders]
         # points in chunks so that each (points × block rows) product is transposed in cache
         for p0 in range(0, flat.size, self._POINT_BLOCK):
             s = flat[p0 : p0 + self._POINT_BLOCK] / h
@@ -212,14 +229,13 @@ class HarmonicSeries:
             columns = np.stack([left, left + 1, m + left, m + left + 1, 2 * m + left, 2 * m + left + 1], axis=1)
             data = np.stack([w[0], w[3], h * w[1], h * w[4], h * h * w[2], h * h * w[5]], axis=1).astype(self.dtype, copy=False)
             weights = csr_array((data.ravel(), columns.ravel(), np.arange(0, 6 * s.size + 1, 6)), shape=(s.size, 3 * m))
-            p1 = p0 + s.size
+            points = slice(p0, p0 + s.size)
             for b, stack in enumerate(self._blocks):
                 r0 = b * self._ROW_BLOCK
-                r1 = r0 + stack.shape[2]
-                for values, k in zip(out, orders):
+                rows = slice(r0, r0 + stack.shape[2])
+                for values, k in zip(range(count), orders):
                     j = k - self._orders[0]
-                    values[r0:r1, p0:p1] = (weights @ stack[j : j + 3].reshape(3 * m, r1 - r0)).T
-        return out
+                    yield values, (points, rows, weights @ stack[j : j + 3].reshape(3 * m, rows.stop - r0))
 
     def _build(self) -> None:
         """Order-k values at the nodes x_j = j·h, j = first … first + n_nodes − 1, every tabulated k.
