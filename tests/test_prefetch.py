@@ -31,15 +31,14 @@ def _run(system, t, outputs, prefetch, terms=None):
     return result, np.array(history), observed
 
 
-@pytest.mark.parametrize("where", ["thread", "process"])
-def test_a_run_prepared_ahead_gives_the_numbers_of_one_without(where):
+def test_a_run_prepared_ahead_gives_the_numbers_of_one_without():
     precision_tolerance = 1e-12
     rng = np.random.default_rng(11)
     system, n = crossing_system(rng, ncols=5)
     t = np.linspace(0.0, 1.0, 301)
     outputs = output_rows(rng, n)
     plain, y_plain, _ = _run(system, t, outputs, prefetch=False)
-    ahead, y_ahead, _ = _run(system, t, outputs, prefetch=where)
+    ahead, y_ahead, _ = _run(system, t, outputs, prefetch=True)
     assert ahead.n_factorisations == plain.n_factorisations
     for name in ("u", "v", "a"):
         reference = getattr(plain, name)
@@ -60,7 +59,7 @@ def test_the_system_and_the_terms_are_called_in_step_order_from_one_thread_and_t
 
     logged_system = CallbackSystem(logged("matrices", system.matrices), logged("loads", system.loads), n_dof=n)
     t = np.linspace(0.0, 0.5, 51)
-    _, _, observed = _run(logged_system, t, output_rows(rng, n), prefetch="thread", terms=lambda step, time: (step, time))
+    _, _, observed = _run(logged_system, t, output_rows(rng, n), prefetch=True, terms=lambda step, time: (step, time))
     assert [step for step, _, _ in observed] == list(range(t.size))
     assert all(terms == (step, t[step]) for step, terms, _ in observed)  # each step its own terms
     assert {thread for _, _, thread in observed} == {threading.current_thread()}
@@ -115,23 +114,17 @@ def test_prefetch_does_not_pay_where_blas_runs_on_one_thread():
 @pytest.mark.parametrize("sources", [["earthquake"], ["irregularity"]])
 def test_the_train_bridge_pem_prepared_ahead_gives_the_numbers_of_one_without(small_case, sources):
     runs = train_bridge_pem_runs(small_case, sources, "double", {"in line": {"prefetch": False},
-                                                                "thread": {"prefetch": "thread"},
-                                                                "process": {"prefetch": "process"}})
-    assert_same_pem(runs["thread"], runs["in line"], 1e-10)
-    assert_same_pem(runs["process"], runs["in line"], 1e-10)
+                                                                "ahead": {"prefetch": True}})
+    assert_same_pem(runs["ahead"], runs["in line"], 1e-10)
 
 
-@pytest.mark.parametrize("where", ["thread", "process"])
-def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case, monkeypatch, where):
-    from tbsym.solve.engine import engine
+def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case, monkeypatch):
     from tbsym.solve.methods import montecarlo_chunks
     from tbsym.solve.methods.montecarlo import run_mc_case
 
     case = small_case("monte_carlo", analysis__precision="double")
     plan = montecarlo_chunks.plan_case(case)
     runs = {}
-    # prefetch=True forks where it can for runs of more than FORKED_MIN_STEPS steps
-    monkeypatch.setattr(engine, "FORKED_MIN_STEPS", 0 if where == "process" else 10**9)
     for flag in (False, True):
         monkeypatch.setattr(montecarlo_chunks, "prefetch_pays", lambda flag=flag: flag)
         runs[flag] = run_mc_case(case, 6, seed=5, plan=plan)
@@ -169,7 +162,7 @@ def test_a_slow_preparation_leaves_the_blocks_to_the_waiting_product_with_the_sa
     outputs = output_rows(rng, n)
     plain, y_plain, _ = _run(slow, t, outputs, prefetch=False)
     formed_by.clear()
-    ahead, y_ahead, _ = _run(slow, t, outputs, prefetch="thread")
+    ahead, y_ahead, _ = _run(slow, t, outputs, prefetch=True)
     assert threading.current_thread() in formed_by  # the waiting product formed blocks itself
     assert ahead.n_factorisations == plain.n_factorisations
     assert np.max(np.abs(y_ahead - y_plain)) <= 1e-12 * np.max(np.abs(y_plain))
@@ -184,7 +177,7 @@ def test_a_busy_product_leaves_the_blocks_to_the_preparation(formed_by):
         time.sleep(0.004)  # the product's side slower than the preparation: it seldom waits
 
     t = np.linspace(0.0, 1.0, 201)
-    newmark(system, t, outputs=output_rows(rng, n), observe_outputs=busy, prefetch="thread")
+    newmark(system, t, outputs=output_rows(rng, n), observe_outputs=busy, prefetch=True)
     assert len(formed_by) > 20
     # at the start, and where the machine stalled the preparation, the product may form a few
     assert formed_by.count(threading.current_thread()) <= 0.1 * len(formed_by)
@@ -223,6 +216,6 @@ def test_a_system_that_reuses_its_arrays_gets_the_numbers_of_a_run_in_line():
     t = np.linspace(0.0, 1.0, 201)
     outputs = output_rows(rng, n)
     plain, y_plain, _ = _run(system, t, outputs, prefetch=False)
-    ahead, y_ahead, _ = _run(reusing, t, outputs, prefetch="thread")
+    ahead, y_ahead, _ = _run(reusing, t, outputs, prefetch=True)
     assert np.max(np.abs(y_ahead - y_plain)) <= 1e-12 * np.max(np.abs(y_plain))
     assert np.max(np.abs(ahead.u - plain.u)) <= 1e-12 * np.max(np.abs(plain.u))

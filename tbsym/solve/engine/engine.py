@@ -90,20 +90,14 @@ import numpy as np
 
 from tbsym.errors import InputError
 from tbsym.solve.engine.decoupled_step import BlockFormer, DecoupledStep
-from tbsym.solve.engine.linear_system import LinearSystem, OutputMatrices, as_factored_load, checked_matrices
+from tbsym.solve.engine.linear_system import FactoredLoad, LinearSystem, OutputMatrices, as_factored_load, checked_matrices
 from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, axpy, chunk_scratch, explicit_inverse, gemm,
                                          state_view)
 from tbsym.solve.engine.newmark_stability import (BOUND_CHECK_INTERVAL, grown_past_bound, locate_non_finite,
                                            run_displacement_bound)
 from tbsym.solve.engine.prefetch import PREPARED_AHEAD, CallerSlack, prepared_steps, single_threaded_blas
-from tbsym.solve.engine.prefetch_process import ForkedSteps, can_fork_steps, shared_arrays
-from tbsym.solve.engine.step_inputs import load_coefficients, output_blocks_at, pattern_of, real_columns, step_loads
 
-__all__ = ["FORKED_MIN_STEPS", "NewmarkResult", "newmark", "prefetch_mode", "validate_time_grid"]
-
-#: Steps a run needs for ``prefetch=True`` to fork its preparation (a fork and its pages copied
-#: on write cost about as much as a few dozen steps of the default case).
-FORKED_MIN_STEPS = 200
+__all__ = ["NewmarkResult", "newmark", "validate_time_grid"]
 
 
 @dataclass(frozen=True)
@@ -148,6 +142,62 @@ def _initial_block(value, n_dof: int, ncols: int, name: str) -> np.ndarray:
     return block
 
 
+def _real_columns(block: np.ndarray, is_complex: bool) -> np.ndarray:
+    """(rows × ncols) real/complex -> (rows × ncr) real (re/im interleaved): float32 for a block
+    in single precision (complex64, float32), else float64; the caller rounds to its precision."""
+    single = np.asarray(block).dtype in (np.complex64, np.float32)
+    if is_complex:
+        block = np.ascontiguousarray(block, dtype=np.complex64 if single else np.complex128)
+        return block.view(np.float32 if single else np.float64)
+    return np.ascontiguousarray(block, dtype=np.float32 if single else np.float64)
+
+
+def _load_coefficients(load_t: FactoredLoad, t_now: float, m: int, ncols: int, is_complex: bool) -> np.ndarray:
+    """The (m × ncols) coefficients of ``load_t`` as real columns, checked against the first step's."""
+    coefficients = load_t.coefficients
+    if coefficients.shape != (m, ncols):
+        raise InputError(
+            f"loads at t = {t_now:.6g} s: coefficient shape {coefficients.shape}: "
+            f"expected ({m}, {ncols}) as at the first step"
+        )
+    if np.iscomplexobj(coefficients) and not is_complex:
+        raise InputError(
+            f"loads at t = {t_now:.6g} s are complex but the run started real; "
+            "return complex loads from the first step"
+        )
+    return _real_columns(coefficients, is_complex)
+
+
+def _pattern_of(load_t: FactoredLoad, t_now: float, n: int, m: int, pattern_is_identity: bool) -> np.ndarray | None:
+    """The (n × m) load pattern of ``load_t`` (None: identity), checked against the first step's."""
+    if pattern_is_identity:
+        if load_t.pattern is not None:
+            raise InputError(f"loads at t = {t_now:.6g} s: switched from a plain block to a FactoredLoad")
+        return None
+    if load_t.pattern is None or load_t.pattern.shape != (n, m):
+        raise InputError(f"loads at t = {t_now:.6g} s: pattern must stay a ({n}, {m}) array")
+    if not np.all(np.isfinite(load_t.pattern)):
+        raise InputError(f"loads at t = {t_now:.6g} s: pattern contains NaN or inf")
+    return load_t.pattern
+
+
+def _step_loads(system, t_now: float, n: int, m: int, ncols: int, is_complex: bool, identity: bool):
+    """``(coefficients, pattern)`` of the system's loads at ``t_now`` (s), checked against the
+    first step's: real columns (m × ncr) and the (n × m) pattern (None: identity)."""
+    load = as_factored_load(system.loads(t_now), n, t_now, ncols)
+    return _load_coefficients(load, t_now, m, ncols, is_complex), _pattern_of(load, t_now, n, m, identity)
+
+
+def _output_blocks(outputs, t_now: float, n: int, m: int) -> tuple | None:
+    """The output blocks ``(Cu, Cv, Ca, D)`` at ``t_now`` (s), or None without outputs."""
+    if outputs is None:
+        return None
+    rows = outputs if isinstance(outputs, OutputMatrices) else outputs(t_now)
+    if not isinstance(rows, OutputMatrices):
+        raise InputError("outputs must be OutputMatrices or a callable t -> OutputMatrices")
+    return rows.blocks(n, m)
+
+
 def _observe(observe_outputs, output_terms, step: int, t_now: float, y: np.ndarray) -> None:
     """``observe_outputs`` at a step of the dense loop, with the terms of ``output_terms`` if given."""
     if output_terms is None:
@@ -177,7 +227,7 @@ def newmark(
     precision: str = "double",
     displacement_bound=None,
     structure: str = "auto",
-    prefetch: bool | str = False,
+    prefetch: bool = False,
 ) -> NewmarkResult:
     """Integrate all load columns of ``system`` over the uniform ``t_grid`` (s).
 
@@ -224,11 +274,7 @@ def newmark(
         (:mod:`~tbsym.solve.engine.prefetch`; :func:`~tbsym.solve.engine.prefetch.prefetch_pays`
         tells when it pays). The system's methods, ``outputs`` and ``output_terms`` are then
         called from that thread, in step order; ``observe_outputs`` from this one. The numbers
-        are those of a run without it to rounding. True prepares in a forked child process
-        where one can be forked (:mod:`~tbsym.solve.engine.prefetch_process`: Linux, from the main
-        thread, a run of :data:`FORKED_MIN_STEPS` steps or more), else in a thread; "thread" or
-        "process" asks for one (a process only where it can be forked). In a child, what the
-        system's methods and ``output_terms`` change in their objects stays there.
+        are those of a run without it to rounding.
 
     Returns the final state and counters. Raises
     :class:`~tbsym.solve.engine.newmark_stability.NonFiniteStateError` naming the time and the DOF when
@@ -265,15 +311,15 @@ def newmark(
 
     # DOF order of every (n × ·) block: the system's own DOF order.
     M, C, K = checked_matrices(system.matrices(t[0]), n, f"matrices at t = {t[0]:.6g} s")
-    B0 = pattern_of(load, t[0], n, m, pattern_is_identity)
-    output_blocks = output_blocks_at(outputs, t[0], n, m)
+    B0 = _pattern_of(load, t[0], n, m, pattern_is_identity)
+    output_blocks = _output_blocks(outputs, t[0], n, m)
     n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
 
     # Step 0 in float64. Stacked block, rows: [load coefficients (m); v (n); u (n)].
     X0 = np.empty((m + 2 * n, ncr))
-    X0[:m] = load_coefficients(load, t[0], m, ncols, is_complex)
-    X0[m : m + n] = real_columns(_initial_block(v0, n, ncols, "v0"), is_complex)
-    X0[m + n :] = real_columns(_initial_block(u0, n, ncols, "u0"), is_complex)
+    X0[:m] = _load_coefficients(load, t[0], m, ncols, is_complex)
+    X0[m : m + n] = _real_columns(_initial_block(v0, n, ncols, "v0"), is_complex)
+    X0[m + n :] = _real_columns(_initial_block(u0, n, ncols, "u0"), is_complex)
     P0, V, U = X0[:m], X0[m : m + n], X0[m + n :]
     # Initial acceleration from equilibrium: M·a0 = [B, −C, −K]·[P; v; u].
     residual = np.empty((n, ncr))
@@ -331,7 +377,7 @@ def newmark(
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, t.size):
             t_now = t[step]
-            coefficients, B = step_loads(system, t_now, n, m, ncols, is_complex, pattern_is_identity)
+            coefficients, B = _step_loads(system, t_now, n, m, ncols, is_complex, pattern_is_identity)
             np.copyto(P_rows, coefficients)
 
             matrices_changed = inverse is None
@@ -362,7 +408,7 @@ def newmark(
                     blocks = output_blocks
                     outputs_changed = outputs_prev is None
                 else:
-                    blocks = output_blocks_at(outputs, t_now, n, m)
+                    blocks = _output_blocks(outputs, t_now, n, m)
                     outputs_changed = outputs_prev is None or not all(
                         np.array_equal(x, y) for x, y in zip(blocks, outputs_prev)
                     )
@@ -418,18 +464,6 @@ def newmark(
     )
 
 
-def prefetch_mode(prefetch, n_times: int) -> str | None:
-    """Where :func:`newmark` prepares the steps of a grid of ``n_times`` times for its argument
-    ``prefetch`` (False, True, "thread" or "process"): "process", "thread", or None (in line)."""
-    if prefetch not in (False, True, "thread", "process"):
-        raise ValueError(f"prefetch = {prefetch!r}: expected False, True, 'thread' or 'process'")
-    if not prefetch or n_times <= 2:
-        return None
-    if prefetch != "thread" and can_fork_steps() and (prefetch == "process" or n_times > FORKED_MIN_STEPS):
-        return "process"
-    return "thread"
-
-
 class _StepPreparation:
     """What a step of :func:`_decoupled_run` needs that depends on its time alone: the load rows,
     and the blocks when the matrices or the output rows changed, in the order the steps come
@@ -441,7 +475,7 @@ class _StepPreparation:
     that the two threads share the work whichever side is the slower."""
 
     def __init__(self, system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
-                 time_invariant, ncols, is_complex, work, ncr, rotate: bool, forked: bool = False):
+                 time_invariant, ncols, is_complex, work, ncr, rotate: bool):
         self.system, self.t, self.ncols, self.is_complex = system, t, ncols, is_complex
         self.n = int(system.n_dof)
         self.outputs, self.output_blocks, self.output_terms = outputs, output_blocks, output_terms
@@ -452,13 +486,8 @@ class _StepPreparation:
         self.blocks_prev = None
         self.formed = False
         self.n_factorisations = 0
-        self.forked = forked
-        if forked:  # the loads and the product's waits in memory the forked child shares
-            self.buffers = shared_arrays(PREPARED_AHEAD, (self.n, ncr), work)
-            self.slack = CallerSlack(shared_arrays(1, (2,), np.float64)[0])
-        else:
-            self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
-            self.slack = CallerSlack()  # the product's waits for its steps (prepared ahead)
+        self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
+        self.slack = CallerSlack()  # the product's waits for its steps (prepared ahead)
         self.forming_time = 0.0  # s per formation lately (exponential average)
         self._forming = threading.Lock()
 
@@ -471,22 +500,13 @@ class _StepPreparation:
             self.forming_time += 0.2 * (time.perf_counter() - started - self.forming_time)
             return blocks
 
-    def counts(self) -> int:
-        """What a run prepared in a forked child reports back: its factorisations."""
-        return self.n_factorisations
-
-    def take_counts(self, counts: int) -> None:
-        self.n_factorisations = counts
-
     def _product_has_time(self) -> bool:
-        if self.forked:  # the blocks would cross the pipe twice (matrices there, blocks back here)
-            return False
         return self.slack.waiting.is_set() or self.slack.per_step > 0.5 * self.forming_time  # in line: never
 
     def __call__(self, step: int):
         """``(step, t, loads, blocks or None, output terms or None)`` of a step."""
         system, n, t_now = self.system, self.n, self.t[step]
-        loads = step_loads(system, t_now, n, n, self.ncols, self.is_complex, True)[0]
+        loads = _step_loads(system, t_now, n, n, self.ncols, self.is_complex, True)[0]
         if self.buffers is not None:
             buffer = self.buffers[step % PREPARED_AHEAD]
             np.copyto(buffer, loads)
@@ -501,7 +521,7 @@ class _StepPreparation:
         blocks = self.output_blocks
         outputs_changed = False
         if self.n_out and not isinstance(self.outputs, OutputMatrices):
-            blocks = output_blocks_at(self.outputs, t_now, n, n)
+            blocks = _output_blocks(self.outputs, t_now, n, n)
             outputs_changed = self.blocks_prev is None or not all(
                 np.array_equal(x, y) for x, y in zip(blocks, self.blocks_prev))
         formed = None
@@ -538,20 +558,37 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
     (:mod:`~tbsym.solve.engine.prefetch`)."""
     n = int(system.n_dof)
     n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
-    mode = prefetch_mode(prefetch, t.size)
-    ahead, forked = mode is not None, mode == "process"
+    ahead = bool(prefetch) and t.size > 2
     prepare = _StepPreparation(system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
-                               time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead, forked=forked)
+                               time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead)
     state = DecoupledStep(X, n, n_out, dt, gamma, beta)
     del X
     c_pred_u = (gamma - 0.5) * dt * dt
-    with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()):
-        steps = ForkedSteps(prepare, range(1, t.size), prepare.buffers, prepare.slack, final=prepare.counts) \
-            if forked else closing(prepared_steps(prepare, range(1, t.size), ahead, slack=prepare.slack))
-        with steps as items:
-            _march(prepare, state, t, items, dt, bound, bound_floor, observe_outputs, output_terms, is_complex, c_pred_u)
-        if forked:
-            prepare.take_counts(steps.final)
+    with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
+            closing(prepared_steps(prepare, range(1, t.size), ahead, slack=prepare.slack)) as steps:
+        for step, t_now, loads, blocks, terms in steps:
+            if isinstance(blocks, _Unformed):
+                blocks = prepare.form(*blocks.inputs, t_now)
+            if blocks is not None:
+                state.use(blocks)
+            state.set_loads(loads)
+            state.product()
+            if not state.finite():
+                raise locate_non_finite(
+                    t_now, step, [("load", state.loads()), ("predicted displacement", state.displacement_predictor()),
+                                  ("predicted velocity", state.velocity_predictor()),
+                                  ("acceleration", state.acceleration())])
+            if bound_floor < math.inf and (step % BOUND_CHECK_INTERVAL == 0 or step + 1 == t.size) \
+                    and state.largest_displacement() > bound_floor:
+                grown = grown_past_bound(t_now, step, state.displacement_predictor(), bound)
+                if grown is not None:
+                    raise grown
+            if observe_outputs is not None:
+                y = state_view(state.outputs, is_complex)
+                observe_outputs(step, t_now, y) if output_terms is None else observe_outputs(step, t_now, y, terms)
+            if step + 1 < t.size:
+                state.advance(c_pred_u)
+
     a_final = state.acceleration()
     u_final = state.displacement_predictor() + (beta * dt * dt) * a_final
     v_final = state.velocity_predictor() + (gamma * dt) * a_final
@@ -560,30 +597,3 @@ def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, ou
         a=_as_out(a_final, work, is_complex),
         n_steps=t.size - 1, n_factorisations=prepare.n_factorisations,
     )
-
-
-def _march(prepare, state, t, steps, dt, bound, bound_floor, observe_outputs, output_terms, is_complex: bool,
-           c_pred_u: float) -> None:
-    """The steps of :func:`_decoupled_run` on the prepared ``steps`` (module notes)."""
-    for step, t_now, loads, blocks, terms in steps:
-        if isinstance(blocks, _Unformed):
-            blocks = prepare.form(*blocks.inputs, t_now)
-        if blocks is not None:
-            state.use(blocks)
-        state.set_loads(loads)
-        state.product()
-        if not state.finite():
-            raise locate_non_finite(
-                t_now, step, [("load", state.loads()), ("predicted displacement", state.displacement_predictor()),
-                              ("predicted velocity", state.velocity_predictor()),
-                              ("acceleration", state.acceleration())])
-        if bound_floor < math.inf and (step % BOUND_CHECK_INTERVAL == 0 or step + 1 == t.size) \
-                and state.largest_displacement() > bound_floor:
-            grown = grown_past_bound(t_now, step, state.displacement_predictor(), bound)
-            if grown is not None:
-                raise grown
-        if observe_outputs is not None:
-            y = state_view(state.outputs, is_complex)
-            observe_outputs(step, t_now, y) if output_terms is None else observe_outputs(step, t_now, y, terms)
-        if step + 1 < t.size:
-            state.advance(c_pred_u)

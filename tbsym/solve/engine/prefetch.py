@@ -26,8 +26,6 @@ import time
 from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator
 
-import numpy as np
-
 __all__ = ["PREPARED_AHEAD", "CallerSlack", "prefetch_pays", "prepared_steps", "single_threaded_blas"]
 
 #: Steps that exist at once while prepared ahead: the caller's, the queued one, the one in
@@ -66,43 +64,19 @@ class _Failed:
         self.error = error
 
 
-class _Flag:
-    """A set/clear flag kept in an array, so that a forked child sees the caller's."""
-
-    __slots__ = ("_values",)
-
-    def __init__(self, values):
-        self._values = values
-
-    def set(self) -> None:
-        self._values[0] = 1.0
-
-    def clear(self) -> None:
-        self._values[0] = 0.0
-
-    def is_set(self) -> bool:
-        return bool(self._values[0])
-
-
 class CallerSlack:
     """How much time the caller of :func:`prepared_steps` has to spare: whether it waits for a
     step now (:attr:`waiting`) and its wait per step lately (:attr:`per_step`, s; an exponential
     average over about the last five steps), so that a preparation slower than the caller can
-    leave part of its work to it for as long as the caller has the time. ``values``: the two
-    numbers' storage (a (2,) float64 array; shared memory for a preparation in a forked child,
-    :func:`~tbsym.solve.engine.prefetch_process.shared_arrays`)."""
+    leave part of its work to it for as long as the caller has the time."""
 
-    def __init__(self, values=None):
-        self._values = np.zeros(2) if values is None else values
-        self.waiting = _Flag(self._values)
-
-    @property
-    def per_step(self) -> float:
-        return float(self._values[1])
+    def __init__(self):
+        self.waiting = threading.Event()
+        self.per_step = 0.0
 
     def record(self, waited: float) -> None:
         """The caller waited ``waited`` seconds for its last step."""
-        self._values[1] += 0.2 * (waited - self._values[1])
+        self.per_step += 0.2 * (waited - self.per_step)
 
 
 def prepared_steps(prepare: Callable, steps: Iterable, ahead: bool,

@@ -8,7 +8,6 @@ must not share mutable state with what the caller does meanwhile.
 
 from __future__ import annotations
 
-import os
 import threading
 
 __all__ = ["Background"]
@@ -20,9 +19,6 @@ class Background:
 
     def __init__(self, function, *args, name: str = "tbsym-background"):
         self._value = self._error = None
-        self._done = False
-        self._call = (function, args)
-        self._process = os.getpid()
         self._thread = threading.Thread(target=self._run, args=(function, args), name=name, daemon=True)
         self._thread.start()
 
@@ -31,14 +27,10 @@ class Background:
             self._value = function(*args)
         except BaseException as error:  # raised where the result is taken
             self._error = error
-        self._done = True
 
     def result(self):
-        """The call's value, once it has returned; its exception if it raised. In a child forked
-        while the call ran, where its thread does not exist, the call is made again there."""
+        """The call's value, once it has returned; its exception if it raised."""
         self._thread.join()
-        if not self._done and os.getpid() != self._process:
-            self._run(*self._call)
         if self._error is not None:
             raise self._error
         return self._value

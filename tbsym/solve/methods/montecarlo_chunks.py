@@ -75,7 +75,7 @@ import numpy as np
 from tbsym.errors import InputError
 from tbsym.solve.config.case import Case
 from tbsym.solve.config.sources import case_sources
-from tbsym.solve.engine.engine import newmark, prefetch_mode
+from tbsym.solve.engine.engine import newmark
 from tbsym.solve.engine.harmonic import discrete_frequency, harmonic_steady_state
 from tbsym.solve.engine.prefetch import prefetch_pays
 from tbsym.solve.excitation.samples import READ_AHEAD_BYTES, SteppedReads
@@ -346,9 +346,8 @@ def _march(plan: McPlan, inputs: ChunkInputs, observe, progress, step_offset: in
 
     ahead = prefetch_pays() if prefetch is None else prefetch
     for input_set in inputs.input_sets:
-        # a preparing thread then waits for no read; a preparing process has no core to spare
-        if isinstance(input_set, SteppedReads):
-            input_set.read_in_background(prefetch_mode(ahead, t.size) == "thread")
+        if isinstance(input_set, SteppedReads):  # the preparing thread then waits for no read
+            input_set.read_in_background(ahead)
     n = problem.n_dof
     u0 = np.hstack([inputs.u0, np.zeros((n, 1))])
     v0 = np.hstack([inputs.v0, np.zeros((n, 1))])
