@@ -195,8 +195,8 @@ class HarmonicSeries:
         flat = np.asarray(x, dtype=float).ravel()
         if out is None:
             out = [np.empty((self.rows, flat.size), self.dtype) for _ in orders]
-        for values, (points, rows, block) in self._interpolated_blocks(flat, orders, len(out)):
-            out[values][rows, points] = block.T
+        for order, points, rows, block in self._interpolated_blocks(flat, orders):
+            out[order][rows, points] = block.T
         return out
 
     def interpolate_by_point(self, x, orders=(0,)) -> list[np.ndarray]:
@@ -205,13 +205,14 @@ class HarmonicSeries:
         side by side."""
         flat = np.asarray(x, dtype=float).ravel()
         out = [np.empty((flat.size, self.rows), self.dtype) for _ in orders]
-        for values, (points, rows, block) in self._interpolated_blocks(flat, orders, len(out)):
-            out[values][points, rows] = block
+        for order, points, rows, block in self._interpolated_blocks(flat, orders):
+            out[order][points, rows] = block
         return out
 
-    def _interpolated_blocks(self, flat: np.ndarray, orders, count: int):
-        """``(order index, (points, rows, values))`` for blocks of the points ``flat`` and of the
-        rows, ``values`` (points, rows) of the block."""
+    def _interpolated_blocks(self, flat: np.ndarray, orders):
+        """``(index into orders, points, rows, values)`` for blocks of the points ``flat`` and of
+        the rows, ``values`` (points, rows) of the block: small enough for a transposed copy of
+        it to stay in cache."""
         from scipy.sparse import csr_array
 
         orders = list(orders)
@@ -219,7 +220,6 @@ class HarmonicSeries:
             return
         self.prepare(flat.min(), flat.max(), orders)
         h, m = self.grid_step, self._n_nodes
-        # points in chunks so that each (points × block rows) product is transposed in cache
         for p0 in range(0, flat.size, self._POINT_BLOCK):
             s = flat[p0 : p0 + self._POINT_BLOCK] / h
             node = np.floor(s)
@@ -233,9 +233,9 @@ class HarmonicSeries:
             for b, stack in enumerate(self._blocks):
                 r0 = b * self._ROW_BLOCK
                 rows = slice(r0, r0 + stack.shape[2])
-                for values, k in zip(range(count), orders):
+                for order, k in enumerate(orders):
                     j = k - self._orders[0]
-                    yield values, (points, rows, weights @ stack[j : j + 3].reshape(3 * m, rows.stop - r0))
+                    yield order, points, rows, weights @ stack[j : j + 3].reshape(3 * m, rows.stop - r0)
 
     def _build(self) -> None:
         """Order-k values at the nodes x_j = j·h, j = first … first + n_nodes − 1, every tabulated k.
