@@ -6,7 +6,8 @@ columns as ``tbsym run`` builds them (half pseudo-earthquake, half pseudo-irregu
 :class:`~tbsym.solve.methods.problem.TrainBridgeProblem`), for 1, 100 and 2000 complex columns. Printed, in ms
 per step (median over the steps, robust to other processes on the shared cores):
 
-* contact + matrices: wheelset positions, modal projections, the generated CasADi coupling;
+* contact + matrices: wheelset positions, modal projections, the vehicles' generated deck blocks
+  projected onto the modes;
 * loads: the load columns of the step (grows with the number of columns);
 * assembly = contact + matrices + loads (what the issue asks to keep small);
 * step: one whole ``newmark`` step with 8 streamed outputs (assembly included), and the engine

@@ -136,16 +136,16 @@ def test_monte_carlo_prepared_ahead_gives_the_numbers_of_one_without(small_case,
 @pytest.fixture
 def formed_by(monkeypatch):
     """The threads that formed the blocks of the runs in the test, in order."""
-    from tbsym.solve.engine import engine
+    from tbsym.solve.engine.step_preparation import StepPreparation
 
     threads = []
-    form = engine._StepPreparation.form
+    form = StepPreparation.form
 
     def logged(self, *inputs):
         threads.append(threading.current_thread())
         return form(self, *inputs)
 
-    monkeypatch.setattr(engine._StepPreparation, "form", logged)
+    monkeypatch.setattr(StepPreparation, "form", logged)
     return threads
 
 

@@ -54,7 +54,8 @@ import numpy as np
 
 from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
-__all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE", "MAX_SPOKE_SIZE"]
+__all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE", "MAX_SPOKE_SIZE", "acceleration_rows",
+           "dof_runs", "interleaved_gain", "output_rows"]
 
 #: Smallest part batched as a spoke; smaller ones (a bridge mode with no vehicle on the bridge is
 #: a part of one DOF) join the hub, where BLAS runs at its rate.
@@ -187,7 +188,7 @@ def _spoke_size(parts: list[np.ndarray]) -> tuple[int, int]:
     return best
 
 
-def _runs(order: np.ndarray) -> list[tuple[int, int, int]]:
+def dof_runs(order: np.ndarray) -> list[tuple[int, int, int]]:
     """``order`` as runs of consecutive DOFs: (first position, first DOF, length)."""
     breaks = np.flatnonzero(np.diff(order) != 1) + 1
     starts = np.concatenate([[0], breaks])
@@ -195,7 +196,7 @@ def _runs(order: np.ndarray) -> list[tuple[int, int, int]]:
     return [(int(a), int(order[a]), int(b - a)) for a, b in zip(starts, ends)]
 
 
-def _interleaved(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
+def interleaved_gain(inverse: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
     """``A⁻¹[I, −C, −K]`` with the columns of each DOF side by side: (…, s, 3s), for one block or
     a stack of them."""
     s = inverse.shape[-1]
@@ -222,7 +223,7 @@ def _on_held_state(rows: np.ndarray, dt: float) -> np.ndarray:
     return rows
 
 
-def _acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
+def acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
     """``Δt²·G`` on the held state, in place (returned): the rows whose product is ``Δt²·a``."""
     G *= dt * dt
     return _on_held_state(G, dt)
@@ -307,7 +308,7 @@ class BlockFormer:
             order = self._plan[0]  # the same array: a step sees at once that the order holds
         ka = int(sum(attached))
         mass_couples = bool(ka) and bool(np.any(M[np.ix_(np.concatenate(spokes[len(spokes) - ka:]), hub)]))
-        self._plan = (order, _runs(order), len(spokes), size, ka, mass_couples)
+        self._plan = (order, dof_runs(order), len(spokes), size, ka, mass_couples)
         spoke_dofs = order[: len(spokes) * size].reshape(len(spokes), size)
         self._spoke_index = spoke_dofs[:, :, None] * self.n + spoke_dofs[:, None, :]  # flat, into an n × n matrix
         self._spoke_inputs = None
@@ -321,8 +322,8 @@ class BlockFormer:
         h = hub.size
         inverse, P, P_spokes = self._form_spokes(M, C, K, spoke_dofs, t) if k else (None, None, None)
         G, Q, q_first, coupling = self._hub_rows(M, C, K, spoke_dofs[k - ka:], hub, inverse, P, mass_couples, t)
-        R, H_read, D_hub = self._output_rows(output_blocks, spoke_dofs, hub, P, coupling, ka)
-        _acceleration_rows(G, self.dt)
+        R, H_read, D_hub = output_rows(self, output_blocks, spoke_dofs, hub, P, coupling, ka)
+        acceleration_rows(G, self.dt)
         G_hub = np.empty((h + 1, G.shape[1]), dtype=self.work)
         G_hub[1:] = G
         G_hub[0] = G.sum(axis=0)
@@ -358,7 +359,7 @@ class BlockFormer:
             spoke_columns[:, :, 2::3] -= per_spoke(K_hs)
             schur_inverse = explicit_inverse(schur, t)
             G = np.concatenate([schur_inverse @ spoke_columns.transpose(1, 0, 2).reshape(h, 3 * ka * s),
-                                _interleaved(schur_inverse, C_eff, K_eff)], axis=1)
+                                interleaved_gain(schur_inverse, C_eff, K_eff)], axis=1)
             # Q on the true [a_h; v_h; u_h] (its first block zero unless the mass couples), then on the held rows
             q_first = 1 if mass_couples else 1 + h
             coupling = np.zeros((ka, s, 3 * h))
@@ -369,7 +370,7 @@ class BlockFormer:
             Q = np.concatenate([coupling[:, :h], coupling[:, h:2 * h] * dt, coupling[:, 2 * h:] * (dt * dt)],
                                axis=1)[:, q_first - 1:].astype(self.work)
         else:
-            G = _interleaved(explicit_inverse(A_hh, t), C_hh, K_hh) if h else np.zeros((0, 0))
+            G = interleaved_gain(explicit_inverse(A_hh, t), C_hh, K_hh) if h else np.zeros((0, 0))
         return G, Q, q_first, coupling
 
     def _form_spokes(self, M, C, K, spoke_dofs: np.ndarray, t: float):
@@ -385,8 +386,8 @@ class BlockFormer:
             inverse = np.linalg.inv(A)
         except np.linalg.LinAlgError:  # name the time as the dense step does
             inverse = np.array([explicit_inverse(block, t) for block in A])
-        P = _interleaved(inverse, inputs[1], inputs[2])
-        held = _acceleration_rows(P.copy(), dt)
+        P = interleaved_gain(inverse, inputs[1], inputs[2])
+        held = acceleration_rows(P.copy(), dt)
         k, s = spoke_dofs.shape
         P_spokes = np.empty((k, s + 1, 3 * s), dtype=self.work)
         P_spokes[:, :s] = held
@@ -394,29 +395,33 @@ class BlockFormer:
         self._spokes = (inverse, P, P_spokes)
         return self._spokes
 
-    def _output_rows(self, output_blocks, spoke_dofs, hub, P, coupling, ka: int):
-        """``R`` on the hub's held rows [a_h; Δt·v_h; u_h], the read spokes' ``H_read`` and the
-        hub's load feed-through (module notes); (None, [], None) without outputs."""
-        if not self.n_out:
-            return None, [], None
-        dt, gamma, beta = self.dt, self.gamma, self.beta
-        Cu, Cv, Ca, D = output_blocks
-        Ca_eff = Ca + (beta * dt * dt) * Cu + (gamma * dt) * Cv
-        R = np.concatenate([Ca[:, hub], Cv[:, hub], Cu[:, hub]], axis=1)
-        k, s = spoke_dofs.shape
-        if ka:
-            R += Ca_eff[:, spoke_dofs[k - ka:].ravel()] @ coupling
-        h = hub.size
-        R[:, :h] *= 1.0 / (dt * dt)
-        R[:, h:2 * h] *= 1.0 / dt
-        column_read = np.any(Cu != 0.0, axis=0) | np.any(Cv != 0.0, axis=0) | np.any(Ca != 0.0, axis=0) \
-            | np.any(D != 0.0, axis=0)
-        H_read = []  # (spoke, its output rows) of the spokes the outputs read
-        for c in np.flatnonzero(column_read[spoke_dofs].any(axis=1)) if k else ():
-            H = _output_block(output_blocks, spoke_dofs[c], P[c], dt, gamma, beta)
-            H_read.append((int(c), _on_held_state(H, dt).astype(self.work)))
-        D_hub = D[:, hub].astype(self.work) if np.any(D[:, hub]) else None
-        return R.astype(self.work), H_read, D_hub
+
+def output_rows(former, output_blocks, spoke_dofs, hub, P, coupling, ka: int):
+    """``R`` on the hub's held rows [a_h; Δt·v_h; u_h], the read spokes' ``H_read`` and the
+    hub's load feed-through (module notes) of ``former`` (its ``n_out``, ``dt`` (s), ``gamma``,
+    ``beta`` and ``work``); ``spoke_dofs`` (k, s) in the blocks' order, the last ``ka`` attached,
+    ``P`` their unscaled ``A_ss⁻¹[I, −C_ss, −K_ss]`` and ``coupling`` their rows on the true
+    [a_h; v_h; u_h]; (None, [], None) without outputs."""
+    if not former.n_out:
+        return None, [], None
+    dt, gamma, beta = former.dt, former.gamma, former.beta
+    Cu, Cv, Ca, D = output_blocks
+    Ca_eff = Ca + (beta * dt * dt) * Cu + (gamma * dt) * Cv
+    R = np.concatenate([Ca[:, hub], Cv[:, hub], Cu[:, hub]], axis=1)
+    k, s = spoke_dofs.shape
+    if ka:
+        R += Ca_eff[:, spoke_dofs[k - ka:].ravel()] @ coupling
+    h = hub.size
+    R[:, :h] *= 1.0 / (dt * dt)
+    R[:, h:2 * h] *= 1.0 / dt
+    column_read = np.any(Cu != 0.0, axis=0) | np.any(Cv != 0.0, axis=0) | np.any(Ca != 0.0, axis=0) \
+        | np.any(D != 0.0, axis=0)
+    H_read = []  # (spoke, its output rows) of the spokes the outputs read
+    for c in np.flatnonzero(column_read[spoke_dofs].any(axis=1)) if k else ():
+        H = _output_block(output_blocks, spoke_dofs[c], P[c], dt, gamma, beta)
+        H_read.append((int(c), _on_held_state(H, dt).astype(former.work)))
+    D_hub = D[:, hub].astype(former.work) if np.any(D[:, hub]) else None
+    return R.astype(former.work), H_read, D_hub
 
 
 class DecoupledStep:

@@ -54,7 +54,9 @@ Structure ("constant blocks + a time-varying coupling block"): one inverse per *
 matrices (none while e.g. a train is still on rigid ground); with the default structure the parts
 that nothing couples are batched and the vehicles on a bridge are eliminated onto it
 (:mod:`~tbsym.solve.engine.decoupled_step`), so that a step costs the bridge's inverse and a
-product of about half the dense one's operations. A plain ``(n_dof, ncols)`` load
+product of about half the dense one's operations; a system that offers its coupling as
+projections (:mod:`~tbsym.solve.engine.projected_system`) has them eliminated with blocks formed
+once per run (:mod:`~tbsym.solve.engine.projected_blocks`). A plain ``(n_dof, ncols)`` load
 block costs a product with ``m = n`` (``3n`` instead of ``m + 2n`` columns in
 ``G``): return a :class:`~tbsym.solve.engine.linear_system.FactoredLoad` when the loads have few
 components.
@@ -80,8 +82,6 @@ rates; any consistent set works.
 from __future__ import annotations
 
 import math
-import threading
-import time
 from contextlib import closing, nullcontext
 from dataclasses import dataclass
 from typing import Callable
@@ -89,13 +89,16 @@ from typing import Callable
 import numpy as np
 
 from tbsym.errors import InputError
-from tbsym.solve.engine.decoupled_step import BlockFormer, DecoupledStep
-from tbsym.solve.engine.linear_system import FactoredLoad, LinearSystem, OutputMatrices, as_factored_load, checked_matrices
+from tbsym.solve.engine.decoupled_step import DecoupledStep
+from tbsym.solve.engine.linear_system import LinearSystem, OutputMatrices, as_factored_load, checked_matrices
 from tbsym.solve.engine.newmark_kernels import (COMPLEX_OF, advance_predictors, axpy, chunk_scratch, explicit_inverse, gemm,
                                          state_view)
 from tbsym.solve.engine.newmark_stability import (BOUND_CHECK_INTERVAL, grown_past_bound, locate_non_finite,
                                            run_displacement_bound)
-from tbsym.solve.engine.prefetch import PREPARED_AHEAD, CallerSlack, prepared_steps, single_threaded_blas
+from tbsym.solve.engine.prefetch import prepared_steps, single_threaded_blas
+from tbsym.solve.engine.projected_system import checked_projection
+from tbsym.solve.engine.step_preparation import (StepPreparation, Unformed, load_coefficients, output_blocks_at,
+                                                 pattern_of, real_columns, step_loads)
 
 __all__ = ["NewmarkResult", "newmark", "validate_time_grid"]
 
@@ -140,62 +143,6 @@ def _initial_block(value, n_dof: int, ncols: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(block)):
         raise InputError(f"{name} contains NaN or inf; expected finite numbers")
     return block
-
-
-def _real_columns(block: np.ndarray, is_complex: bool) -> np.ndarray:
-    """(rows × ncols) real/complex -> (rows × ncr) real (re/im interleaved): float32 for a block
-    in single precision (complex64, float32), else float64; the caller rounds to its precision."""
-    single = np.asarray(block).dtype in (np.complex64, np.float32)
-    if is_complex:
-        block = np.ascontiguousarray(block, dtype=np.complex64 if single else np.complex128)
-        return block.view(np.float32 if single else np.float64)
-    return np.ascontiguousarray(block, dtype=np.float32 if single else np.float64)
-
-
-def _load_coefficients(load_t: FactoredLoad, t_now: float, m: int, ncols: int, is_complex: bool) -> np.ndarray:
-    """The (m × ncols) coefficients of ``load_t`` as real columns, checked against the first step's."""
-    coefficients = load_t.coefficients
-    if coefficients.shape != (m, ncols):
-        raise InputError(
-            f"loads at t = {t_now:.6g} s: coefficient shape {coefficients.shape}: "
-            f"expected ({m}, {ncols}) as at the first step"
-        )
-    if np.iscomplexobj(coefficients) and not is_complex:
-        raise InputError(
-            f"loads at t = {t_now:.6g} s are complex but the run started real; "
-            "return complex loads from the first step"
-        )
-    return _real_columns(coefficients, is_complex)
-
-
-def _pattern_of(load_t: FactoredLoad, t_now: float, n: int, m: int, pattern_is_identity: bool) -> np.ndarray | None:
-    """The (n × m) load pattern of ``load_t`` (None: identity), checked against the first step's."""
-    if pattern_is_identity:
-        if load_t.pattern is not None:
-            raise InputError(f"loads at t = {t_now:.6g} s: switched from a plain block to a FactoredLoad")
-        return None
-    if load_t.pattern is None or load_t.pattern.shape != (n, m):
-        raise InputError(f"loads at t = {t_now:.6g} s: pattern must stay a ({n}, {m}) array")
-    if not np.all(np.isfinite(load_t.pattern)):
-        raise InputError(f"loads at t = {t_now:.6g} s: pattern contains NaN or inf")
-    return load_t.pattern
-
-
-def _step_loads(system, t_now: float, n: int, m: int, ncols: int, is_complex: bool, identity: bool):
-    """``(coefficients, pattern)`` of the system's loads at ``t_now`` (s), checked against the
-    first step's: real columns (m × ncr) and the (n × m) pattern (None: identity)."""
-    load = as_factored_load(system.loads(t_now), n, t_now, ncols)
-    return _load_coefficients(load, t_now, m, ncols, is_complex), _pattern_of(load, t_now, n, m, identity)
-
-
-def _output_blocks(outputs, t_now: float, n: int, m: int) -> tuple | None:
-    """The output blocks ``(Cu, Cv, Ca, D)`` at ``t_now`` (s), or None without outputs."""
-    if outputs is None:
-        return None
-    rows = outputs if isinstance(outputs, OutputMatrices) else outputs(t_now)
-    if not isinstance(rows, OutputMatrices):
-        raise InputError("outputs must be OutputMatrices or a callable t -> OutputMatrices")
-    return rows.blocks(n, m)
 
 
 def _observe(observe_outputs, output_terms, step: int, t_now: float, y: np.ndarray) -> None:
@@ -266,8 +213,12 @@ def newmark(
         :func:`~tbsym.solve.engine.newmark_stability.bounded_displacements`, if any.
     structure: "auto" (default) multiplies only the parts of the system that its matrices couple
         (:mod:`~tbsym.solve.engine.decoupled_step`) when the loads are a plain block and no
-        ``observe`` asks for the full state; "dense" always forms the whole product (the
-        reference the other is tested against).
+        ``observe`` asks for the full state, forming its blocks from ``system.projected_matrices(t)``
+        where the system has that method (a
+        :class:`~tbsym.solve.engine.projected_system.ProjectedCoupling` system,
+        :mod:`~tbsym.solve.engine.projected_blocks`; it must describe the matrices of
+        ``system.matrices(t)``); "dense" always forms the whole product from ``system.matrices(t)``
+        (the reference the others are tested against).
     prefetch: on the "auto" structure, form each step's time-dependent part (loads, matrices,
         output rows, their blocks, ``output_terms``) one step ahead in a second thread while this
         one multiplies the state, with BLAS on one thread each
@@ -311,15 +262,15 @@ def newmark(
 
     # DOF order of every (n × ·) block: the system's own DOF order.
     M, C, K = checked_matrices(system.matrices(t[0]), n, f"matrices at t = {t[0]:.6g} s")
-    B0 = _pattern_of(load, t[0], n, m, pattern_is_identity)
-    output_blocks = _output_blocks(outputs, t[0], n, m)
+    B0 = pattern_of(load, t[0], n, m, pattern_is_identity)
+    output_blocks = output_blocks_at(outputs, t[0], n, m)
     n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
 
     # Step 0 in float64. Stacked block, rows: [load coefficients (m); v (n); u (n)].
     X0 = np.empty((m + 2 * n, ncr))
-    X0[:m] = _load_coefficients(load, t[0], m, ncols, is_complex)
-    X0[m : m + n] = _real_columns(_initial_block(v0, n, ncols, "v0"), is_complex)
-    X0[m + n :] = _real_columns(_initial_block(u0, n, ncols, "u0"), is_complex)
+    X0[:m] = load_coefficients(load, t[0], m, ncols, is_complex)
+    X0[m : m + n] = real_columns(_initial_block(v0, n, ncols, "v0"), is_complex)
+    X0[m + n :] = real_columns(_initial_block(u0, n, ncols, "u0"), is_complex)
     P0, V, U = X0[:m], X0[m : m + n], X0[m + n :]
     # Initial acceleration from equilibrium: M·a0 = [B, −C, −K]·[P; v; u].
     residual = np.empty((n, ncr))
@@ -348,8 +299,11 @@ def newmark(
     X = X0 if work is np.float64 else X0.astype(work)
     del X0, P0, V, U, residual, acceleration
     if structure == "auto" and pattern_is_identity and observe is None:
+        projected = callable(getattr(system, "projected_matrices", None))
+        first = checked_projection(system.projected_matrices(t[0]), None, f"matrices at t = {t[0]:.6g} s") \
+            if projected else (M, C, K)
         return _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, output_terms, gamma, beta,
-                              (M, C, K), time_invariant, bound, bound_floor, ncols, is_complex, work, prefetch)
+                              first, time_invariant, bound, bound_floor, ncols, is_complex, work, prefetch, projected)
     P_rows, V_pred, U_pred = X[:m], X[m : m + n], X[m + n :]
     scratch = chunk_scratch(n, ncr, work)
 
@@ -377,7 +331,7 @@ def newmark(
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, t.size):
             t_now = t[step]
-            coefficients, B = _step_loads(system, t_now, n, m, ncols, is_complex, pattern_is_identity)
+            coefficients, B = step_loads(system, t_now, n, m, ncols, is_complex, pattern_is_identity)
             np.copyto(P_rows, coefficients)
 
             matrices_changed = inverse is None
@@ -408,7 +362,7 @@ def newmark(
                     blocks = output_blocks
                     outputs_changed = outputs_prev is None
                 else:
-                    blocks = _output_blocks(outputs, t_now, n, m)
+                    blocks = output_blocks_at(outputs, t_now, n, m)
                     outputs_changed = outputs_prev is None or not all(
                         np.array_equal(x, y) for x, y in zip(blocks, outputs_prev)
                     )
@@ -464,111 +418,28 @@ def newmark(
     )
 
 
-class _StepPreparation:
-    """What a step of :func:`_decoupled_run` needs that depends on its time alone: the load rows,
-    and the blocks when the matrices or the output rows changed, in the order the steps come
-    (:mod:`~tbsym.solve.engine.prefetch`). ``rotate``: copy the loads into one of
-    :data:`~tbsym.solve.engine.prefetch.PREPARED_AHEAD` buffers (the system's own array is
-    reused by its next call), needed when prepared ahead. Prepared ahead, a step hands its
-    matrices on unformed (:class:`_Unformed`) while the product has time to spare (it waits for
-    this step, or lately waited half a formation per step): the product's thread forms them, so
-    that the two threads share the work whichever side is the slower."""
-
-    def __init__(self, system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
-                 time_invariant, ncols, is_complex, work, ncr, rotate: bool):
-        self.system, self.t, self.ncols, self.is_complex = system, t, ncols, is_complex
-        self.n = int(system.n_dof)
-        self.outputs, self.output_blocks, self.output_terms = outputs, output_blocks, output_terms
-        self.n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
-        self.former = BlockFormer(self.n, self.n_out, dt, gamma, beta, work)
-        self.time_invariant = time_invariant
-        self.matrices_prev = first_matrices
-        self.blocks_prev = None
-        self.formed = False
-        self.n_factorisations = 0
-        self.buffers = [np.empty((self.n, ncr), dtype=work) for _ in range(PREPARED_AHEAD)] if rotate else None
-        self.slack = CallerSlack()  # the product's waits for its steps (prepared ahead)
-        self.forming_time = 0.0  # s per formation lately (exponential average)
-        self._forming = threading.Lock()
-
-    def form(self, M, C, K, output_blocks, t_now: float):
-        """The blocks at time t_now (s), from this thread or the product's: the former's caches
-        compare inputs, so its blocks do not depend on which thread formed the step before."""
-        with self._forming:
-            started = time.perf_counter()
-            blocks = self.former.form(M, C, K, output_blocks, t_now)
-            self.forming_time += 0.2 * (time.perf_counter() - started - self.forming_time)
-            return blocks
-
-    def _product_has_time(self) -> bool:
-        return self.slack.waiting.is_set() or self.slack.per_step > 0.5 * self.forming_time  # in line: never
-
-    def __call__(self, step: int):
-        """``(step, t, loads, blocks or None, output terms or None)`` of a step."""
-        system, n, t_now = self.system, self.n, self.t[step]
-        loads = _step_loads(system, t_now, n, n, self.ncols, self.is_complex, True)[0]
-        if self.buffers is not None:
-            buffer = self.buffers[step % PREPARED_AHEAD]
-            np.copyto(buffer, loads)
-            loads = buffer
-        matrices_changed = not self.formed
-        if not (self.time_invariant and self.formed):
-            M, C, K = checked_matrices(system.matrices(t_now), n, f"matrices at t = {t_now:.6g} s")
-            if self.formed:
-                matrices_changed = not all(np.array_equal(x, y) for x, y in zip((M, C, K), self.matrices_prev))
-        else:
-            M, C, K = self.matrices_prev
-        blocks = self.output_blocks
-        outputs_changed = False
-        if self.n_out and not isinstance(self.outputs, OutputMatrices):
-            blocks = _output_blocks(self.outputs, t_now, n, n)
-            outputs_changed = self.blocks_prev is None or not all(
-                np.array_equal(x, y) for x, y in zip(blocks, self.blocks_prev))
-        formed = None
-        if matrices_changed or outputs_changed:
-            if matrices_changed:
-                self.n_factorisations += 1
-                self.matrices_prev = (M.copy(), C.copy(), K.copy())
-            if self.n_out and not isinstance(self.outputs, OutputMatrices):
-                self.blocks_prev = blocks = tuple(x.copy() for x in blocks)
-            self.formed = True
-            if self._product_has_time():  # it forms the blocks itself,
-                formed = _Unformed(*self.matrices_prev, blocks)  # from copies that no later call changes
-            else:
-                formed = self.form(M, C, K, blocks, t_now)
-        terms = None if self.output_terms is None else self.output_terms(step, t_now)
-        return step, t_now, loads, formed, terms
-
-
-class _Unformed:
-    """A step's matrices and output rows whose blocks the product's thread forms (:class:`_StepPreparation`)."""
-
-    __slots__ = ("inputs",)
-
-    def __init__(self, *inputs):
-        self.inputs = inputs
-
-
 def _decoupled_run(system, t, dt, X, outputs, output_blocks, observe_outputs, output_terms, gamma, beta,
                    first_matrices, time_invariant, bound, bound_floor, ncols, is_complex, work,
-                   prefetch: bool) -> NewmarkResult:
+                   prefetch: bool, projected: bool) -> NewmarkResult:
     """The step loop of :func:`newmark` on :class:`~tbsym.solve.engine.decoupled_step.DecoupledStep`
     (plain load blocks, no full-state observer); ``X`` the predictors of step 1; ``prefetch``:
     each step's time-dependent part prepared one step ahead in a second thread
-    (:mod:`~tbsym.solve.engine.prefetch`)."""
+    (:mod:`~tbsym.solve.engine.prefetch`); ``projected``: the blocks formed from the system's
+    ``projected_matrices`` (:mod:`~tbsym.solve.engine.projected_blocks`), ``first_matrices`` then
+    those of the first step."""
     n = int(system.n_dof)
     n_out = 0 if output_blocks is None else output_blocks[0].shape[0]
     ahead = bool(prefetch) and t.size > 2
-    prepare = _StepPreparation(system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
-                               time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead)
+    prepare = StepPreparation(system, t, dt, outputs, output_blocks, output_terms, gamma, beta, first_matrices,
+                              time_invariant, ncols, is_complex, work, X.shape[1], rotate=ahead, projected=projected)
     state = DecoupledStep(X, n, n_out, dt, gamma, beta)
     del X
     c_pred_u = (gamma - 0.5) * dt * dt
     with np.errstate(over="ignore", invalid="ignore"), (single_threaded_blas() if ahead else nullcontext()), \
             closing(prepared_steps(prepare, range(1, t.size), ahead, slack=prepare.slack)) as steps:
         for step, t_now, loads, blocks, terms in steps:
-            if isinstance(blocks, _Unformed):
-                blocks = prepare.form(*blocks.inputs, t_now)
+            if isinstance(blocks, Unformed):
+                blocks = prepare.form(blocks.inputs, blocks.blocks, t_now)
             if blocks is not None:
                 state.use(blocks)
             state.set_loads(loads)

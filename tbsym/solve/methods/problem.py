@@ -20,8 +20,20 @@ from __future__ import annotations
 import numpy as np
 
 from tbsym.solve.engine.linear_system import OutputMatrices
+from tbsym.solve.engine.projected_system import ProjectedCoupling, ProjectedMatrices
 from tbsym.solve.model.coupled import StepState, TrainBridgeSystem
 from tbsym.solve.model.output_evaluator import OutputEvaluator
+from tbsym.vehicle_schema import N_FREE
+
+
+def projected_coupling(system: TrainBridgeSystem) -> ProjectedCoupling:
+    """The engine's view of ``system``: every vehicle a spoke of 15 coordinates, coupled to the
+    bridge modes (the hub) only through the deck under its wheelsets, whose contact projection
+    ``G`` (12 × n) changes with time."""
+    vehicles = np.arange(system.n_vehicle_dof).reshape(system.n_vehicles, N_FREE)
+    hub = np.arange(system.n_vehicle_dof, system.n_dof)
+    return ProjectedCoupling(system.n_dof, vehicles, hub, system.vehicle_blocks, system.bridge_blocks,
+                             system.deck_cross, system.deck_blocks)
 
 
 def static_state(system: TrainBridgeSystem, step: StepState) -> np.ndarray:
@@ -50,6 +62,7 @@ class TrainBridgeProblem:
             np.dtype(np.complex64 if self.dtype.kind == "c" else np.float32)
         self.reference = np.zeros(self.n_dof)  # u_s, set by start()
         self._step: StepState | None = None
+        self._projected = projected_coupling(system)
         self._F = None
         self._wheelset_rows = None  # wheelset_input's array for a subset of the vehicles
 
@@ -63,6 +76,11 @@ class TrainBridgeProblem:
     def matrices(self, t: float):
         m = self.at(t).matrices
         return m.M, m.C, m.K
+
+    def projected_matrices(self, t: float) -> ProjectedMatrices:
+        """The matrices at t (s) as the vehicles' projections onto the bridge (:func:`projected_coupling`),
+        which the engine eliminates without forming the dense ones."""
+        return ProjectedMatrices(self._projected, self.at(t).contact.G)
 
     def start(self, t0: float) -> np.ndarray:
         """Set and return the gravity column's reference u_s: static equilibrium at t0 (s)."""
@@ -79,7 +97,7 @@ class TrainBridgeProblem:
             inputs.loads_into(step, F[:, columns])
         if self.gravity_column is not None:
             m = step.matrices
-            F[:, self.gravity_column] = self.system.gravity_load(m) - m.K @ self.reference
+            F[:, self.gravity_column] = self.system.gravity_load(m) - m.stiffness_times(self.reference)
         return F
 
     # -- inputs as the outputs see them -----------------------------------------------------

@@ -19,11 +19,11 @@ modal load of the support accelerations. Gravity is the deterministic load ``[fg
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from tbsym.solve.model.bridge import BridgeModel
-from tbsym.solve.model.coupling import CouplingEvaluator
 from tbsym.solve.model.train import Train
 from tbsym.vehicle_schema import (
     DECK_POINT_COORDINATES,
@@ -51,15 +51,60 @@ class Contact:
     S: np.ndarray  # (Nv, 12, N, 2) quasi-static deck values per unit foundation (uy, uz), zero off
 
 
-@dataclass
 class CoupledMatrices:
-    """M, C, K of the coupled system at one time plus the bridge-row load matrices."""
+    """The coupled system at one time: the projected blocks of the vehicles with a wheelset on the
+    bridge, the bridge-row load matrices and, formed on first use, the dense M, C, K.
 
-    M: np.ndarray  # (n_dof, n_dof)
-    C: np.ndarray
-    K: np.ndarray
-    Pb: np.ndarray  # (Nv, n_modes, 36) bridge loads per unit [w; ẇ; ẅ] of each vehicle
-    fgb: np.ndarray  # (n_modes,) gravity on the bridge modes, N·√kg⁻¹…
+    ``on`` the indices of those vehicles; ``Kvb``, ``Cvb`` (len(on), 15, n) their coupling rows;
+    ``bridge`` the (n, n) sums ``Σ G_iᵀ·(Mdd_i, Cdd_i, Kdd_i)·G_i``; ``Pb`` (Nv, n, 36) bridge loads
+    per unit [w; ẇ; ẅ] of each vehicle (zero off the bridge); ``fgb`` (n,) gravity on the modes."""
+
+    def __init__(self, system: "TrainBridgeSystem", on: np.ndarray, Kvb, Cvb, bridge, Pb, fgb):
+        self._system, self.on = system, on
+        self.Kvb, self.Cvb, self.bridge = Kvb, Cvb, bridge
+        self.Pb, self.fgb = Pb, fgb
+
+    @cached_property
+    def _dense(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        system = self._system
+        M, C, K = system._M0.copy(), system._C0.copy(), system._K0.copy()
+        b = system.bridge_slice
+        for matrix, across, bridge in ((M, None, self.bridge[0]), (C, self.Cvb, self.bridge[1]),
+                                       (K, self.Kvb, self.bridge[2])):
+            matrix[b, b] += bridge
+            for j, vehicle in enumerate(self.on) if across is not None else ():
+                rows = system.vehicle_slice(int(vehicle))
+                matrix[rows, b] = across[j]
+                matrix[b, rows] = across[j].T
+        return M, C, K
+
+    @property
+    def M(self) -> np.ndarray:
+        """(n_dof, n_dof) the coupled mass matrix (kg, kg·m², modal on the bridge)."""
+        return self._dense[0]
+
+    @property
+    def C(self) -> np.ndarray:
+        """(n_dof, n_dof) the coupled damping matrix."""
+        return self._dense[1]
+
+    @property
+    def K(self) -> np.ndarray:
+        """(n_dof, n_dof) the coupled stiffness matrix."""
+        return self._dense[2]
+
+    def stiffness_times(self, u: np.ndarray) -> np.ndarray:
+        """``K·u`` (n_dof,) for a state ``u`` (n_dof,) without forming K (N, N·m, modal force)."""
+        system = self._system
+        b = system.bridge_slice
+        Ku = system._K0 @ u
+        u_b = u[b]
+        for j, vehicle in enumerate(self.on):
+            rows = system.vehicle_slice(int(vehicle))
+            Ku[rows] += self.Kvb[j] @ u_b
+            Ku[b] += self.Kvb[j].T @ u[rows]
+        Ku[b] += self.bridge[2] @ u_b
+        return Ku
 
 
 class TrainBridgeSystem:
@@ -82,7 +127,6 @@ class TrainBridgeSystem:
         self.n_dof = self.n_vehicle_dof + self.n_modes
         self.bridge_slice = slice(self.n_vehicle_dof, self.n_dof)
         matrices = [v.matrices for v in train.vehicles]
-        self._p = np.array([v.p for v in train.vehicles]).T  # (28, Nv)
         # Constant parts. DOF order: vehicle 1 (15), …, vehicle Nv (15), bridge modes (n).
         M0 = np.zeros((self.n_dof, self.n_dof))
         C0 = np.zeros_like(M0)
@@ -112,7 +156,20 @@ class TrainBridgeSystem:
         eq = bridge.foundation_support_index  # (N, 2)
         self.n_foundations = eq.shape[0]
         self._eq_modal_load = bridge.earthquake_modal_load[:, eq]  # (n, N, 2)
-        self._coupling = CouplingEvaluator(self._p, self.n_modes) if self.n_vehicles else None
+        # the blocks the deck points couple through (constant; the contact's G projects them)
+        def stack(name: str, rows: int, columns: int) -> np.ndarray:
+            return np.array([getattr(m, name) for m in matrices]).reshape(self.n_vehicles, rows, columns)
+
+        self.vehicle_blocks = tuple(stack(name, N_FREE, N_FREE) for name in ("Mvv", "Cvv", "Kvv"))
+        self.bridge_blocks = (M0[b, b].copy(), C0[b, b].copy(), K0[b, b].copy())
+        # C_vb = Cvd·G, K_vb = Kvd·G (Nv, 15, 12); the bridge's Σ Gᵀ·(Mdd, Cdd, Kdd)·G (Nv, 12, 12)
+        self.deck_cross = (stack("Cvd", N_FREE, N_CONTACT), stack("Kvd", N_FREE, N_CONTACT))
+        self.deck_blocks = tuple(stack(name, N_CONTACT, N_CONTACT) for name in ("Mdd", "Cdd", "Kdd"))
+        self._deck_loads = np.concatenate([stack(name, N_CONTACT, N_CONTACT) for name in ("Pr1_d", "Pr2_d", "Pr3_d")],
+                                          axis=2)  # (Nv, 12, 36)
+        self._deck_gravity = np.array([m.fg_d for m in matrices]).reshape(self.n_vehicles, N_CONTACT)
+        self._deck_cross_rows = np.concatenate(self.deck_cross, axis=1)  # (Nv, 30, 12)
+        self._deck_block_rows = np.concatenate(self.deck_blocks, axis=1)  # (Nv, 36, 12)
 
     def vehicle_slice(self, i: int) -> slice:
         """State indices of vehicle i's 15 free coordinates."""
@@ -147,27 +204,32 @@ class TrainBridgeSystem:
 
     # -- matrices --------------------------------------------------------------------------
     def matrices(self, contact: Contact) -> CoupledMatrices:
-        """Coupled M, C, K and bridge-row load matrices for a :class:`Contact` state.
+        """Coupled matrices and bridge-row load matrices for a :class:`Contact` state (new arrays
+        on every call; the dense M, C, K formed on first use).
 
-        The arrays are new on every call (the engine compares them with the previous step's)."""
-        M, C, K = self._M0.copy(), self._C0.copy(), self._K0.copy()
-        n, nv, b = self.n_modes, self.n_vehicles, self.bridge_slice
-        if nv == 0:
-            return CoupledMatrices(M, C, K, np.zeros((0, n, 3 * N_CONTACT)), np.zeros(n))
-        blocks = self._coupling.evaluate(contact.G)
-        # vehicle–bridge blocks: (15, n·Nv) with vehicle-major columns -> rows of each vehicle
-        Kvb = blocks["Kvb"].reshape(N_FREE, nv, n).transpose(1, 0, 2).reshape(self.n_vehicle_dof, n)
-        Cvb = blocks["Cvb"].reshape(N_FREE, nv, n).transpose(1, 0, 2).reshape(self.n_vehicle_dof, n)
-        vehicles = slice(0, self.n_vehicle_dof)
-        K[vehicles, b] = Kvb
-        K[b, vehicles] = Kvb.T
-        C[vehicles, b] = Cvb
-        C[b, vehicles] = Cvb.T
-        M[b, b] += blocks["Mbb"]
-        C[b, b] += blocks["Cbb"]
-        K[b, b] += blocks["Kbb"]
-        Pb = blocks["Pb"].reshape(n, nv, 3 * N_CONTACT).transpose(1, 0, 2).copy()
-        return CoupledMatrices(M, C, K, Pb, blocks["fgb"].ravel().copy())
+        The deck-point blocks of each vehicle with a wheelset on the bridge (the generated
+        functions' ``Kvd``, ``Cvd``, ``Mdd``, ``Cdd``, ``Kdd``, ``Pr1_d``…, ``fg_d``, constant) are
+        projected with its ``G``: ``Kvb = Kvd·G``, ``Mbb = Σ Gᵀ·Mdd·G``, ``Pb = Gᵀ·[Pr1_d Pr2_d
+        Pr3_d]``, ``fgb = Σ Gᵀ·fg_d``, the products of
+        :func:`~tbsym.solve.model.coupling.vehicle_bridge_coupling` (tests/test_coupling.py) in
+        batched BLAS calls."""
+        n, nv = self.n_modes, self.n_vehicles
+        on = np.flatnonzero(np.any(contact.G != 0.0, axis=(1, 2)))
+        G = contact.G[on]  # (k, 12, n)
+        k = on.size
+        Pb = np.zeros((nv, n, 3 * N_CONTACT))
+        if not k:
+            zero = np.zeros((n, n))
+            return CoupledMatrices(self, on, np.zeros((0, N_FREE, n)), np.zeros((0, N_FREE, n)), (zero, zero, zero),
+                                   Pb, np.zeros(n))
+        across = self._deck_cross_rows[on] @ G  # (k, 30, n): [Cvb; Kvb]
+        deck = (self._deck_block_rows[on] @ G).reshape(k, 3, N_CONTACT, n)  # [Mdd·G; Cdd·G; Kdd·G]
+        flat = G.reshape(k * N_CONTACT, n)
+        sums = flat.T @ deck.transpose(0, 2, 1, 3).reshape(k * N_CONTACT, 3 * n)  # (n, 3n): Σ Gᵀ·X·G
+        bridge = (sums[:, :n], sums[:, n:2 * n], sums[:, 2 * n:])
+        Pb[on] = np.swapaxes(G, 1, 2) @ self._deck_loads[on]
+        fgb = flat.T @ self._deck_gravity[on].ravel()
+        return CoupledMatrices(self, on, across[:, N_FREE:], across[:, :N_FREE], bridge, Pb, fgb)
 
     # -- loads -----------------------------------------------------------------------------
     def gravity_load(self, matrices: CoupledMatrices) -> np.ndarray:

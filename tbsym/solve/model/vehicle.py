@@ -116,6 +116,13 @@ class VehicleMatrices:
     Cdd: np.ndarray  # (12, 12)
     Kdd: np.ndarray  # (12, 12)
     fg_d: np.ndarray  # (12,) Tᵀ·fg_w
+    # Loads of the wheelset-space inputs [r; ṙ; r̈] (Eq. 11's irregularities): −Kvw, −Cvw on the
+    # vehicle rows; −Tᵀ·Kww, −Tᵀ·Cww, −Tᵀ·Mww on the deck points
+    Pr1_v: np.ndarray  # (15, 12)
+    Pr2_v: np.ndarray  # (15, 12)
+    Pr1_d: np.ndarray  # (12, 12)
+    Pr2_d: np.ndarray  # (12, 12)
+    Pr3_d: np.ndarray  # (12, 12)
     # Wheel forces f = f0 − (Fq q + Fqd q̇ + Fw w + Fwd ẇ + Fwdd ẅ), 16 rows: (Q, P) of each wheel
     # in vehicle_schema.WHEELS order (N; Q positive pushing that wheel's rail outward, P downward).
     Fq: np.ndarray  # (16, 15) N/m, N/rad
@@ -130,7 +137,8 @@ def vehicle_matrices(vehicle: VehicleType) -> VehicleMatrices:
     """Evaluate the generated vehicle functions at ``vehicle``'s parameters."""
     p = vehicle.p
     values: dict[str, np.ndarray] = {}
-    for what in ("free_mck", "contact_blocks", "gravity_loads", "wheel_rail_contact_map", "deck_coupling"):
+    for what in ("free_mck", "contact_blocks", "gravity_loads", "wheel_rail_contact_map", "deck_coupling",
+                 "irregularity_loads"):
         values.update(_evaluate(what, p))
     values.update(_evaluate("wheel_rail_force_maps", p, wheelset_half_gauge=vehicle.parameters["wheelset_half_gauge"]))
     for key in ("fg_v", "fg_w", "fg_d", "f0"):
