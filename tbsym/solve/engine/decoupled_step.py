@@ -55,7 +55,7 @@ import numpy as np
 from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
 __all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE", "MAX_SPOKE_SIZE", "acceleration_rows",
-           "dof_runs", "interleaved_gain", "output_rows"]
+           "dof_runs", "interleaved_gain", "on_held_state", "output_rows"]
 
 #: Smallest part batched as a spoke; smaller ones (a bridge mode with no vehicle on the bridge is
 #: a part of one DOF) join the hub, where BLAS runs at its rate.
@@ -216,7 +216,7 @@ def _output_block(blocks, dofs: np.ndarray, G: np.ndarray, dt: float, gamma: flo
     return Ca_eff @ G + direct
 
 
-def _on_held_state(rows: np.ndarray, dt: float) -> np.ndarray:
+def on_held_state(rows: np.ndarray, dt: float) -> np.ndarray:
     """Rows on the interleaved state [load; ṽ; ũ] made rows on the held state [load; Δt·ṽ; ũ], in
     place (returned)."""
     rows[..., 1::3] *= 1.0 / dt
@@ -226,7 +226,7 @@ def _on_held_state(rows: np.ndarray, dt: float) -> np.ndarray:
 def acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
     """``Δt²·G`` on the held state, in place (returned): the rows whose product is ``Δt²·a``."""
     G *= dt * dt
-    return _on_held_state(G, dt)
+    return on_held_state(G, dt)
 
 
 class DecoupledBlocks:
@@ -236,21 +236,33 @@ class DecoupledBlocks:
     ``P_spokes`` (k, size + 1, 3·size; checksum last), of their coupling ``Q`` (attached·size,
     rows of [a_h; Δt·v_h; u_h] from ``q_first``), and the output rows ``R`` on those hub rows,
     ``H_read`` (spoke, rows) and ``D_hub`` (the hub's load feed-through, or None). Never written
-    after it is formed, so that a step can use it while the next is formed."""
+    after it is formed, so that a step can use it while the next is formed.
+
+    ``through``: None, or the attached spokes' reach of the hub through a few rows each
+    (:mod:`~tbsym.solve.engine.projected_blocks`): ``(Y, G_through)`` with ``Y`` (attached, r,
+    3·size) the rows the spokes' state gives the hub and ``G_through`` (hub + 1, attached·r) their
+    columns of the hub's product; ``G_hub`` then has the hub's own columns only."""
 
     __slots__ = ("order", "runs", "count", "size", "attached", "hub", "G_hub", "P_spokes", "Q", "q_first",
-                 "R", "H_read", "D_hub")
+                 "R", "H_read", "D_hub", "through")
 
-    def __init__(self, order, runs, count, size, attached, hub, G_hub, P_spokes, Q, q_first, R, H_read, D_hub):
+    def __init__(self, order, runs, count, size, attached, hub, G_hub, P_spokes, Q, q_first, R, H_read, D_hub,
+                 through=None):
         self.order, self.runs = order, runs
         self.count, self.size, self.attached, self.hub = count, size, attached, hub
         self.G_hub, self.P_spokes, self.Q, self.q_first = G_hub, P_spokes, Q, q_first
         self.R, self.H_read, self.D_hub = R, H_read, D_hub
+        self.through = through
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
         """(spokes, their size, attached spokes, hub DOFs): what the step's work arrays depend on."""
         return self.count, self.size, self.attached, self.hub
+
+    @property
+    def through_rows(self) -> int:
+        """The rows r each attached spoke gives the hub (0 without ``through``)."""
+        return 0 if self.through is None else self.through[0].shape[1]
 
 
 class BlockFormer:
@@ -419,7 +431,7 @@ def output_rows(former, output_blocks, spoke_dofs, hub, P, coupling, ka: int):
     H_read = []  # (spoke, its output rows) of the spokes the outputs read
     for c in np.flatnonzero(column_read[spoke_dofs].any(axis=1)) if k else ():
         H = _output_block(output_blocks, spoke_dofs[c], P[c], dt, gamma, beta)
-        H_read.append((int(c), _on_held_state(H, dt).astype(former.work)))
+        H_read.append((int(c), on_held_state(H, dt).astype(former.work)))
     D_hub = D[:, hub].astype(former.work) if np.any(D[:, hub]) else None
     return R.astype(former.work), H_read, D_hub
 
@@ -454,11 +466,13 @@ class DecoupledStep:
             old_position[self.order] = np.arange(self.n)
             self.X = self.X[old_position[blocks.order]]
         self.order = blocks.order
-        if previous is None or previous.shape != blocks.shape:
+        if previous is None or previous.shape != blocks.shape or previous.through_rows != blocks.through_rows:
             k, s, ka, h = blocks.shape
             self.W = np.zeros((3 * h + 1, self.ncr), dtype=self.work)  # [checksum; a_h; Δt·v_h; u_h]
             self.Z_spokes = np.empty((k, s + 1, self.ncr), dtype=self.work)
             self.coupled = np.empty((ka * s, self.ncr), dtype=self.work)
+            self.reach = np.empty((ka, blocks.through_rows, self.ncr), dtype=self.work)  # Y·X of the attached
+            self._w_part = np.empty((h + 1, self.ncr), dtype=self.work)
         self.blocks = blocks
 
     # -- the step ---------------------------------------------------------------------------
@@ -471,7 +485,14 @@ class DecoupledStep:
         b, X, W = self.blocks, self.X, self.W
         k, s, ka, h = b.shape
         if h:
-            np.matmul(b.G_hub, X[(k - ka) * s:].reshape(-1, self.ncr), out=W[:h + 1])
+            if b.through is None:
+                np.matmul(b.G_hub, X[(k - ka) * s:].reshape(-1, self.ncr), out=W[:h + 1])
+            else:  # the attached spokes reach the hub through r rows each
+                Y, G_through = b.through
+                np.matmul(Y, X[(k - ka) * s:k * s].reshape(ka, 3 * s, self.ncr), out=self.reach)
+                np.matmul(b.G_hub, X[k * s:].reshape(-1, self.ncr), out=W[:h + 1])
+                np.matmul(G_through, self.reach.reshape(-1, self.ncr), out=self._w_part)
+                np.add(W[:h + 1], self._w_part, out=W[:h + 1])
             if ka or self.n_out:
                 hub = X[k * s:]
                 corrected = W[h + 1:2 * h + 1]

@@ -18,20 +18,24 @@ does not couple), ``T̂_c = Â_cᵀ·A_c⁻¹``, once per run::
 and per formation, over the attached spokes (those with ``G_c ≠ 0``)::
 
     S     = A_h + Σ G_cᵀ·Z_c·G_c,    C_eff = C_h + Σ G_cᵀ·Zc_c·G_c,    K_eff likewise
-    G_h   = S⁻¹·[G_1ᵀ·Y_1 … | I, −C_eff, −K_eff]
+    G_h   = [S⁻¹·G_1ᵀ·Y_1 … | S⁻¹·[I, −C_eff, −K_eff]]
     Q_c   = [0, Qc_c·G_c, Qk_c·G_c]   on [a_h; v_h; u_h]
 
 which are the dense former's ``S``, ``C_hh − T·C_sh``, ``K_hh − T·K_sh``, spoke columns and ``Q``
-written with ``A_hs = G_cᵀ·Â_cᵀ``. The blocks are those of
-:class:`~tbsym.solve.engine.decoupled_step.BlockFormer` to rounding (tests/test_engine_projected.py).
+written with ``A_hs = G_cᵀ·Â_cᵀ``. The step applies the spokes' columns in two stages
+(``DecoupledBlocks.through``): first ``Y_c·X_c`` (r rows per spoke, one batched product), then
+``S⁻¹·G_cᵀ`` on those, r·k columns of the hub's product where the dense former has 3s·k: on the
+Sect. 6.1 case 1 270 instead of 2 750 multiply–adds per attached vehicle, column and step. The
+numbers are those of :class:`~tbsym.solve.engine.decoupled_step.BlockFormer` to rounding
+(tests/test_engine_projected.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.engine.decoupled_step import (DecoupledBlocks, acceleration_rows, dof_runs, interleaved_gain,
-                                               output_rows)
+from tbsym.solve.engine.decoupled_step import (DecoupledBlocks, on_held_state, acceleration_rows, dof_runs,
+                                               interleaved_gain, output_rows)
 from tbsym.solve.engine.newmark_kernels import explicit_inverse
 from tbsym.solve.engine.projected_system import ProjectedCoupling, ProjectedMatrices
 
@@ -41,7 +45,8 @@ __all__ = ["ProjectedBlockFormer"]
 class _SpokeConstants:
     """What the formations of a run take from the constant blocks of a coupling (module notes):
     per spoke the unscaled ``P`` (s, 3s), its held rows with the checksum (s + 1, 3s), ``[Z; Zc;
-    Zk]`` stacked (3r, r), ``Y`` (r, 3s) and ``[Qc; Qk]`` side by side (s, 2r); the hub's A, C, K."""
+    Zk]`` stacked (3r, r), ``Y`` on the held state (r, 3s) and ``[Qc; Qk]`` side by side (s, 2r);
+    the hub's A, C, K."""
 
     def __init__(self, coupling: ProjectedCoupling, dt: float, gamma: float, beta: float, work):
         gd, bd = gamma * dt, beta * dt * dt
@@ -64,7 +69,7 @@ class _SpokeConstants:
         Y = -(np.swapaxes(A_cross, 1, 2) @ self.P)  # (k, r, 3s)
         Y[:, :, 1::3] -= np.swapaxes(C_x, 1, 2)
         Y[:, :, 2::3] -= np.swapaxes(K_x, 1, 2)
-        self.Y = Y
+        self.Y_held = on_held_state(Y, dt).astype(work)  # on [load; Δt·ṽ; ũ]
         self.Q = -(inverse @ np.concatenate([C_x, K_x], axis=2))  # (k, s, 2r)
 
 
@@ -107,16 +112,16 @@ class ProjectedBlockFormer:
         ka = int(attached.sum())
         on = spokes[k - ka:]
         A_h, C_h, K_h = constants.hub
-        coupling_rows = None
+        coupling_rows, through = None, None
         if ka:
             G_on = G[on]  # (ka, r, h)
             schur_parts = (constants.Z[on] @ G_on).reshape(ka, 3, r, h).transpose(0, 2, 1, 3).reshape(ka * r, 3 * h)
             parts = G_on.reshape(ka * r, h).T @ schur_parts  # (h, 3h): Σ Gᵀ·[Z, Zc, Zk]·G
             schur_inverse = explicit_inverse(A_h + parts[:, :h], t)
-            spoke_columns = np.swapaxes(G_on, 1, 2) @ constants.Y[on]  # (ka, h, 3s)
-            G_rows = np.concatenate([schur_inverse @ spoke_columns.transpose(1, 0, 2).reshape(h, 3 * ka * s),
-                                     interleaved_gain(schur_inverse, C_h + parts[:, h:2 * h], K_h + parts[:, 2 * h:])],
-                                    axis=1)
+            G_rows = interleaved_gain(schur_inverse, C_h + parts[:, h:2 * h], K_h + parts[:, 2 * h:])
+            # the spokes' columns S⁻¹·G_cᵀ·Y_c applied as S⁻¹·G_cᵀ after Y_c: r rows per spoke, not h
+            G_through = (schur_inverse @ G_on.reshape(ka * r, h).T) * (self.dt * self.dt)
+            through = (constants.Y_held[on], _with_checksum(G_through, self.work))
             coupling_rows = np.zeros((ka, s, 3 * h))  # on the true [a_h; v_h; u_h]: the mass does not couple
             Q_on = constants.Q[on]
             coupling_rows[:, :, h:2 * h] = Q_on[:, :, :r] @ G_on
@@ -130,8 +135,13 @@ class ProjectedBlockFormer:
         spoke_dofs = coupling.spoke_dofs[spokes]
         P = constants.P[spokes] if k else None
         R, H_read, D_hub = output_rows(self, output_blocks, spoke_dofs, coupling.hub_dofs, P, coupling_rows, ka)
-        acceleration_rows(G_rows, self.dt)
-        G_hub = np.empty((h + 1, G_rows.shape[1]), dtype=self.work)
-        G_hub[1:] = G_rows
-        G_hub[0] = G_rows.sum(axis=0)
-        return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, 1 + h, R, H_read, D_hub)
+        G_hub = _with_checksum(acceleration_rows(G_rows, self.dt), self.work)
+        return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, 1 + h, R, H_read, D_hub, through)
+
+
+def _with_checksum(rows: np.ndarray, work) -> np.ndarray:
+    """``[1ᵀ·rows; rows]`` in ``work``: the rows of a product whose first value is the sum of the others."""
+    out = np.empty((rows.shape[0] + 1, rows.shape[1]), dtype=work)
+    out[1:] = rows
+    out[0] = rows.sum(axis=0)
+    return out
