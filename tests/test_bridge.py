@@ -154,6 +154,13 @@ def test_deck_support_values_at_the_ends_are_the_unit_support_displacements(pape
 # --- deck interpolation -------------------------------------------------------------------------
 
 
+def test_deck_values_read_together_are_the_modal_and_support_values(paper):
+    x = np.random.default_rng(7).uniform(0.0, paper.length, 23)
+    modal, support = paper.deck_values(x)
+    np.testing.assert_allclose(modal, paper.deck_modal_values(x), rtol=1e-14, atol=1e-14 * np.abs(modal).max())
+    np.testing.assert_allclose(support, paper.deck_support_values(x), rtol=1e-14, atol=1e-14)
+
+
 def test_interpolation_reproduces_nodal_values(paper):
     x = paper.deck_x
     values = paper.deck_modal_values(x)

@@ -196,9 +196,9 @@ class TrainBridgeSystem:
         S = np.zeros((*points, self.n_foundations, 2))
         if on.any():
             xs = x[on]
-            G[on] = self.bridge.deck_modal_values(xs)
-            eq = self.bridge.foundation_support_index
-            S[on] = self.bridge.deck_support_values(xs)[:, :, eq]
+            modal, support = self.bridge.deck_values(xs)
+            G[on] = modal
+            S[on] = support[:, :, self.bridge.foundation_support_index]
         return Contact(x, on, G.reshape(nv, N_CONTACT, self.n_modes),
                        S.reshape(nv, N_CONTACT, self.n_foundations, 2))
 

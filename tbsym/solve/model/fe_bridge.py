@@ -199,6 +199,7 @@ class FEBridge:
         self._support_full = np.zeros((self.n_dof, self.n_support))
         self._support_full[self.free_dofs] = self.static_influence
         self._support_full[self.support_dofs, np.arange(self.n_support)] = 1.0
+        self._deck_fields = np.concatenate([self._modes_full, self._support_full], axis=1)  # read together
 
     def full_vector(self, free_values: np.ndarray, support_values: np.ndarray | None = None) -> np.ndarray:
         """Scatter free-DOF values (n_free, …) and optional support values (n_support, …) into the
@@ -363,6 +364,14 @@ class FEBridge:
         rad): (nx, 3, n_support), interpolating [static_influence; I] so the prescribed support
         DOFs at the deck ends enter the end elements (docs/model.md §3)."""
         return self._interpolate(self._support_full, x)
+
+    def deck_values(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`deck_modal_values`, :meth:`deck_support_values`) at x (m) from one
+        interpolation: what the contact needs at every step."""
+        dofs, weights, _ = self._deck_weights(x)
+        n_modes = self._modes_full.shape[1]
+        values = np.matmul(weights[:, :, None, :], self._deck_fields[dofs])[:, :, 0, :]
+        return values[:, :, :n_modes], values[:, :, n_modes:]
 
     def deck_dof_interpolation(self, x) -> sp.csr_matrix:
         """Sparse (3·nx, n_dof) matrix W with ``(W @ u).reshape(nx, 3)`` = (Yb, θb, Zb) at x (m)
