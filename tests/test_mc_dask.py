@@ -25,7 +25,7 @@ from tbsym.solve.methods import montecarlo, montecarlo_tasks
 from tbsym.solve.methods.montecarlo import run_mc_case, run_mc_checkpoints
 from tbsym.solve.methods.montecarlo_checkpoints import Checkpoints, checkpoint_folder
 from tbsym.solve.methods.montecarlo_chunks import chunk_inputs, plan_case, run_chunk, run_chunk_sums
-from tbsym.solve.methods.montecarlo_statistics import BLOCK_STEPS, EnsembleSums, StepwiseSums, peak_between_steps
+from tbsym.solve.methods.montecarlo_statistics import EnsembleSums, StepwiseSums, peak_between_steps
 from tbsym.solve.methods.task_execution import choose_executor
 
 REPO = Path(__file__).resolve().parents[1]
@@ -97,12 +97,11 @@ def test_merged_segment_sums_are_the_one_pass_sums_and_keep_every_sample_extreme
     assert np.all(whole.maximum[2] >= np.max(mean + samples.sum(axis=1), axis=-1).T)
 
 
-@pytest.mark.parametrize("nt", [2, 3, BLOCK_STEPS, BLOCK_STEPS + 1, BLOCK_STEPS + 2, 40])
-def test_sums_accumulated_step_by_step_are_those_of_sample_after_sample(nt):
+def test_sums_accumulated_step_by_step_are_those_of_sample_after_sample():
     # the march reduces a chunk as it goes (StepwiseSums): the extremes are those of the records
-    # bit for bit, the sums the same to rounding; harmonics sampled coarsely make many vertices
-    # count; records of every length about the blocks of steps whose extremes are taken together
+    # bit for bit, the sums the same to rounding; harmonics sampled coarsely make many vertices count
     rng = np.random.default_rng(4)
+    nt = 40
     t = np.arange(nt)
     samples = (np.cos(rng.uniform(0.5, 1.4, (7, 2, 3, 1)) * t + rng.uniform(0, 6.3, (7, 2, 3, 1)))
                + 0.3 * rng.standard_normal((7, 2, 3, nt)))  # sample, source, output, time
@@ -117,14 +116,13 @@ def test_sums_accumulated_step_by_step_are_those_of_sample_after_sample(nt):
     assert sums.count == 7
     np.testing.assert_array_equal(sums.maximum, whole.maximum)
     np.testing.assert_array_equal(sums.minimum, whole.minimum)
-    if nt == 40:
-        assert np.any(sums.maximum[0] > np.max(mean + samples[:, 0], axis=-1).T)  # vertices between the steps
+    assert np.any(sums.maximum[0] > np.max(mean + samples[:, 0], axis=-1).T)  # vertices between the steps
     for name in ("a", "b", "combined"):
         np.testing.assert_allclose(sums.square[name], whole.square[name], rtol=1e-14)
         np.testing.assert_allclose(sums.linear[name], whole.linear[name], rtol=1e-13, atol=1e-14)
     with pytest.raises(ValueError, match="expected 0"):
         StepwiseSums(("a",), 3, nt, 7).add_step(1, [samples[:, 0, :, 1].T], mean[:, 1])
-    with pytest.raises(ValueError, match=f"1 steps added of {nt}"):
+    with pytest.raises(ValueError, match="1 steps added of 40"):
         early = StepwiseSums(("a",), 3, nt, 7)
         early.add_step(0, [samples[:, 0, :, 0].T], mean[:, 0])
         early.finish()

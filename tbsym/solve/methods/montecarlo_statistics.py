@@ -225,11 +225,6 @@ class EnsembleSums:
         self._peak_scratch = _peak_scratch(*shape)
 
 
-#: Steps whose extremes :class:`StepwiseSums` takes together (its vertex search is one vectorised
-#: pass over them instead of one per step).
-BLOCK_STEPS = 16
-
-
 class StepwiseSums:
     """The :class:`EnsembleSums` of ``count`` consecutive samples accumulated a step at a time
     as the engine marches (:meth:`add_step`), without their histories: at each step the sums
@@ -238,21 +233,14 @@ class StepwiseSums:
     it (the same extremes bit for bit; the sums the same to rounding, summed over the samples
     at each step instead of sample after sample). :meth:`finish` returns the sums.
 
-    The extremes are taken :data:`BLOCK_STEPS` steps at a time: a maximum is exact whatever the
-    order, and a vertex rises at most curvature/8 above its middle value, so only the middles
-    whose bound passes the block's extremes are refined.
-
-    Memory: (BLOCK_STEPS + 2) values of ``mean + y`` and two (len(names), n_out, count) arrays of
-    extremes instead of the count × n_out × nt histories.
+    Memory: five (len(names), n_out, count) arrays instead of the count × n_out × nt histories.
     """
 
     def __init__(self, sources: tuple[str, ...], n_out: int, nt: int, count: int):
         self.sums = EnsembleSums(sources, n_out, nt, capacity=count)
         self.count = int(count)
         shape = (len(self.sums.names), n_out, self.count)
-        # mean + y: the two steps before the block, then the block's
-        self._whole = np.empty((BLOCK_STEPS + 2, *shape))
-        self._held = 0  # steps of the block in _whole
+        self._whole = [np.empty(shape) for _ in range(3)]  # mean + y at the last three steps
         self._largest = np.full(shape, -np.inf)
         self._smallest = np.full(shape, np.inf)
         self._total = np.empty((n_out, self.count))
@@ -264,7 +252,7 @@ class StepwiseSums:
         outputs' units."""
         if step != self._step:
             raise ValueError(f"StepwiseSums.add_step: step {step} after {self._step - 1}; expected {self._step}")
-        sums, whole = self.sums, self._whole[2 + self._held]
+        sums, whole = self.sums, self._whole[step % 3]
         responses = list(parts)
         if len(parts) > 1:
             np.copyto(self._total, parts[0])
@@ -275,26 +263,11 @@ class StepwiseSums:
             sums.linear[name][:, step] = y.sum(axis=1)
             sums.square[name][:, step] = np.einsum("ij,ij->i", y, y)
             np.add(mean[:, None], y, out=whole[row])  # element-wise, as EnsembleSums forms it
-        self._held += 1
+        np.maximum(self._largest, whole, out=self._largest)
+        np.minimum(self._smallest, whole, out=self._smallest)
+        if step >= 2:
+            self._raise_to_vertices(self._whole[(step - 2) % 3], self._whole[(step - 1) % 3], whole)
         self._step += 1
-        if self._held == BLOCK_STEPS:
-            self._take_block()
-
-    def _take_block(self) -> None:
-        """The extremes of the steps held, then their last two kept as the next block's left."""
-        held, whole = self._held, self._whole
-        if not held:
-            return
-        block = whole[2:2 + held]
-        np.maximum(self._largest, block.max(axis=0), out=self._largest)
-        np.minimum(self._smallest, block.min(axis=0), out=self._smallest)
-        first_step = self._step - held
-        first, last = (1 if first_step >= 2 else 3 - first_step), held  # rows of the middles whose right is held
-        if first <= last:
-            self._raise_to_vertices(whole[first - 1:last], whole[first:last + 1], whole[first + 1:last + 2])
-        whole[0] = whole[held]
-        whole[1] = whole[held + 1]
-        self._held = 0
 
     def _raise_to_vertices(self, left: np.ndarray, middle: np.ndarray, right: np.ndarray) -> None:
         # a vertex rises above its middle by at most curvature/8 (see peak_between_steps): only
@@ -308,14 +281,13 @@ class StepwiseSums:
             index = np.nonzero(candidates)
             if index[0].size:
                 vertex = sign * _vertex(sign * left[index], sign * middle[index], sign * right[index])
-                (np.maximum if sign > 0 else np.minimum).at(extreme, index[1:], vertex)
+                extreme[index] = np.maximum(extreme[index], vertex) if sign > 0 else np.minimum(extreme[index], vertex)
 
     def finish(self) -> EnsembleSums:
         """The sums of the steps added (every step of the record: their count is nt)."""
         sums = self.sums
         if self._step != sums.square[sums.names[0]].shape[1]:
             raise ValueError(f"StepwiseSums.finish: {self._step} steps added of {sums.square[sums.names[0]].shape[1]}")
-        self._take_block()
         sums.maximum[...] = self._largest
         sums.minimum[...] = self._smallest
         sums.count = self.count
