@@ -15,6 +15,8 @@ from tbsym.solve.methods.problem import TrainBridgeProblem
 from tbsym.solve.model.coupling import train_bridge_coupling
 from tbsym.vehicle_schema import N_CONTACT, N_FREE
 
+from test_engine_decoupled import run
+
 SPOKES, SIZE, ROWS, HUB = 4, 7, 3, 6  # "vehicles" of 7 DOFs seen by a "bridge" of 6 through 3 rows
 
 
@@ -81,13 +83,6 @@ def output_rows(rng, system: CrossingSpokes) -> OutputMatrices:
     load_rows[3, spokes[1, 2]] = 1.0
     load_rows[3, hub[1]] = 0.5
     return OutputMatrices(u_rows=rows[0], v_rows=rows[1], a_rows=rows[2], load_rows=load_rows)
-
-
-def run(system, t, outputs, structure, precision):
-    history = []
-    result = newmark(system, t, outputs=outputs, structure=structure, precision=precision,
-                     observe_outputs=lambda step, _t, y: history.append(np.array(y, dtype=np.complex128)))
-    return result, np.array(history)
 
 
 @pytest.mark.parametrize("precision, tolerance", [("double", 1e-10), ("single", 1e-6)])

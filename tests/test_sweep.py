@@ -24,7 +24,7 @@ from tbsym.errors import InputError
 from tbsym.solve.study import sweep as sweeps
 from tbsym.solve.methods import task_execution
 from tbsym.solve.study import sweep_execution, sweep_spec, sweep_tasks
-from tbsym.solve.config.case import case_from_dict
+from tbsym.solve.config.case import PREWARPED_STEP_PER_RADIAN, case_from_dict
 from tbsym.solve.io.results import read_results
 from tbsym.solve.methods.runner import run_pem_case
 from tbsym.solve.study.sweep import SweepFailed, run_sweep
@@ -451,15 +451,16 @@ def test_cli_runs_lists_and_skips(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_case_with_both_sources_is_the_merge_of_its_one_source_cases_and_equals_its_own_run(tmp_path):
     # No analysis.dt: each case would take its own step; the one-source cases take the step of
-    # the case with both sources (irregularities reach 30 rad/s at 216 km/h, the earthquake 25),
-    # so that case is their merge and is not run at all.
+    # the case with both sources (irregularities reach 30 rad/s at 216 km/h, the earthquake 25;
+    # prewarped sources, so Δt·ω_max = PREWARPED_STEP_PER_RADIAN), so that case is their merge
+    # and is not run at all.
     base = {**REDUCED_BASE, "train": {**REDUCED_BASE["train"], "speed_kmh": 216.0},
             "analysis": {"duration": 1.0, "precision": "double"}}
     sweep = reduced_sweep({"excitation.sources": [["earthquake"], ["irregularity"], ["earthquake", "irregularity"]]},
                           base=base)
     eq, irr, both = sweep.cases
     assert both.parts == (eq.name, irr.name) and eq.parts == irr.parts == ()
-    step = 0.5 / 30.0
+    step = PREWARPED_STEP_PER_RADIAN / 30.0
     assert eq.data["analysis"]["dt"] == pytest.approx(step) and irr.data["analysis"]["dt"] == pytest.approx(step)
     assert "dt" not in both.data["analysis"]  # the merged case is the plain case: its digest is shared
 
