@@ -49,7 +49,10 @@ class LinearSystem(Protocol):
     a :class:`FactoredLoad`, or None for no load (free vibration: the
     columns are then those of u0/v0); the number of columns (and m) must not
     change over the run. An optional attribute ``time_invariant = True`` lets the
-    engine factor once.
+    engine factor once. An optional method ``projected_matrices(t)`` returning
+    :class:`~tbsym.solve.engine.projected_system.ProjectedMatrices` (the same matrices as parts
+    coupled to a hub through projections) lets the engine eliminate the parts without the dense
+    matrices (:mod:`~tbsym.solve.engine.projected_blocks`).
     """
 
     n_dof: int
