@@ -118,6 +118,18 @@ def test_projected_matrices_are_checked_where_the_engine_takes_them():
             checked_projection(bad, system.coupling, "matrices at t = 0.2 s")
 
 
+def test_a_singular_spoke_block_is_an_input_error_naming_the_time():
+    # M invertible, M + γΔt·C + βΔt²·K of spoke 1 zero: K = −M/(βΔt²), C = 0
+    rng = np.random.default_rng(27)
+    system = CrossingSpokes(rng, ncols=1)
+    c, dt = system.coupling, 0.01
+    M_s, C_s, K_s = (block.copy() for block in c.spoke)
+    C_s[1], K_s[1] = 0.0, -M_s[1] / (0.25 * dt * dt)
+    system.coupling = ProjectedCoupling(c.n_dof, c.spoke_dofs, c.hub_dofs, (M_s, C_s, K_s), c.hub, c.cross, c.projected)
+    with pytest.raises(InputError, match="singular at t = 0.01 s"):
+        newmark(system, np.arange(5) * dt)
+
+
 def test_a_coupling_must_hold_every_dof_once_in_blocks_of_its_shape():
     rng = np.random.default_rng(24)
     c = CrossingSpokes(rng, ncols=1).coupling

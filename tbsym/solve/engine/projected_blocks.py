@@ -48,7 +48,7 @@ class _SpokeConstants:
     Zk]`` stacked (3r, r), ``Y`` on the held state (r, 3s) and ``[Qc; Qk]`` side by side (s, 2r);
     the hub's A, C, K."""
 
-    def __init__(self, coupling: ProjectedCoupling, dt: float, gamma: float, beta: float, work):
+    def __init__(self, coupling: ProjectedCoupling, dt: float, gamma: float, beta: float, work, t: float):
         gd, bd = gamma * dt, beta * dt * dt
         (M_s, C_s, K_s), (M_h, C_h, K_h) = coupling.spoke, coupling.hub
         (C_x, K_x), (M_p, C_p, K_p) = coupling.cross, coupling.projected
@@ -57,7 +57,10 @@ class _SpokeConstants:
         if not k:
             return
         A = M_s + gd * C_s + bd * K_s
-        inverse = np.linalg.inv(A)
+        try:
+            inverse = np.linalg.inv(A)
+        except np.linalg.LinAlgError:  # name the time (s) as the dense step does
+            inverse = np.array([explicit_inverse(block, t) for block in A])
         self.P = interleaved_gain(inverse, C_s, K_s)  # (k, s, 3s)
         held = acceleration_rows(self.P.copy(), dt)
         self.P_spokes = np.empty((k, s + 1, 3 * s), dtype=work)
@@ -87,9 +90,9 @@ class ProjectedBlockFormer:
         self._constants: tuple[ProjectedCoupling, _SpokeConstants] | None = None
         self._plan = None  # (attached flags, order, runs, spoke order, P_spokes in that order)
 
-    def _constants_of(self, coupling: ProjectedCoupling) -> _SpokeConstants:
+    def _constants_of(self, coupling: ProjectedCoupling, t: float) -> _SpokeConstants:
         if self._constants is None or self._constants[0] is not coupling:
-            self._constants = (coupling, _SpokeConstants(coupling, self.dt, self.gamma, self.beta, self.work))
+            self._constants = (coupling, _SpokeConstants(coupling, self.dt, self.gamma, self.beta, self.work, t))
             self._plan = None
         return self._constants[1]
 
@@ -105,7 +108,7 @@ class ProjectedBlockFormer:
     def form(self, matrices: ProjectedMatrices, output_blocks, t: float) -> DecoupledBlocks:
         """The blocks of the hub, the spokes and the output rows at the projections of time t (s)."""
         coupling, G = matrices.coupling, matrices.G
-        constants = self._constants_of(coupling)
+        constants = self._constants_of(coupling, t)
         k, s, r, h = coupling.shape
         attached = np.any(G != 0.0, axis=(1, 2)) if k else np.zeros(0, dtype=bool)
         _, order, runs, spokes, P_spokes = self._plan_for(coupling, constants, attached)
