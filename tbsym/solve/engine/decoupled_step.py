@@ -55,7 +55,8 @@ import numpy as np
 from tbsym.solve.engine.newmark_kernels import advance_held_predictors, explicit_inverse
 
 __all__ = ["BlockFormer", "DecoupledBlocks", "DecoupledStep", "MIN_BATCHED_SIZE", "MAX_SPOKE_SIZE", "acceleration_rows",
-           "dof_runs", "interleaved_gain", "on_held_state", "output_rows"]
+           "dof_runs", "held_spoke_rows", "interleaved_gain", "on_held_state", "output_rows", "spoke_inverses",
+           "with_checksum"]
 
 #: Smallest part batched as a spoke; smaller ones (a bridge mode with no vehicle on the bridge is
 #: a part of one DOF) join the hub, where BLAS runs at its rate.
@@ -229,6 +230,34 @@ def acceleration_rows(G: np.ndarray, dt: float) -> np.ndarray:
     return on_held_state(G, dt)
 
 
+def spoke_inverses(A: np.ndarray, t: float) -> np.ndarray:
+    """The inverses of a stack of spoke blocks ``A`` (k, s, s) at time t (s); InputError naming
+    the time, as the dense step does, when one is singular."""
+    try:
+        return np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return np.array([explicit_inverse(block, t) for block in A])
+
+
+def with_checksum(rows: np.ndarray, work) -> np.ndarray:
+    """``[1ᵀ·rows; rows]`` in ``work``: the rows of a product whose first value is the sum of the others."""
+    out = np.empty((rows.shape[0] + 1, rows.shape[1]), dtype=work)
+    out[1:] = rows
+    out[0] = rows.sum(axis=0)
+    return out
+
+
+def held_spoke_rows(P: np.ndarray, dt: float, work) -> np.ndarray:
+    """The spokes' product rows (k, s + 1, 3s) in ``work`` from their unscaled ``P`` (k, s, 3s):
+    :func:`acceleration_rows`, then the checksum row last."""
+    held = acceleration_rows(P.copy(), dt)
+    k, s, _ = P.shape
+    rows = np.empty((k, s + 1, 3 * s), dtype=work)
+    rows[:, :s] = held
+    rows[:, s] = held.sum(axis=1)
+    return rows
+
+
 class DecoupledBlocks:
     """The blocks of one formation (:class:`BlockFormer`), on the held state: the DOF order and its
     runs; ``count`` spokes of ``size`` DOFs, the last ``attached`` of them coupled to the ``hub``
@@ -335,10 +364,7 @@ class BlockFormer:
         inverse, P, P_spokes = self._form_spokes(M, C, K, spoke_dofs, t) if k else (None, None, None)
         G, Q, q_first, coupling = self._hub_rows(M, C, K, spoke_dofs[k - ka:], hub, inverse, P, mass_couples, t)
         R, H_read, D_hub = output_rows(self, output_blocks, spoke_dofs, hub, P, coupling, ka)
-        acceleration_rows(G, self.dt)
-        G_hub = np.empty((h + 1, G.shape[1]), dtype=self.work)
-        G_hub[1:] = G
-        G_hub[0] = G.sum(axis=0)
+        G_hub = with_checksum(acceleration_rows(G, self.dt), self.work)
         return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, q_first, R, H_read, D_hub)
 
     def _hub_rows(self, M, C, K, attached: np.ndarray, hub: np.ndarray, inverse, P, mass_couples: bool, t: float):
@@ -394,17 +420,9 @@ class BlockFormer:
         self._spoke_inputs = inputs
         dt, gamma, beta = self.dt, self.gamma, self.beta
         A = inputs[0] + (gamma * dt) * inputs[1] + (beta * dt * dt) * inputs[2]
-        try:
-            inverse = np.linalg.inv(A)
-        except np.linalg.LinAlgError:  # name the time as the dense step does
-            inverse = np.array([explicit_inverse(block, t) for block in A])
+        inverse = spoke_inverses(A, t)
         P = interleaved_gain(inverse, inputs[1], inputs[2])
-        held = acceleration_rows(P.copy(), dt)
-        k, s = spoke_dofs.shape
-        P_spokes = np.empty((k, s + 1, 3 * s), dtype=self.work)
-        P_spokes[:, :s] = held
-        P_spokes[:, s] = held.sum(axis=1)
-        self._spokes = (inverse, P, P_spokes)
+        self._spokes = (inverse, P, held_spoke_rows(P, dt, self.work))
         return self._spokes
 
 

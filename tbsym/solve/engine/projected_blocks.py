@@ -34,8 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tbsym.solve.engine.decoupled_step import (DecoupledBlocks, on_held_state, acceleration_rows, dof_runs,
-                                               interleaved_gain, output_rows)
+from tbsym.solve.engine.decoupled_step import (DecoupledBlocks, acceleration_rows, dof_runs, held_spoke_rows,
+                                               interleaved_gain, on_held_state, output_rows, spoke_inverses,
+                                               with_checksum)
 from tbsym.solve.engine.newmark_kernels import explicit_inverse
 from tbsym.solve.engine.projected_system import ProjectedCoupling, ProjectedMatrices
 
@@ -57,15 +58,9 @@ class _SpokeConstants:
         if not k:
             return
         A = M_s + gd * C_s + bd * K_s
-        try:
-            inverse = np.linalg.inv(A)
-        except np.linalg.LinAlgError:  # name the time (s) as the dense step does
-            inverse = np.array([explicit_inverse(block, t) for block in A])
+        inverse = spoke_inverses(A, t)
         self.P = interleaved_gain(inverse, C_s, K_s)  # (k, s, 3s)
-        held = acceleration_rows(self.P.copy(), dt)
-        self.P_spokes = np.empty((k, s + 1, 3 * s), dtype=work)
-        self.P_spokes[:, :s] = held
-        self.P_spokes[:, s] = held.sum(axis=1)
+        self.P_spokes = held_spoke_rows(self.P, dt, work)
         A_cross = gd * C_x + bd * K_x  # (k, s, r)
         T = np.swapaxes(A_cross, 1, 2) @ inverse  # (k, r, s)
         self.Z = np.concatenate([M_p + gd * C_p + bd * K_p - T @ A_cross, C_p - T @ C_x, K_p - T @ K_x], axis=1)
@@ -124,7 +119,7 @@ class ProjectedBlockFormer:
             G_rows = interleaved_gain(schur_inverse, C_h + parts[:, h:2 * h], K_h + parts[:, 2 * h:])
             # the spokes' columns S⁻¹·G_cᵀ·Y_c applied as S⁻¹·G_cᵀ after Y_c: r rows per spoke, not h
             G_through = (schur_inverse @ G_on.reshape(ka * r, h).T) * (self.dt * self.dt)
-            through = (constants.Y_held[on], _with_checksum(G_through, self.work))
+            through = (constants.Y_held[on], with_checksum(G_through, self.work))
             coupling_rows = np.zeros((ka, s, 3 * h))  # on the true [a_h; v_h; u_h]: the mass does not couple
             Q_on = constants.Q[on]
             coupling_rows[:, :, h:2 * h] = Q_on[:, :, :r] @ G_on
@@ -138,13 +133,6 @@ class ProjectedBlockFormer:
         spoke_dofs = coupling.spoke_dofs[spokes]
         P = constants.P[spokes] if k else None
         R, H_read, D_hub = output_rows(self, output_blocks, spoke_dofs, coupling.hub_dofs, P, coupling_rows, ka)
-        G_hub = _with_checksum(acceleration_rows(G_rows, self.dt), self.work)
+        G_hub = with_checksum(acceleration_rows(G_rows, self.dt), self.work)
         return DecoupledBlocks(order, runs, k, s, ka, h, G_hub, P_spokes, Q, 1 + h, R, H_read, D_hub, through)
 
-
-def _with_checksum(rows: np.ndarray, work) -> np.ndarray:
-    """``[1ᵀ·rows; rows]`` in ``work``: the rows of a product whose first value is the sum of the others."""
-    out = np.empty((rows.shape[0] + 1, rows.shape[1]), dtype=work)
-    out[1:] = rows
-    out[0] = rows.sum(axis=0)
-    return out

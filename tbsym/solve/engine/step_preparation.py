@@ -22,7 +22,7 @@ from tbsym.solve.engine.decoupled_step import BlockFormer
 from tbsym.solve.engine.linear_system import FactoredLoad, OutputMatrices, as_factored_load, checked_matrices
 from tbsym.solve.engine.prefetch import PREPARED_AHEAD, CallerSlack
 from tbsym.solve.engine.projected_blocks import ProjectedBlockFormer
-from tbsym.solve.engine.projected_system import checked_projection
+from tbsym.solve.engine.projected_system import ProjectedMatrices, checked_projection
 
 __all__ = ["StepPreparation", "Unformed", "load_coefficients", "output_blocks_at", "pattern_of", "real_columns",
            "step_loads"]
@@ -141,7 +141,7 @@ class StepPreparation:
             matrices = checked_projection(self.system.projected_matrices(t_now), previous.coupling, where)
             changed = not (self.formed and np.array_equal(matrices.G, previous.G))
             if changed:
-                self.matrices_prev = (type(matrices)(matrices.coupling, matrices.G.copy()),)
+                self.matrices_prev = (ProjectedMatrices(matrices.coupling, matrices.G.copy()),)
             return (matrices,), changed
         M, C, K = checked_matrices(self.system.matrices(t_now), self.n, where)
         changed = not (self.formed and all(np.array_equal(x, y) for x, y in zip((M, C, K), self.matrices_prev)))

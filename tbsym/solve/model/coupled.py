@@ -52,30 +52,34 @@ class Contact:
 
 
 class CoupledMatrices:
-    """The coupled system at one time: the projected blocks of the vehicles with a wheelset on the
-    bridge, the bridge-row load matrices and, formed on first use, the dense M, C, K.
+    """The coupled system at one time: the bridge-row load matrices and, formed on first use, the
+    dense M, C, K from the projections of the vehicles with a wheelset on the bridge.
 
-    ``on`` the indices of those vehicles; ``Kvb``, ``Cvb`` (len(on), 15, n) their coupling rows;
-    ``bridge`` the (n, n) sums ``Σ G_iᵀ·(Mdd_i, Cdd_i, Kdd_i)·G_i``; ``Pb`` (Nv, n, 36) bridge loads
-    per unit [w; ẇ; ẅ] of each vehicle (zero off the bridge); ``fgb`` (n,) gravity on the modes."""
+    ``on`` the indices of those vehicles, ``G`` (len(on), 12, n) their modal contact projections;
+    ``Pb`` (Nv, n, 36) bridge loads per unit [w; ẇ; ẅ] of each vehicle (zero off the bridge);
+    ``fgb`` (n,) gravity on the modes."""
 
-    def __init__(self, system: "TrainBridgeSystem", on: np.ndarray, Kvb, Cvb, bridge, Pb, fgb):
-        self._system, self.on = system, on
-        self.Kvb, self.Cvb, self.bridge = Kvb, Cvb, bridge
+    def __init__(self, system: "TrainBridgeSystem", on: np.ndarray, G: np.ndarray, Pb, fgb):
+        self._system, self.on, self.G = system, on, G
         self.Pb, self.fgb = Pb, fgb
 
     @cached_property
     def _dense(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        system = self._system
+        system, G = self._system, self.G
+        k, n = self.on.size, system.n_modes
+        across = system._deck_cross_rows[self.on] @ G  # (k, 30, n): [Cvb; Kvb] = [Cvd; Kvd]·G
+        deck = (system._deck_block_rows[self.on] @ G).reshape(k, 3, N_CONTACT, n)  # [Mdd·G; Cdd·G; Kdd·G]
+        # Σ Gᵀ·X·G over the vehicles, (n, 3n)
+        sums = G.reshape(k * N_CONTACT, n).T @ deck.transpose(0, 2, 1, 3).reshape(k * N_CONTACT, 3 * n)
         M, C, K = system._M0.copy(), system._C0.copy(), system._K0.copy()
         b = system.bridge_slice
-        for matrix, across, bridge in ((M, None, self.bridge[0]), (C, self.Cvb, self.bridge[1]),
-                                       (K, self.Kvb, self.bridge[2])):
-            matrix[b, b] += bridge
-            for j, vehicle in enumerate(self.on) if across is not None else ():
+        for which, matrix in enumerate((M, C, K)):
+            matrix[b, b] += sums[:, which * n:(which + 1) * n]
+            for j, vehicle in enumerate(self.on) if which else ():
                 rows = system.vehicle_slice(int(vehicle))
-                matrix[rows, b] = across[j]
-                matrix[b, rows] = across[j].T
+                block = across[j, (which - 1) * N_FREE:which * N_FREE]
+                matrix[rows, b] = block
+                matrix[b, rows] = block.T
         return M, C, K
 
     @property
@@ -94,16 +98,16 @@ class CoupledMatrices:
         return self._dense[2]
 
     def stiffness_times(self, u: np.ndarray) -> np.ndarray:
-        """``K·u`` (n_dof,) for a state ``u`` (n_dof,) without forming K (N, N·m, modal force)."""
+        """``K·u`` (n_dof,) for a state ``u`` (n_dof,) without forming K (N, N·m, modal force):
+        through the deck under the vehicles, ``d = G·u_b`` (len(on), 12)."""
         system = self._system
         b = system.bridge_slice
+        Kvd, Kdd = system.deck_cross[1][self.on], system.deck_blocks[2][self.on]
+        u_v = u[: system.n_vehicle_dof].reshape(system.n_vehicles, N_FREE)[self.on]
+        deck = self.G @ u[b]
         Ku = system._K0 @ u
-        u_b = u[b]
-        for j, vehicle in enumerate(self.on):
-            rows = system.vehicle_slice(int(vehicle))
-            Ku[rows] += self.Kvb[j] @ u_b
-            Ku[b] += self.Kvb[j].T @ u[rows]
-        Ku[b] += self.bridge[2] @ u_b
+        Ku[: system.n_vehicle_dof].reshape(system.n_vehicles, N_FREE)[self.on] += np.einsum("kfd,kd->kf", Kvd, deck)
+        Ku[b] += np.einsum("kdn,kd->n", self.G, np.einsum("kfd,kf->kd", Kvd, u_v) + np.einsum("kde,ke->kd", Kdd, deck))
         return Ku
 
 
@@ -211,25 +215,15 @@ class TrainBridgeSystem:
         functions' ``Kvd``, ``Cvd``, ``Mdd``, ``Cdd``, ``Kdd``, ``Pr1_d``…, ``fg_d``, constant) are
         projected with its ``G``: ``Kvb = Kvd·G``, ``Mbb = Σ Gᵀ·Mdd·G``, ``Pb = Gᵀ·[Pr1_d Pr2_d
         Pr3_d]``, ``fgb = Σ Gᵀ·fg_d``, the products of
-        :func:`~tbsym.solve.model.coupling.vehicle_bridge_coupling` (tests/test_coupling.py) in
-        batched BLAS calls."""
+        :func:`~tbsym.solve.model.coupling.vehicle_bridge_coupling` (tests/test_engine_projected.py) in
+        batched BLAS calls; those the dense matrices need only when they are asked for."""
         n, nv = self.n_modes, self.n_vehicles
         on = np.flatnonzero(np.any(contact.G != 0.0, axis=(1, 2)))
         G = contact.G[on]  # (k, 12, n)
-        k = on.size
         Pb = np.zeros((nv, n, 3 * N_CONTACT))
-        if not k:
-            zero = np.zeros((n, n))
-            return CoupledMatrices(self, on, np.zeros((0, N_FREE, n)), np.zeros((0, N_FREE, n)), (zero, zero, zero),
-                                   Pb, np.zeros(n))
-        across = self._deck_cross_rows[on] @ G  # (k, 30, n): [Cvb; Kvb]
-        deck = (self._deck_block_rows[on] @ G).reshape(k, 3, N_CONTACT, n)  # [Mdd·G; Cdd·G; Kdd·G]
-        flat = G.reshape(k * N_CONTACT, n)
-        sums = flat.T @ deck.transpose(0, 2, 1, 3).reshape(k * N_CONTACT, 3 * n)  # (n, 3n): Σ Gᵀ·X·G
-        bridge = (sums[:, :n], sums[:, n:2 * n], sums[:, 2 * n:])
         Pb[on] = np.swapaxes(G, 1, 2) @ self._deck_loads[on]
-        fgb = flat.T @ self._deck_gravity[on].ravel()
-        return CoupledMatrices(self, on, across[:, N_FREE:], across[:, :N_FREE], bridge, Pb, fgb)
+        fgb = G.reshape(-1, n).T @ self._deck_gravity[on].ravel()
+        return CoupledMatrices(self, on, G, Pb, fgb)
 
     # -- loads -----------------------------------------------------------------------------
     def gravity_load(self, matrices: CoupledMatrices) -> np.ndarray:

@@ -9,10 +9,10 @@ typed by hand: this module only composes the generated functions with ``G``.
 
 The solver does not evaluate these Functions at every step: its generated blocks are constant
 per vehicle, so :meth:`~tbsym.solve.model.coupled.TrainBridgeSystem.matrices` projects them
-with batched BLAS products (0.13 ms a step for the default train, with the matrices' assembly
-left until they are asked for, against 1.0 ms for the mapped Function over the vehicles on the
-bridge and the assembly, on a 2-core AMD EPYC: the Function's dense products run element by
-element in CasADi's virtual machine), and the
+with batched BLAS products, and only what a step's loads need unless the dense matrices are
+asked for (0.05 ms a step for the default train against 0.8–1.5 ms for the mapped Function over
+the whole train, measured side by side on a 2-core AMD EPYC: the Function's dense products run
+element by element in CasADi's virtual machine), and the
 engine eliminates the vehicles from the projections alone
 (:mod:`~tbsym.solve.engine.projected_blocks`). tests/test_engine_projected.py checks the
 projection against these Functions.
